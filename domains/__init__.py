@@ -1,0 +1,1 @@
+"""Bundled domains written by the psalm project."""

@@ -1,0 +1,1 @@
+"""psalm's built-in plugins, each loaded through the ``psalm`` entry-point group."""

@@ -1,0 +1,114 @@
+"""What each kind of component must do: structural protocols and the context they are built in.
+
+A plugin registers a *factory* per component name (see :mod:`psalm_core.hookspecs`); psalm calls
+``factory(context, **params)`` and expects an object that satisfies the protocol of its kind.
+"""
+
+from __future__ import annotations
+
+import random
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Protocol, runtime_checkable
+
+from attrs import field, frozen
+
+from psalm_core.grounding import GroundingIndex
+from psalm_core.types import (
+    Domain,
+    Feedback,
+    GroundAction,
+    PlanResult,
+    Semantics,
+    SemanticsPrediction,
+    Task,
+    Trajectory,
+)
+
+KINDS = ("environment", "planner", "trajectory_sampler", "semantics_generator", "memory_policy",
+         "observer")
+
+
+@frozen
+class BuildContext:
+    """What a factory may know when it builds a component for one learning run.
+
+    ``true_domain`` is the hidden ground truth; only environments (and evaluation) may read it.
+    """
+
+    skeleton: Domain
+    task: Task
+    true_domain: Domain | None = None
+    seed: int = 0
+    run_dir: Path | None = None
+
+
+@frozen
+class FailedTrajectory:
+    """An executed trajectory that did not reach the goal, with what the environment said."""
+
+    trajectory: Trajectory
+    feedback: Feedback
+
+
+@frozen
+class LearnerView:
+    """Everything a trajectory sampler may look at in one iteration."""
+
+    skeleton: Domain
+    task: Task
+    index: GroundingIndex
+    hypothesis: Semantics
+    beliefs: Mapping[str, Mapping[str, Mapping[str, float]]]
+    candidates: tuple[Trajectory, ...] = field(default=(), converter=tuple)
+    failed: tuple[FailedTrajectory, ...] = field(default=(), converter=tuple)
+    iteration: int = 0
+    trajectory_length: int = 10
+
+
+@runtime_checkable
+class Environment(Protocol):
+    def execute(self, plan: Sequence[GroundAction]) -> Feedback:
+        """Execute ``plan`` open loop from the task's initial state, then reset."""
+
+
+@runtime_checkable
+class Planner(Protocol):
+    def plan(self, domain: Domain, task: Task, time_limit: float) -> PlanResult:
+        """Plan on a hypothesised domain; candidates when no plan is found."""
+
+
+@runtime_checkable
+class TrajectorySampler(Protocol):
+    def propose(self, view: LearnerView, rng: random.Random, count: int) -> list[Trajectory]:
+        """Propose up to ``count`` trajectories to execute."""
+
+
+@runtime_checkable
+class SemanticsGenerator(Protocol):
+    def generate(self, feedback: Feedback, view: LearnerView) -> list[SemanticsPrediction]:
+        """Predict preconditions and effects, per action, from one execution's feedback."""
+
+
+@runtime_checkable
+class BeliefMemory(Protocol):
+    def update(self, predictions: Sequence[SemanticsPrediction]) -> None:
+        """Fold one iteration's predictions into the beliefs."""
+
+    def sample(self, rng: random.Random) -> Semantics:
+        """A concrete hypothesis drawn from the beliefs."""
+
+    def final(self) -> Semantics:
+        """The learned semantics to write out."""
+
+    def beliefs(self) -> dict[str, dict[str, dict[str, float]]]:
+        """``{action: {"pre"|"eff": {literal: belief}}}`` for logs and prompts."""
+
+
+PROTOCOLS: dict[str, type] = {
+    "environment": Environment,
+    "planner": Planner,
+    "trajectory_sampler": TrajectorySampler,
+    "semantics_generator": SemanticsGenerator,
+    "memory_policy": BeliefMemory,
+}

@@ -1,0 +1,693 @@
+"""PDDL in and out.
+
+Reading goes in two passes. A small S-expression reader of our own locates every token, so
+unbalanced parentheses and the quirks of published benchmark files are reported with file, line
+and column; the quirks are normalised on the tree, each with a warning that names it. The
+normalised text is then parsed by the ``pddl`` package, whose objects are converted to psalm's
+value types. Writing renders psalm's types to plain typed STRIPS that Fast Downward and VAL accept.
+
+Quirks normalised (all seen in the LLM+P benchmark set):
+- ``:types`` used without ``:typing`` (tyreworld);
+- a type declared with the reserved name ``object`` (grippers), renamed;
+- a type declared under two parents (storage's ``area``), the more specific one kept;
+- ``(either a b)`` types (storage), replaced by the nearest common supertype;
+- constants used in actions but never declared (tyreworld's ``wrench jack pump``), declared,
+  with their type taken from the first task that names them;
+- action costs (floortile), dropped: psalm learns STRIPS semantics.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+
+import attrs
+import structlog
+
+from psalm_core.errors import PddlError
+from psalm_core.types import (
+    ActionSchema,
+    ActionSemantics,
+    Atom,
+    Domain,
+    Literal,
+    Predicate,
+    Task,
+    TypedName,
+)
+
+log = structlog.get_logger(__name__)
+
+
+# --------------------------------------------------------------------------- S-expressions
+
+
+class Symbol(str):
+    """A token that remembers where it was read."""
+
+    line: int
+    column: int
+
+    def __new__(cls, text: str, line: int = 0, column: int = 0) -> Symbol:
+        token = super().__new__(cls, text)
+        token.line = line
+        token.column = column
+        return token
+
+
+class SList(list):
+    """A parenthesised list that remembers where it opened."""
+
+    line: int = 0
+    column: int = 0
+
+
+def read_sexpr(text: str, file: str | None = None) -> SList:
+    """Read one top-level S-expression, lower-casing names as PDDL is case-insensitive."""
+    stack: list[SList] = []
+    top: SList | None = None
+    line, column = 1, 0
+    i, n = 0, len(text)
+    while i < n:
+        ch = text[i]
+        if ch == "\n":
+            line, column = line + 1, 0
+            i += 1
+            continue
+        column += 1
+        if ch.isspace():
+            i += 1
+        elif ch == ";":
+            while i < n and text[i] != "\n":
+                i += 1
+        elif ch == "(":
+            node = SList()
+            node.line, node.column = line, column
+            if stack:
+                stack[-1].append(node)
+            elif top is not None:
+                raise PddlError("expected end of file after the closing ')'", file=file,
+                                line=line, column=column)
+            else:
+                top = node
+            stack.append(node)
+            i += 1
+        elif ch == ")":
+            if not stack:
+                raise PddlError("unexpected ')' with no matching '('", file=file, line=line,
+                                column=column)
+            stack.pop()
+            i += 1
+        else:
+            start_col = column
+            j = i
+            while j < n and not text[j].isspace() and text[j] not in "();":
+                j += 1
+            word = text[i:j]
+            column += (j - i) - 1
+            i = j
+            if not stack:
+                raise PddlError(f"expected '(' but found {word!r}", file=file, line=line,
+                                column=start_col)
+            stack[-1].append(Symbol(word.lower(), line, start_col))
+    if stack:
+        opened = stack[-1]
+        raise PddlError(f"expected ')' to close the '(' opened at line {opened.line}, column "
+                        f"{opened.column}", file=file, line=line, column=column)
+    if top is None:
+        raise PddlError("expected a PDDL definition, found an empty file", file=file, line=1,
+                        column=1)
+    return top
+
+
+def render_sexpr(node: object) -> str:
+    if isinstance(node, list):
+        return "(" + " ".join(render_sexpr(item) for item in node) + ")"
+    return str(node)
+
+
+def _where(node: object) -> dict:
+    return {"line": getattr(node, "line", None), "column": getattr(node, "column", None)}
+
+
+def _parse_typed_list(items: Sequence[object], file: str | None) -> list[tuple[str, object]]:
+    """``a b - t c`` as ``[(a, t), (b, t), (c, object)]``; a type may be an ``(either ...)`` list."""
+    result: list[tuple[str, object]] = []
+    pending: list[str] = []
+    i = 0
+    while i < len(items):
+        item = items[i]
+        if item == "-":
+            if i + 1 >= len(items):
+                raise PddlError("expected a type name after '-'", file=file, **_where(item))
+            type_node = items[i + 1]
+            if not pending:
+                raise PddlError("expected a name before '-'", file=file, **_where(item))
+            result.extend((name, type_node) for name in pending)
+            pending = []
+            i += 2
+            continue
+        if isinstance(item, list):
+            raise PddlError("expected a name, found a parenthesised list", file=file,
+                            **_where(item))
+        pending.append(str(item))
+        i += 1
+    result.extend((name, Symbol("object")) for name in pending)
+    return result
+
+
+def _render_typed_list(pairs: Iterable[tuple[str, str]], keep_object: bool = False) -> list[str]:
+    out: list[str] = []
+    for name, type_name in pairs:
+        if type_name == "object" and not keep_object:
+            out.append(name)
+        else:
+            out.extend([name, "-", type_name])
+    return out
+
+
+# --------------------------------------------------------------------------- normalisation
+
+
+@attrs.define
+class _Normaliser:
+    """Fixes benchmark quirks on the tree of a domain file, recording each one."""
+
+    file: str | None
+    type_renames: dict[str, str] = attrs.field(factory=dict)
+    parents: dict[str, str] = attrs.field(factory=dict)
+    declared_constants: set[str] = attrs.field(factory=set)
+    undeclared_constants: list[str] = attrs.field(factory=list)
+    quirks: list[str] = attrs.field(factory=list)
+
+    def note(self, quirk: str, **data: object) -> None:
+        if quirk not in self.quirks:
+            log.warning("pddl_quirk_normalised", file=self.file, quirk=quirk, **data)
+        self.quirks.append(quirk)
+
+    def type_name(self, node: object, as_parent: bool = False) -> str:
+        if isinstance(node, list):
+            if not node or node[0] != "either":
+                raise PddlError("expected a type name or (either ...)", file=self.file,
+                                **_where(node))
+            members = [self.type_renames.get(str(m), str(m)) for m in node[1:]]
+            common = self.common_supertype(members)
+            self.note("either_type", members=members, replaced_by=common)
+            return common
+        name = str(node)
+        if as_parent and name == "object":
+            return name
+        return self.type_renames.get(name, name)
+
+    def ancestors(self, name: str) -> list[str]:
+        chain = [name]
+        while chain[-1] != "object" and len(chain) < 64:
+            chain.append(self.parents.get(chain[-1], "object"))
+        return chain
+
+    def common_supertype(self, members: list[str]) -> str:
+        if not members:
+            return "object"
+        common = self.ancestors(members[0])
+        for other in members[1:]:
+            others = set(self.ancestors(other))
+            common = [t for t in common if t in others]
+        return common[0] if common else "object"
+
+    def fix_types(self, section: SList) -> SList:
+        pairs = _parse_typed_list(section[1:], self.file)
+        names = {name for name, _ in pairs}
+        if "object" in names:
+            replacement = "thing"
+            while replacement in names:
+                replacement += "-type"
+            self.type_renames["object"] = replacement
+            self.note("type_named_object", renamed_to=replacement)
+        for name, parent_node in pairs:
+            name = self.type_renames.get(name, name)
+            parent = self.type_name(parent_node, as_parent=True)
+            if name in self.parents:
+                kept = self.parents[name] if parent == "object" else parent
+                if self.parents[name] != "object" and parent != "object":
+                    kept = self.parents[name]
+                self.note("type_with_two_parents", type=name, kept_parent=kept)
+                self.parents[name] = kept
+            else:
+                self.parents[name] = parent
+        fixed = SList([section[0], *_render_typed_list(self.parents.items(), keep_object=True)])
+        fixed.line, fixed.column = section.line, section.column
+        return fixed
+
+    def fix_typed_section(self, section: SList, head: int = 1) -> SList:
+        pairs = _parse_typed_list(section[head:], self.file)
+        fixed = SList([*section[:head],
+                       *_render_typed_list((n, self.type_name(t)) for n, t in pairs)])
+        fixed.line, fixed.column = section.line, section.column
+        return fixed
+
+    def fix_predicates(self, section: SList) -> SList:
+        fixed = SList([section[0]])
+        for pred in section[1:]:
+            if not isinstance(pred, list) or not pred:
+                raise PddlError("expected a predicate declaration like (name ?x - type)",
+                                file=self.file, **_where(pred))
+            fixed.append(self.fix_typed_section(pred))
+        return fixed
+
+    def strip_costs(self, formula: object) -> object:
+        if not isinstance(formula, list) or not formula:
+            return formula
+        if formula[0] in ("increase", "decrease"):
+            return None
+        kept = SList()
+        kept.line, kept.column = formula.line, formula.column
+        for item in formula:
+            stripped = self.strip_costs(item)
+            if stripped is not None:
+                kept.append(stripped)
+        return kept
+
+    def collect_constants(self, formula: object, variables: set[str]) -> None:
+        if not isinstance(formula, list) or not formula:
+            return
+        if formula[0] in ("and", "not", "or", "imply"):
+            for item in formula[1:]:
+                self.collect_constants(item, variables)
+            return
+        for arg in formula[1:]:
+            if isinstance(arg, list):
+                self.collect_constants(arg, variables)
+            elif not arg.startswith("?") and arg not in self.declared_constants \
+                    and arg not in self.undeclared_constants:
+                self.undeclared_constants.append(str(arg))
+
+    def fix_action(self, section: SList) -> SList:
+        fixed = SList([section[0]])
+        fixed.line, fixed.column = section.line, section.column
+        variables: set[str] = set()
+        i = 1
+        while i < len(section):
+            key = section[i]
+            fixed.append(key)
+            if key == ":parameters" and i + 1 < len(section):
+                params = section[i + 1]
+                if not isinstance(params, list):
+                    raise PddlError("expected a parameter list after :parameters",
+                                    file=self.file, **_where(params))
+                new_params = self.fix_typed_section(params, head=0)
+                variables = {str(p) for p in new_params if str(p).startswith("?")}
+                fixed.append(new_params)
+                i += 2
+                continue
+            if key in (":precondition", ":effect") and i + 1 < len(section):
+                body = section[i + 1]
+                if key == ":effect":
+                    stripped = self.strip_costs(body)
+                    if stripped != body:
+                        self.note("action_costs", action=str(section[1]))
+                    body = stripped if stripped is not None else SList(["and"])
+                self.collect_constants(body, variables)
+                fixed.append(body)
+                i += 2
+                continue
+            i += 1
+        return fixed
+
+    def normalise_domain(self, tree: SList) -> SList:
+        if len(tree) < 2 or tree[0] != "define" or not isinstance(tree[1], list) \
+                or len(tree[1]) != 2 or tree[1][0] != "domain":
+            raise PddlError("expected (define (domain NAME) ...)", file=self.file,
+                            **_where(tree))
+        sections = [s for s in tree[2:]]
+        for section in sections:
+            if not isinstance(section, list) or not section:
+                raise PddlError("expected a section such as (:predicates ...)", file=self.file,
+                                **_where(section))
+        keys = [str(s[0]) for s in sections]
+        out = SList([tree[0], tree[1]])
+        requirements = next((s for s in sections if s[0] == ":requirements"), None)
+        req_names = [str(r) for r in requirements[1:]] if requirements is not None else []
+        if ":types" in keys and ":typing" not in req_names:
+            self.note("typing_not_declared")
+            req_names.append(":typing")
+        if ":action-costs" in req_names:
+            req_names.remove(":action-costs")
+        for section in sections:
+            if section[0] == ":constants":
+                self.declared_constants |= {n for n, _ in _parse_typed_list(section[1:],
+                                                                             self.file)}
+        body: list[object] = []
+        for section in sections:
+            head = section[0]
+            if head == ":requirements" or head == ":functions":
+                continue
+            if head == ":types":
+                body.append(self.fix_types(section))
+            elif head == ":constants":
+                body.append(self.fix_typed_section(section))
+            elif head == ":predicates":
+                body.append(self.fix_predicates(section))
+            elif head == ":action":
+                body.append(self.fix_action(section))
+            else:
+                body.append(section)
+        if self.undeclared_constants:
+            self.note("undeclared_constants", constants=list(self.undeclared_constants))
+            existing = next((s for s in body if isinstance(s, list) and s[0] == ":constants"),
+                            None)
+            extra = _render_typed_list((c, "object") for c in self.undeclared_constants)
+            if existing is not None:
+                existing.extend(extra)
+            else:
+                insert_at = 1 if body and body[0][0] == ":types" else 0
+                body.insert(insert_at, SList([":constants", *extra]))
+        if _has_negative_precondition(body) and ":negative-preconditions" not in req_names:
+            self.note("negative_preconditions_not_declared")
+            req_names.append(":negative-preconditions")
+        if req_names:
+            out.append(SList([":requirements", *req_names]))
+        out.extend(body)
+        return out
+
+
+def _has_negative_precondition(sections: list[object]) -> bool:
+    def negated(node: object) -> bool:
+        if not isinstance(node, list) or not node:
+            return False
+        if node[0] == "not":
+            return True
+        return any(negated(item) for item in node[1:])
+
+    for section in sections:
+        if isinstance(section, list) and section and section[0] == ":action":
+            for i, item in enumerate(section):
+                if item == ":precondition" and i + 1 < len(section) and negated(section[i + 1]):
+                    return True
+    return False
+
+
+# --------------------------------------------------------------------------- pddl package bridge
+
+
+@functools.cache
+def _domain_parser():
+    from pddl.parser.domain import DomainParser
+
+    return DomainParser()
+
+
+@functools.cache
+def _problem_parser():
+    from pddl.parser.problem import ProblemParser
+
+    return ProblemParser()
+
+
+def _call_pddl(parser, text: str, file: str | None, exact_positions: bool):
+    try:
+        return parser(text)
+    except Exception as exc:  # lark and pddl raise many kinds; each becomes one line
+        line = getattr(exc, "line", None) if exact_positions else None
+        column = getattr(exc, "column", None) if exact_positions else None
+        expected = getattr(exc, "expected", None) or getattr(exc, "allowed", None)
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        if expected:
+            names = ", ".join(sorted(str(e) for e in expected)[:8])
+            message = f"unexpected input; expected one of: {names}"
+        else:
+            message = first
+        raise PddlError(message, file=file, line=line, column=column) from exc
+
+
+def _type_of(tags: Iterable[str], renames: dict[str, str]) -> str:
+    tags = sorted(tags)
+    if not tags:
+        return "object"
+    return renames.get(tags[0], tags[0])
+
+
+def _formula_literals(formula, where: str, file: str | None) -> list[Literal]:
+    from pddl.logic.base import And, Not
+    from pddl.logic.predicates import Predicate as PddlPredicate
+
+    if formula is None:
+        return []
+    if isinstance(formula, And):
+        result = []
+        for operand in formula.operands:
+            result.extend(_formula_literals(operand, where, file))
+        return result
+    if isinstance(formula, Not) and isinstance(formula.argument, PddlPredicate):
+        return [Literal(_atom(formula.argument), positive=False)]
+    if isinstance(formula, PddlPredicate):
+        return [Literal(_atom(formula), positive=True)]
+    raise PddlError(f"unsupported formula in {where}: {formula}; psalm handles conjunctions of "
+                    "literals", file=file)
+
+
+def _atom(predicate) -> Atom:
+    args = []
+    for term in predicate.terms:
+        text = str(term)
+        args.append(text.lower())
+    return Atom(str(predicate.name).lower(), tuple(args))
+
+
+# --------------------------------------------------------------------------- public reading
+
+
+def _read_text(path: str | Path) -> str:
+    try:
+        return Path(path).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise PddlError(f"cannot read file: {exc.strerror}", file=str(path)) from exc
+    except UnicodeDecodeError as exc:
+        raise PddlError("expected UTF-8 text", file=str(path)) from exc
+
+
+def parse_domain(text: str, file: str | None = None, description: str = "",
+                 action_descriptions: dict[str, str] | None = None) -> Domain:
+    """Parse domain text into a :class:`Domain`, normalising known quirks with warnings."""
+    tree = read_sexpr(text, file)
+    normaliser = _Normaliser(file)
+    fixed = normaliser.normalise_domain(tree)
+    exact = not normaliser.quirks
+    source = text if exact else render_sexpr(fixed)
+    parsed = _call_pddl(_domain_parser(), source, file, exact)
+    renames = normaliser.type_renames
+    types = {renames.get(str(k), str(k)): renames.get(str(v), str(v)) if v else "object"
+             for k, v in parsed.types.items()}
+    constants = tuple(sorted((TypedName(str(c.name).lower(), _type_of(c.type_tags, renames))
+                              for c in parsed.constants), key=lambda t: t.name))
+    predicates = tuple(
+        Predicate(str(p.name).lower(),
+                  tuple(TypedName(str(t).lower(), _type_of(t.type_tags, renames))
+                        for t in p.terms))
+        for p in sorted(parsed.predicates,
+                        key=lambda p: _declaration_index(tree, p.name, ":predicates")))
+    descriptions = action_descriptions or {}
+    actions = []
+    for action in sorted(parsed.actions,
+                         key=lambda a: _declaration_index(tree, a.name, ":action")):
+        name = str(action.name).lower()
+        params = tuple(TypedName(str(v).lower(), _type_of(v.type_tags, renames))
+                       for v in action.parameters)
+        pre = _formula_literals(action.precondition, f"the precondition of {name}", file)
+        eff = _formula_literals(action.effect, f"the effect of {name}", file)
+        actions.append(ActionSchema(name, params, descriptions.get(name, ""),
+                                    ActionSemantics(pre, eff)))
+    return Domain(name=str(parsed.name).lower(), types=types, constants=constants,
+                  predicates=predicates, actions=tuple(actions), description=description,
+                  renamed_types=renames,
+                  inferred_constants=tuple(normaliser.undeclared_constants))
+
+
+def _declaration_index(tree: SList, name: str, kind: str) -> int:
+    """Position of a predicate or action in the file, to keep the author's order."""
+    name = str(name).lower()
+    for index, section in enumerate(tree):
+        if isinstance(section, list) and section and section[0] == kind:
+            if kind == ":action" and len(section) > 1 and section[1] == name:
+                return index * 1000
+            if kind == ":predicates":
+                for j, pred in enumerate(section[1:]):
+                    if isinstance(pred, list) and pred and pred[0] == name:
+                        return index * 1000 + j
+    return 10**9
+
+
+def parse_task(text: str, domain: Domain, file: str | None = None) -> Task:
+    """Parse problem text against ``domain`` (whose type renames and constants it follows)."""
+    tree = read_sexpr(text, file)
+    if len(tree) < 2 or tree[0] != "define" or not isinstance(tree[1], list) \
+            or len(tree[1]) != 2 or tree[1][0] != "problem":
+        raise PddlError("expected (define (problem NAME) ...)", file=file, **_where(tree))
+    quirks: list[str] = []
+    fixed = SList(tree[:2])
+    constants = {c.name for c in domain.constants}
+    for section in tree[2:]:
+        if not isinstance(section, list) or not section:
+            raise PddlError("expected a section such as (:init ...)", file=file,
+                            **_where(section))
+        head = section[0]
+        if head == ":metric":
+            quirks.append("action_costs")
+            continue
+        if head == ":init":
+            kept = SList([head])
+            for fact in section[1:]:
+                if isinstance(fact, list) and fact and fact[0] == "=":
+                    quirks.append("action_costs")
+                    continue
+                kept.append(fact)
+            fixed.append(kept)
+            continue
+        if head == ":objects":
+            pairs = _parse_typed_list(section[1:], file)
+            shared = [n for n, _ in pairs if n in constants]
+            if shared:
+                quirks.append("objects_declared_as_domain_constants")
+            renamed = any(str(t) in domain.renamed_types for _, t in pairs)
+            if renamed:
+                quirks.append("type_named_object")
+            pairs = [(n, domain.renamed_types.get(str(t), str(t))) for n, t in pairs
+                     if n not in constants]
+            fixed.append(SList([head, *_render_typed_list(pairs)]))
+            continue
+        fixed.append(section)
+    for quirk in sorted(set(quirks)):
+        log.warning("pddl_quirk_normalised", file=file, quirk=quirk)
+    exact = not quirks
+    source = text if exact else render_sexpr(fixed)
+    parsed = _call_pddl(_problem_parser(), source, file, exact)
+    objects = tuple(TypedName(str(o.name).lower(), _type_of(o.type_tags, domain.renamed_types))
+                    for o in sorted(parsed.objects, key=lambda o: str(o.name)))
+    init = []
+    for fact in parsed.init:
+        literals = _formula_literals(fact, "the initial state", file)
+        init.extend(lit.atom for lit in literals if lit.positive)
+    goal = _formula_literals(parsed.goal, "the goal", file)
+    task = Task(name=str(parsed.name).lower(), domain_name=str(parsed.domain_name).lower(),
+                objects=objects, init=frozenset(init), goal=tuple(goal))
+    _check_task(task, domain, file)
+    return task
+
+
+def _check_task(task: Task, domain: Domain, file: str | None) -> None:
+    known = {o.name for o in task.objects} | {c.name for c in domain.constants}
+    arity = {p.name: p.arity for p in domain.predicates}
+    for where, atoms in (("initial state", task.init), ("goal", [g.atom for g in task.goal])):
+        for atom in atoms:
+            if atom.predicate not in arity:
+                raise PddlError(f"unknown predicate {atom.predicate!r} in the {where}; expected "
+                                f"one of: {', '.join(sorted(arity))}", file=file)
+            if len(atom.args) != arity[atom.predicate]:
+                raise PddlError(f"{atom} in the {where} has {len(atom.args)} arguments; "
+                                f"expected {arity[atom.predicate]}", file=file)
+            for arg in atom.args:
+                if arg not in known:
+                    raise PddlError(f"unknown object {arg!r} in {atom} of the {where}",
+                                    file=file)
+
+
+def adopt_constant_types(domain: Domain, task_text: str, file: str | None = None) -> Domain:
+    """Give constants inferred from actions the type a task declares for the same name."""
+    if not domain.inferred_constants:
+        return domain
+    tree = read_sexpr(task_text, file)
+    declared: dict[str, str] = {}
+    for section in tree[2:]:
+        if isinstance(section, list) and section and section[0] == ":objects":
+            for name, type_node in _parse_typed_list(section[1:], file):
+                declared[name] = domain.renamed_types.get(str(type_node), str(type_node))
+    constants = tuple(
+        TypedName(c.name, declared[c.name])
+        if c.name in domain.inferred_constants and c.name in declared and c.type == "object"
+        else c
+        for c in domain.constants)
+    return attrs.evolve(domain, constants=constants)
+
+
+def load_domain(path: str | Path, description: str | None = None) -> Domain:
+    """Read a domain file, and the plain-language descriptions in ``domain.nl`` beside it."""
+    path = Path(path)
+    text = _read_text(path)
+    if description is None:
+        nl = path.with_suffix(".nl")
+        description = nl.read_text(encoding="utf-8") if nl.exists() else ""
+    domain = parse_domain(text, file=str(path), description=description.strip())
+    return attrs.evolve(domain, actions=tuple(
+        attrs.evolve(a, description=describe_action(a.name, description)) for a in domain.actions))
+
+
+def describe_action(action: str, description: str) -> str:
+    """The sentence of a domain description that speaks about ``action``, if one does."""
+    for raw in description.splitlines():
+        line = raw.strip().strip('"')
+        lowered = line.lower()
+        for prefix in (f"{action}:", f"{action} :", f'{action}" action:', f"the {action} action:",
+                       f"{action} action:"):
+            if lowered.startswith(prefix):
+                return line[len(prefix):].strip() if ":" in prefix else line
+    return ""
+
+
+def load_task(path: str | Path, domain: Domain) -> Task:
+    path = Path(path)
+    return parse_task(_read_text(path), domain, file=str(path))
+
+
+# --------------------------------------------------------------------------- writing
+
+
+def _typed(names: Iterable[TypedName]) -> str:
+    return " ".join(f"{t.name} - {t.type}" for t in names)
+
+
+def _conjunction(literals: Iterable[Literal], indent: str) -> str:
+    items = sorted(literals, key=lambda lit: (not lit.positive, lit.atom))
+    if not items:
+        return "(and)"
+    return "(and\n" + "".join(f"{indent}  {lit}\n" for lit in items) + f"{indent})"
+
+
+def render_domain(domain: Domain) -> str:
+    """Typed STRIPS PDDL with negative preconditions, as Fast Downward and VAL accept it."""
+    lines = [f"(define (domain {domain.name})",
+             "  (:requirements :strips :typing :negative-preconditions)"]
+    if domain.types:
+        by_parent: dict[str, list[str]] = {}
+        for name, parent in domain.types.items():
+            by_parent.setdefault(parent, []).append(name)
+        rendered = " ".join(f"{' '.join(sorted(children))} - {parent}"
+                            for parent, children in sorted(by_parent.items()))
+        lines.append(f"  (:types {rendered})")
+    if domain.constants:
+        lines.append(f"  (:constants {_typed(domain.constants)})")
+    lines.append("  (:predicates")
+    for pred in domain.predicates:
+        params = _typed(pred.parameters)
+        lines.append(f"    ({pred.name}{' ' + params if params else ''})")
+    lines.append("  )")
+    for action in domain.actions:
+        lines.append(f"  (:action {action.name}")
+        lines.append(f"    :parameters ({_typed(action.parameters)})")
+        lines.append(f"    :precondition {_conjunction(action.semantics.preconditions, '    ')}")
+        lines.append(f"    :effect {_conjunction(action.semantics.effects, '    ')}")
+        lines.append("  )")
+    lines.append(")")
+    return "\n".join(lines) + "\n"
+
+
+def render_task(task: Task, domain: Domain) -> str:
+    constants = {c.name for c in domain.constants}
+    objects = [o for o in task.objects if o.name not in constants]
+    init = "\n".join(f"    {atom}" for atom in sorted(task.init))
+    goal = _conjunction(task.goal, "  ")
+    return (f"(define (problem {task.name})\n  (:domain {domain.name})\n"
+            f"  (:objects {_typed(objects)})\n  (:init\n{init}\n  )\n  (:goal {goal})\n)\n")
+
+
+def render_plan(plan: Iterable[object]) -> str:
+    return "".join(f"{step}\n" for step in plan)

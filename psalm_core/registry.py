@@ -1,0 +1,120 @@
+"""The plugin manager and the registry of named components it fills."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterable
+from importlib import metadata
+from typing import Any
+
+import attrs
+import pluggy
+
+from psalm_core import hookspecs
+from psalm_core.errors import ConfigError, UnknownComponentError
+
+ENTRY_POINT_GROUP = "psalm"
+
+# Component kind -> the registration hook that fills it.
+REGISTRATION_HOOKS: dict[str, str] = {
+    "environment": "psalm_register_environments",
+    "planner": "psalm_register_planners",
+    "trajectory_sampler": "psalm_register_trajectory_samplers",
+    "semantics_generator": "psalm_register_semantics_generators",
+    "memory_policy": "psalm_register_memory_policies",
+    "observer": "psalm_register_observers",
+    "domain": "psalm_register_domains",
+}
+
+
+def get_plugin_manager(load_entry_points: bool = True,
+                       plugins: Iterable[object] = ()) -> pluggy.PluginManager:
+    """A fresh manager with the hook specs, the installed plugins and ``plugins`` registered.
+
+    ``PSALM_DISABLE_PLUGINS=a,b`` blocks entry points by name before they load.
+    """
+    pm = pluggy.PluginManager("psalm")
+    pm.add_hookspecs(hookspecs)
+    disabled = [n.strip() for n in os.environ.get("PSALM_DISABLE_PLUGINS", "").split(",")
+                if n.strip()]
+    for name in disabled:
+        pm.set_blocked(name)
+    if load_entry_points:
+        pm.load_setuptools_entrypoints(ENTRY_POINT_GROUP)
+    for plugin in plugins:
+        pm.register(plugin)
+    pm.check_pending()
+    return pm
+
+
+@attrs.define
+class Registry:
+    """Named factories per component kind, filled by the registration hooks."""
+
+    factories: dict[str, dict[str, Callable[..., Any]]] = attrs.field(factory=dict)
+    owners: dict[tuple[str, str], str] = attrs.field(factory=dict)
+
+    @classmethod
+    def from_plugin_manager(cls, pm: pluggy.PluginManager) -> Registry:
+        registry = cls()
+        for kind, hook_name in REGISTRATION_HOOKS.items():
+            hook = getattr(pm.hook, hook_name)
+            for impl in hook.get_hookimpls():
+                owner = pm.get_name(impl.plugin) or repr(impl.plugin)
+                impl.function(register=registry.registrar(kind, owner))
+        return registry
+
+    def registrar(self, kind: str, owner: str) -> Callable[[str, Callable[..., Any]], None]:
+        def register(name: str, factory: Callable[..., Any]) -> None:
+            self.add(kind, name, factory, owner)
+
+        return register
+
+    def add(self, kind: str, name: str, factory: Callable[..., Any], owner: str = "") -> None:
+        table = self.factories.setdefault(kind, {})
+        if name in table:
+            raise ConfigError(f"{kind} {name!r} is registered twice: by "
+                              f"{self.owners.get((kind, name), '?')} and by {owner or '?'}")
+        table[name] = factory
+        self.owners[(kind, name)] = owner
+
+    def names(self, kind: str) -> list[str]:
+        return sorted(self.factories.get(kind, {}))
+
+    def factory(self, kind: str, name: str) -> Callable[..., Any]:
+        try:
+            return self.factories.get(kind, {})[name]
+        except KeyError:
+            raise UnknownComponentError(kind.replace("_", " "), name, self.names(kind)) from None
+
+
+def plugin_versions(pm: pluggy.PluginManager) -> list[dict[str, Any]]:
+    """Loaded plugins with their distribution, version and the hooks they implement."""
+    dists = {id(plugin): dist for plugin, dist in pm.list_plugin_distinfo()}
+    rows = []
+    for name, plugin in sorted(pm.list_name_plugin(), key=lambda item: item[0]):
+        dist = dists.get(id(plugin))
+        hooks = sorted(h.name for h in pm.get_hookcallers(plugin) or ())
+        rows.append({
+            "name": name,
+            "distribution": dist.metadata["Name"] if dist else "",
+            "version": dist.version if dist else "",
+            "hooks": hooks,
+        })
+    return rows
+
+
+def installed_entry_points() -> list[metadata.EntryPoint]:
+    return sorted(metadata.entry_points(group=ENTRY_POINT_GROUP), key=lambda ep: ep.name)
+
+
+_cached: tuple[pluggy.PluginManager, Registry] | None = None
+
+
+def default_registry() -> tuple[pluggy.PluginManager, Registry]:
+    """The manager and registry of the installed plugins, built once per process."""
+    global _cached
+    if _cached is None:
+        pm = get_plugin_manager()
+        _cached = (pm, Registry.from_plugin_manager(pm))
+    return _cached

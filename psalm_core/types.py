@@ -1,0 +1,314 @@
+"""Value types shared by every part of psalm.
+
+All of them are frozen attrs classes: they flow one way through the loop and are never mutated.
+Variables are written with a leading ``?``; anything else in an argument position is an object
+or a constant.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+
+import attrs
+from attrs import field, frozen
+
+
+def _tuple(items: Iterable) -> tuple:
+    return tuple(items)
+
+
+def _frozenset(items: Iterable) -> frozenset:
+    return frozenset(items)
+
+
+@frozen(order=True)
+class Atom:
+    """A predicate applied to arguments: ``(on ?x ?y)`` or ``(on b1 b2)``."""
+
+    predicate: str
+    args: tuple[str, ...] = field(default=(), converter=_tuple)
+
+    def __str__(self) -> str:
+        return "(" + " ".join((self.predicate, *self.args)) + ")"
+
+    @property
+    def is_ground(self) -> bool:
+        return not any(arg.startswith("?") for arg in self.args)
+
+    def substitute(self, binding: Mapping[str, str]) -> Atom:
+        return Atom(self.predicate, tuple(binding.get(arg, arg) for arg in self.args))
+
+
+@frozen(order=True)
+class Literal:
+    """An atom or its negation. In effects a negative literal is a delete."""
+
+    atom: Atom
+    positive: bool = True
+
+    @classmethod
+    def of(cls, predicate: str, *args: str, positive: bool = True) -> Literal:
+        return cls(Atom(predicate, args), positive)
+
+    def __str__(self) -> str:
+        return str(self.atom) if self.positive else f"(not {self.atom})"
+
+    def negate(self) -> Literal:
+        return Literal(self.atom, not self.positive)
+
+    def substitute(self, binding: Mapping[str, str]) -> Literal:
+        return Literal(self.atom.substitute(binding), self.positive)
+
+    def holds_in(self, state: frozenset[Atom] | set[Atom]) -> bool:
+        return (self.atom in state) == self.positive
+
+
+@frozen
+class TypedName:
+    """A parameter, object or constant with its type (``object`` when untyped)."""
+
+    name: str
+    type: str = "object"
+
+    def __str__(self) -> str:
+        return f"{self.name} - {self.type}"
+
+
+@frozen
+class Predicate:
+    name: str
+    parameters: tuple[TypedName, ...] = field(default=(), converter=_tuple)
+
+    @property
+    def arity(self) -> int:
+        return len(self.parameters)
+
+
+@frozen
+class ActionSemantics:
+    """Preconditions and effects of one action, as literals over its parameters."""
+
+    preconditions: frozenset[Literal] = field(default=frozenset(), converter=_frozenset)
+    effects: frozenset[Literal] = field(default=frozenset(), converter=_frozenset)
+
+    @property
+    def add_effects(self) -> frozenset[Atom]:
+        return frozenset(lit.atom for lit in self.effects if lit.positive)
+
+    @property
+    def delete_effects(self) -> frozenset[Atom]:
+        return frozenset(lit.atom for lit in self.effects if not lit.positive)
+
+    def __len__(self) -> int:
+        return len(self.preconditions) + len(self.effects)
+
+
+@frozen
+class ActionSchema:
+    """An action: name, typed parameters, plain-language description and semantics."""
+
+    name: str
+    parameters: tuple[TypedName, ...] = field(default=(), converter=_tuple)
+    description: str = ""
+    semantics: ActionSemantics = ActionSemantics()
+
+    @property
+    def variables(self) -> tuple[str, ...]:
+        return tuple(p.name for p in self.parameters)
+
+    def signature(self) -> str:
+        params = " ".join(str(p) for p in self.parameters)
+        return f"({self.name} {params})" if params else f"({self.name})"
+
+
+@frozen
+class Semantics:
+    """The semantics of every action of a domain, by action name."""
+
+    by_action: Mapping[str, ActionSemantics] = field(
+        factory=dict, converter=lambda m: dict(sorted(dict(m).items())))
+
+    def __getitem__(self, action: str) -> ActionSemantics:
+        return self.by_action.get(action, ActionSemantics())
+
+    def __iter__(self):
+        return iter(self.by_action)
+
+    def literal_count(self) -> int:
+        return sum(len(sem) for sem in self.by_action.values())
+
+
+@frozen
+class Domain:
+    """A typed STRIPS domain (negative preconditions allowed).
+
+    ``types`` maps each declared type to its parent; ``object`` is the implicit root.
+    A *skeleton* is a domain whose actions carry no semantics.
+    """
+
+    name: str
+    types: Mapping[str, str] = field(factory=dict, converter=dict)
+    constants: tuple[TypedName, ...] = field(default=(), converter=_tuple)
+    predicates: tuple[Predicate, ...] = field(default=(), converter=_tuple)
+    actions: tuple[ActionSchema, ...] = field(default=(), converter=_tuple)
+    description: str = ""
+    # How the source file was normalised (see pddl_io); tasks of the domain follow the same.
+    renamed_types: Mapping[str, str] = field(factory=dict, converter=dict, eq=False)
+    inferred_constants: tuple[str, ...] = field(default=(), converter=_tuple, eq=False)
+
+    def action(self, name: str) -> ActionSchema:
+        for schema in self.actions:
+            if schema.name == name:
+                return schema
+        raise KeyError(name)
+
+    def predicate(self, name: str) -> Predicate:
+        for pred in self.predicates:
+            if pred.name == name:
+                return pred
+        raise KeyError(name)
+
+    @property
+    def semantics(self) -> Semantics:
+        return Semantics({a.name: a.semantics for a in self.actions})
+
+    def skeleton(self) -> Domain:
+        """The same domain with every precondition and effect removed."""
+        return self.with_semantics(Semantics())
+
+    def with_semantics(self, semantics: Semantics) -> Domain:
+        actions = tuple(attrs.evolve(a, semantics=semantics[a.name]) for a in self.actions)
+        return attrs.evolve(self, actions=actions)
+
+    def ancestors(self, type_name: str) -> tuple[str, ...]:
+        """The type itself and all its supertypes, up to ``object``."""
+        chain = [type_name]
+        seen = {type_name}
+        while chain[-1] != "object":
+            parent = self.types.get(chain[-1], "object")
+            if parent in seen:
+                break
+            chain.append(parent)
+            seen.add(parent)
+        return tuple(chain)
+
+    def is_subtype(self, sub: str, sup: str) -> bool:
+        return sup in self.ancestors(sub)
+
+
+@frozen
+class Task:
+    """One planning task: objects, initial state and a conjunctive goal."""
+
+    name: str
+    domain_name: str
+    objects: tuple[TypedName, ...] = field(default=(), converter=_tuple)
+    init: frozenset[Atom] = field(default=frozenset(), converter=_frozenset)
+    goal: tuple[Literal, ...] = field(default=(), converter=_tuple)
+
+    def goal_reached(self, state: frozenset[Atom] | set[Atom]) -> bool:
+        return all(lit.holds_in(state) for lit in self.goal)
+
+    def unsatisfied_goals(self, state: frozenset[Atom] | set[Atom]) -> tuple[Literal, ...]:
+        return tuple(lit for lit in self.goal if not lit.holds_in(state))
+
+
+@frozen(order=True)
+class GroundAction:
+    """An action applied to objects: ``(stack b1 b2)``."""
+
+    name: str
+    args: tuple[str, ...] = field(default=(), converter=_tuple)
+
+    def __str__(self) -> str:
+        return "(" + " ".join((self.name, *self.args)) + ")"
+
+    @classmethod
+    def parse(cls, text: str) -> GroundAction:
+        inner = text.strip()
+        if inner.startswith("(") and inner.endswith(")"):
+            inner = inner[1:-1]
+        parts = inner.split()
+        if not parts:
+            raise ValueError(f"empty action {text!r}")
+        return cls(parts[0].lower(), tuple(p.lower() for p in parts[1:]))
+
+
+@frozen
+class Transition:
+    """What one successful action did: the facts it added and deleted, as reported."""
+
+    action: GroundAction
+    added: frozenset[Atom] = field(default=frozenset(), converter=_frozenset)
+    deleted: frozenset[Atom] = field(default=frozenset(), converter=_frozenset)
+
+
+@frozen
+class ActionFailure:
+    """The first action whose preconditions did not hold, with every unsatisfied literal."""
+
+    step: int
+    action: GroundAction
+    unsatisfied: tuple[Literal, ...] = field(default=(), converter=_tuple)
+
+
+@frozen
+class Feedback:
+    """What the environment reports after executing a plan open loop from the initial state."""
+
+    plan: tuple[GroundAction, ...] = field(converter=_tuple)
+    transitions: tuple[Transition, ...] = field(default=(), converter=_tuple)
+    failure: ActionFailure | None = None
+    goal_reached: bool = False
+    unsatisfied_goals: tuple[Literal, ...] = field(default=(), converter=_tuple)
+
+    @property
+    def executed_steps(self) -> int:
+        """Actions executed, the failing one included (the NES contribution)."""
+        return len(self.transitions) + (1 if self.failure is not None else 0)
+
+    def states(self, init: frozenset[Atom]) -> list[frozenset[Atom]]:
+        """The states before each transition and after the last one, replayed from ``init``."""
+        states = [frozenset(init)]
+        for transition in self.transitions:
+            current = (states[-1] - transition.deleted) | transition.added
+            states.append(frozenset(current))
+        return states
+
+
+@frozen
+class Trajectory:
+    """A sequence of ground actions proposed for execution, and who proposed it."""
+
+    actions: tuple[GroundAction, ...] = field(default=(), converter=_tuple)
+    source: str = ""
+
+    def __len__(self) -> int:
+        return len(self.actions)
+
+
+@frozen
+class PlanResult:
+    """A planner's answer: a plan, or the candidate partial trajectories it found."""
+
+    status: str  # "solved", "unsolvable", "timeout", "error"
+    plan: tuple[GroundAction, ...] | None = None
+    candidates: tuple[Trajectory, ...] = field(default=(), converter=_tuple)
+    seconds: float = 0.0
+    message: str = ""
+
+    @property
+    def solved(self) -> bool:
+        return self.plan is not None
+
+
+@frozen
+class SemanticsPrediction:
+    """Literals a generator predicts for one action from one piece of feedback."""
+
+    action: str
+    preconditions: frozenset[Literal] = field(default=frozenset(), converter=_frozenset)
+    effects: frozenset[Literal] = field(default=frozenset(), converter=_frozenset)
+    source: str = "rules"
+    non_preconditions: frozenset[Literal] = field(default=frozenset(), converter=_frozenset)
+    non_effects: frozenset[Literal] = field(default=frozenset(), converter=_frozenset)
