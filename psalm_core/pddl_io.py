@@ -19,6 +19,7 @@ Quirks normalised (all seen in the LLM+P benchmark set):
 from __future__ import annotations
 
 import functools
+import re
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
@@ -113,8 +114,8 @@ def read_sexpr(text: str, file: str | None = None) -> SList:
             stack[-1].append(Symbol(word.lower(), line, start_col))
     if stack:
         opened = stack[-1]
-        raise PddlError(f"expected ')' to close the '(' opened at line {opened.line}, column "
-                        f"{opened.column}", file=file, line=line, column=column)
+        raise PddlError("this '(' is never closed; expected ')' before the end of the file",
+                        file=file, line=opened.line, column=opened.column)
     if top is None:
         raise PddlError("expected a PDDL definition, found an empty file", file=file, line=1,
                         column=1)
@@ -466,10 +467,40 @@ def _read_text(path: str | Path) -> str:
         raise PddlError("expected UTF-8 text", file=str(path)) from exc
 
 
+_ROOT_TYPE = re.compile(r"-(\s+)object(?=[\s()])", re.IGNORECASE)
+
+
+def _types_section_span(text: str) -> tuple[int, int]:
+    start = text.lower().find("(:types")
+    if start < 0:
+        return (0, 0)
+    depth = 0
+    for offset in range(start, len(text)):
+        if text[offset] == "(":
+            depth += 1
+        elif text[offset] == ")":
+            depth -= 1
+            if depth == 0:
+                return (start, offset)
+    return (start, len(text))
+
+
+def _blank_root_type(text: str) -> str:
+    """Blank out ``- object`` outside ``:types`` (the implicit root type, which the ``pddl``
+    package refuses to see written out), keeping every other character where it was so that
+    error positions stay right."""
+    low, high = _types_section_span(text)
+    return _ROOT_TYPE.sub(
+        lambda m: m.group(0) if low <= m.start() < high else " " * len(m.group(0)), text)
+
+
 def parse_domain(text: str, file: str | None = None, description: str = "",
                  action_descriptions: dict[str, str] | None = None) -> Domain:
     """Parse domain text into a :class:`Domain`, normalising known quirks with warnings."""
     tree = read_sexpr(text, file)
+    if not _declares_object_type(tree):
+        text = _blank_root_type(text)
+        tree = read_sexpr(text, file)
     normaliser = _Normaliser(file)
     fixed = normaliser.normalise_domain(tree)
     exact = not normaliser.quirks
@@ -503,6 +534,13 @@ def parse_domain(text: str, file: str | None = None, description: str = "",
                   inferred_constants=tuple(normaliser.undeclared_constants))
 
 
+def _declares_object_type(tree: SList) -> bool:
+    for section in tree[2:]:
+        if isinstance(section, list) and section and section[0] == ":types":
+            return any(name == "object" for name, _ in _parse_typed_list(section[1:], None))
+    return False
+
+
 def _declaration_index(tree: SList, name: str, kind: str) -> int:
     """Position of a predicate or action in the file, to keep the author's order."""
     name = str(name).lower()
@@ -519,6 +557,8 @@ def _declaration_index(tree: SList, name: str, kind: str) -> int:
 
 def parse_task(text: str, domain: Domain, file: str | None = None) -> Task:
     """Parse problem text against ``domain`` (whose type renames and constants it follows)."""
+    if "object" not in domain.renamed_types:
+        text = _blank_root_type(text)
     tree = read_sexpr(text, file)
     if len(tree) < 2 or tree[0] != "define" or not isinstance(tree[1], list) \
             or len(tree[1]) != 2 or tree[1][0] != "problem":

@@ -261,6 +261,9 @@ class Feedback:
     failure: ActionFailure | None = None
     goal_reached: bool = False
     unsatisfied_goals: tuple[Literal, ...] = field(default=(), converter=_tuple)
+    # True when transitions list every effect applied, no-op ones too (as VAL does), not only
+    # the facts that changed; learners may then rule out effects that were not reported.
+    effects_complete: bool = False
 
     @property
     def executed_steps(self) -> int:
@@ -282,6 +285,8 @@ class Trajectory:
 
     actions: tuple[GroundAction, ...] = field(default=(), converter=_tuple)
     source: str = ""
+    # Leading steps taken from a planner candidate rather than chosen by the sampler.
+    prefix_length: int = 0
 
     def __len__(self) -> int:
         return len(self.actions)

@@ -1,1 +1,54 @@
-"""placeholder"""
+"""The ``progress`` observer: one status line per iteration on stderr."""
+
+from __future__ import annotations
+
+import sys
+from typing import Any, TextIO
+
+import attrs
+
+from psalm_core.components import BuildContext
+from psalm_core.hookspecs import hookimpl
+
+
+@attrs.define
+class ProgressPrinter:
+    """Prints iteration, resets, executed steps and literals learned; rewrites one line on a
+    terminal, one line per iteration elsewhere."""
+
+    stream: TextIO = attrs.field(factory=lambda: sys.stderr)
+    every: int = 1
+    _last_width: int = 0
+
+    def psalm_on_run_start(self, run: Any) -> None:
+        resumed = f", resuming after iteration {run.resumed_from}" if run.resumed_from else ""
+        self.stream.write(f"learning {run.domain} from {run.task} (seed {run.seed}, "
+                          f"{run.config['name']}){resumed}\n")
+
+    def psalm_on_iteration(self, record: Any) -> None:
+        if record.iteration % self.every and not record.success:
+            return
+        status = record.planner.get("status", "-")
+        line = (f"iteration {record.iteration:4d}  resets {record.resets:4d}  "
+                f"steps {record.executed_steps:5d}  literals {record.learned_literals:4d}  "
+                f"planner {status}")
+        if self.stream.isatty():
+            self.stream.write("\r" + line.ljust(self._last_width))
+            self._last_width = len(line)
+        else:
+            self.stream.write(line + "\n")
+        self.stream.flush()
+
+    def psalm_on_run_end(self, summary: Any) -> None:
+        if self.stream.isatty():
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+def build_progress(context: BuildContext, **params: Any) -> ProgressPrinter:
+    return ProgressPrinter(**params)
+
+
+@hookimpl
+def psalm_register_observers(register) -> None:
+    register("progress", build_progress)

@@ -1,0 +1,222 @@
+"""The ``psalm`` command: learn, evaluate, and list plugins and components."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import structlog
+
+from psalm_core.errors import PsalmError
+
+log = structlog.get_logger(__name__)
+
+
+class _StderrLogger:
+    """Writes to whatever ``sys.stderr`` is at the time of the call (tests swap it)."""
+
+    def msg(self, message: str) -> None:
+        print(message, file=sys.stderr, flush=True)
+
+    log = debug = info = warning = warn = error = critical = exception = msg
+
+
+def _configure_logging(verbose: bool, debug: bool) -> None:
+    level = logging.DEBUG if debug else logging.INFO if verbose else logging.WARNING
+    structlog.configure(
+        processors=[structlog.processors.add_log_level,
+                    structlog.processors.TimeStamper(fmt="%H:%M:%S"),
+                    structlog.dev.ConsoleRenderer(colors=False)],
+        wrapper_class=structlog.make_filtering_bound_logger(level),
+        logger_factory=lambda *args: _StderrLogger(),
+        cache_logger_on_first_use=False)
+
+
+def _default_out(domain: str, task: str, seed: int) -> Path:
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    return Path("runs") / f"{domain}-{task}-s{seed}-{stamp}"
+
+
+def _summary_lines(summary: Any, out: Path | None) -> list[str]:
+    outcome = "reached the goal" if summary.success else f"stopped ({summary.stop_reason})"
+    lines = [f"{summary.domain} {summary.task}: {outcome} after {summary.iterations} "
+             f"iterations, {summary.resets} resets, {summary.executed_steps} executed steps, "
+             f"{summary.wall_seconds:.1f} s"]
+    if summary.recall is not None:
+        lines.append(f"literals: recall {summary.recall:.3f}  precision {summary.precision:.3f}  "
+                     f"f1 {summary.f1:.3f}  ({summary.learned_literals} learned, "
+                     f"{summary.true_literals} true)")
+    if out is not None:
+        lines.append(f"learned domain: {out / 'learned-domain.pddl'}")
+    return lines
+
+
+def cmd_learn(args: argparse.Namespace) -> int:
+    from psalm_core.config import ComponentSpec, named_config
+    from psalm_core.loop import Learner
+    from psalm_core.problems import open_domain
+
+    if args.resume:
+        learner = Learner.resume(args.resume, max_iterations=args.max_iterations)
+        out = Path(args.resume)
+        if not args.quiet and not learner.observers:
+            learner.observers = _progress_observers(learner)
+    else:
+        if not args.domain:
+            raise PsalmError("psalm learn needs a DOMAIN (or --resume DIR)")
+        folder = open_domain(args.domain)
+        task_ref = args.task if args.task is not None else folder.training_task
+        task = folder.task(task_ref)
+        config = named_config(args.config)
+        changes: dict[str, Any] = {"seed": args.seed}
+        if args.max_iterations is not None:
+            changes["max_iterations"] = args.max_iterations
+        if args.env:
+            changes["environment"] = ComponentSpec(args.env)
+        if args.planner_time_limit is not None:
+            changes["planner_time_limit"] = args.planner_time_limit
+        if not args.quiet:
+            changes["observers"] = (ComponentSpec("progress"),)
+        config = config.evolve(**changes)
+        out = Path(args.out) if args.out else _default_out(folder.name, task.name, args.seed)
+        learner = Learner.create(config, folder.domain.skeleton(), task,
+                                 true_domain=folder.domain, run_dir=out,
+                                 domain_label=folder.name)
+    try:
+        summary = learner.run()
+    except KeyboardInterrupt:
+        print(f"\ninterrupted after iteration {learner.state.iteration}; continue with: "
+              f"psalm learn --resume {out}", file=sys.stderr)
+        return 130
+    for line in _summary_lines(summary, out):
+        print(line)
+    return 0
+
+
+def _progress_observers(learner: Any) -> list[Any]:
+    from psalm_core.components import BuildContext
+    from psalm_core.registry import default_registry
+
+    _, registry = default_registry()
+    s = learner.state
+    context = BuildContext(skeleton=s.skeleton, task=s.task)
+    return [registry.factory("observer", "progress")(context)]
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from psalm_core.config import ComponentSpec
+    from psalm_core.evaluation import evaluate
+    from psalm_core.pddl_io import load_domain
+    from psalm_core.problems import open_domain
+
+    folder = open_domain(args.domain)
+    learned = load_domain(args.learned, description="")
+    planner = ComponentSpec("fast_downward", {"alias": args.alias}) if args.alias \
+        else ComponentSpec("fast_downward")
+    report = evaluate(folder, learned, time_limit=args.time_limit, planner=planner,
+                      jobs=args.jobs, learned_file=str(args.learned))
+    width = max((len(row["task"]) for row in report.rows), default=4)
+    print(f"{'task':<{width}}  learned          true")
+    for row in report.rows:
+        learned_cell = f"{row['learned']['status']:<8} {row['learned']['plan_length'] or '-':>5}"
+        true_cell = f"{row['true']['status']:<8} {row['true']['plan_length'] or '-':>5}"
+        print(f"{row['task']:<{width}}  {learned_cell}   {true_cell}")
+    print(f"solved with the learned domain: {report.tasks_solved_learned}/{report.tasks_total}; "
+          f"with the true domain: {report.tasks_solved_true}/{report.tasks_total} "
+          f"(same planner, {args.time_limit:g} s limit)")
+    out = Path(args.out) if args.out else Path(args.learned).resolve().parent
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "evaluation.json").write_text(json.dumps(report.to_json(), indent=2))
+    print(f"written: {out / 'evaluation.json'}")
+    return 0
+
+
+def cmd_plugins(args: argparse.Namespace) -> int:
+    from psalm_core.registry import default_registry, plugin_versions
+
+    pm, _ = default_registry()
+    rows = plugin_versions(pm)
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    for row in rows:
+        version = f"{row['distribution']} {row['version']}".strip()
+        print(f"{row['name']:<16} {version:<24} {', '.join(row['hooks'])}")
+    return 0
+
+
+def cmd_components(args: argparse.Namespace) -> int:
+    from psalm_core.registry import REGISTRATION_HOOKS, default_registry
+
+    _, registry = default_registry()
+    listing = {kind: registry.names(kind) for kind in REGISTRATION_HOOKS}
+    if args.json:
+        print(json.dumps(listing, indent=2))
+        return 0
+    for kind, names in listing.items():
+        print(f"{kind:<20} {', '.join(names) or '-'}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="psalm", description="Learn the action semantics of a planning domain from "
+                                  "environment feedback.")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks and debug logs")
+    parser.add_argument("--verbose", action="store_true", help="show info logs")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    learn = sub.add_parser("learn", help="learn a domain's action semantics from one task")
+    learn.add_argument("domain", nargs="?", help="bundled domain name or folder with "
+                                                 "domain.pddl and pNN.pddl")
+    learn.add_argument("--task", help="task number (1 = first task file) or path")
+    learn.add_argument("--seed", type=int, default=0)
+    learn.add_argument("--out", help="run directory (default: runs/DOMAIN-TASK-sSEED-TIME)")
+    learn.add_argument("--max-iterations", type=int)
+    learn.add_argument("--env", choices=["val", "simulator"],
+                       help="environment (default: the configuration's, simulator)")
+    learn.add_argument("--config", default="paper-random", help="named configuration")
+    learn.add_argument("--planner-time-limit", type=float, help="seconds per planner call (W)")
+    learn.add_argument("--resume", help="continue the run in this directory")
+    learn.add_argument("--quiet", action="store_true", help="no progress lines")
+    learn.set_defaults(func=cmd_learn)
+
+    evaluate = sub.add_parser("evaluate", help="plan every task with a learned domain")
+    evaluate.add_argument("domain")
+    evaluate.add_argument("--learned", required=True, help="learned domain PDDL file")
+    evaluate.add_argument("--time-limit", type=float, default=30.0)
+    evaluate.add_argument("--alias", help="Fast Downward alias (default lama-first)")
+    evaluate.add_argument("--jobs", type=int, default=2, help="tasks planned in parallel")
+    evaluate.add_argument("--out", help="folder for evaluation.json (default: beside --learned)")
+    evaluate.set_defaults(func=cmd_evaluate)
+
+    plugins = sub.add_parser("plugins", help="loaded plugins, versions and hooks")
+    plugins.add_argument("--json", action="store_true")
+    plugins.set_defaults(func=cmd_plugins)
+
+    components = sub.add_parser("components", help="registered component names per kind")
+    components.add_argument("--json", action="store_true")
+    components.set_defaults(func=cmd_components)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    _configure_logging(args.verbose, args.debug)
+    try:
+        return args.func(args)
+    except PsalmError as exc:
+        if args.debug:
+            raise
+        print(f"psalm: error: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,110 @@
+"""Configurations composed in Python: which components a run uses, with which parameters."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import attrs
+from attrs import field, frozen
+
+from psalm_core.errors import ConfigError
+
+
+@frozen
+class ComponentSpec:
+    """A registered component name and the keyword parameters for its factory."""
+
+    name: str
+    params: Mapping[str, Any] = field(factory=dict, converter=dict)
+
+    def __str__(self) -> str:
+        if not self.params:
+            return self.name
+        args = ",".join(f"{k}={v}" for k, v in sorted(self.params.items()))
+        return f"{self.name}({args})"
+
+
+def as_component(value: Any) -> Any:
+    """A name becomes a spec; a spec or an already-built object passes through."""
+    if isinstance(value, str):
+        return ComponentSpec(value)
+    return value
+
+
+def _components(values: Any) -> tuple:
+    if isinstance(values, (str, ComponentSpec)) or not hasattr(values, "__iter__"):
+        values = (values,)
+    return tuple(as_component(v) for v in values)
+
+
+def _positive(instance: Any, attribute: attrs.Attribute, value: Any) -> None:
+    if value < 0:
+        raise ConfigError(f"{attribute.name} must not be negative; got {value}")
+
+
+@frozen
+class LearnConfig:
+    """One learning configuration. Defaults are the paper's non-LLM setting.
+
+    ``prospection_steps`` is v, ``trajectories_per_iteration`` l, ``candidate_trajectories`` k,
+    ``failed_trajectories`` g and ``planner_time_limit`` W (seconds).
+    """
+
+    name: str = "paper-random"
+    environment: Any = field(default="simulator", converter=as_component)
+    planner: Any = field(default="fast_downward", converter=as_component)
+    sampler: Any = field(default="random", converter=as_component)
+    generators: tuple = field(default=("rules",), converter=_components)
+    memory: Any = field(default="forgetting", converter=as_component)
+    observers: tuple = field(default=(), converter=_components)
+    max_iterations: int = field(default=1000, validator=_positive)
+    prospection_steps: int = field(default=10, validator=_positive)
+    trajectories_per_iteration: int = field(default=1, validator=_positive)
+    candidate_trajectories: int = field(default=3, validator=_positive)
+    failed_trajectories: int = field(default=5, validator=_positive)
+    planner_time_limit: float = field(default=30.0, validator=_positive)
+    seed: int = 0
+
+    def evolve(self, **changes: Any) -> LearnConfig:
+        return attrs.evolve(self, **changes)
+
+    def describe(self) -> dict[str, Any]:
+        def text(value: Any) -> Any:
+            if isinstance(value, tuple):
+                return [text(v) for v in value]
+            return str(value) if isinstance(value, ComponentSpec) else type(value).__name__
+
+        return {
+            "name": self.name,
+            "environment": text(self.environment),
+            "planner": text(self.planner),
+            "sampler": text(self.sampler),
+            "generators": text(self.generators),
+            "memory": text(self.memory),
+            "observers": text(self.observers),
+            "max_iterations": self.max_iterations,
+            "prospection_steps": self.prospection_steps,
+            "trajectories_per_iteration": self.trajectories_per_iteration,
+            "candidate_trajectories": self.candidate_trajectories,
+            "failed_trajectories": self.failed_trajectories,
+            "planner_time_limit": self.planner_time_limit,
+            "seed": self.seed,
+        }
+
+
+# Named configurations users can start from (``psalm learn --config NAME``).
+NAMED_CONFIGS: dict[str, LearnConfig] = {
+    "paper-random": LearnConfig(),
+    "paper-random-no-prospection": LearnConfig(name="paper-random-no-prospection",
+                                               prospection_steps=0),
+}
+
+
+def named_config(name: str) -> LearnConfig:
+    from psalm_core.errors import UnknownComponentError
+
+    try:
+        return NAMED_CONFIGS[name]
+    except KeyError:
+        raise UnknownComponentError("configuration", name, NAMED_CONFIGS) from None

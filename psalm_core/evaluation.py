@@ -1,0 +1,148 @@
+"""Evaluate a learned domain: plan every task with it, check each plan in the true domain.
+
+The true domain is planned with the same planner and limit, so a learned domain is judged
+against what is achievable at all (floortile's true domain itself times out on most tasks).
+The true domain's answers do not depend on learning; they are cached on disk.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import attrs
+import structlog
+
+from psalm_core.components import BuildContext
+from psalm_core.config import ComponentSpec, as_component
+from psalm_core.errors import BackendError
+from psalm_core.loop import build_component
+from psalm_core.pddl_io import render_domain, render_task
+from psalm_core.problems import DomainFolder
+from psalm_core.registry import Registry, default_registry
+from psalm_core.types import Domain, Task
+
+log = structlog.get_logger(__name__)
+
+
+@attrs.frozen
+class TaskOutcome:
+    task: str
+    solved: bool
+    status: str
+    plan_length: int | None
+    seconds: float
+    message: str = ""
+
+
+@attrs.frozen
+class EvaluationReport:
+    domain: str
+    learned_file: str
+    time_limit: float
+    rows: tuple[dict, ...]
+
+    @property
+    def tasks_total(self) -> int:
+        return len(self.rows)
+
+    @property
+    def tasks_solved_learned(self) -> int:
+        return sum(row["learned"]["solved"] for row in self.rows)
+
+    @property
+    def tasks_solved_true(self) -> int:
+        return sum(row["true"]["solved"] for row in self.rows)
+
+    def to_json(self) -> dict:
+        return {"domain": self.domain, "learned_file": self.learned_file,
+                "time_limit": self.time_limit, "tasks_total": self.tasks_total,
+                "tasks_solved_learned": self.tasks_solved_learned,
+                "tasks_solved_true": self.tasks_solved_true, "tasks": list(self.rows)}
+
+
+def _cache_dir() -> Path:
+    base = os.environ.get("PSALM_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "psalm")
+    return Path(base) / "true-domain-plans"
+
+
+def _solve(planner: Any, environment_spec: Any, domain: Domain, true_domain: Domain,
+           task: Task, time_limit: float, registry: Registry) -> TaskOutcome:
+    try:
+        result = planner.plan(domain, task, time_limit)
+    except BackendError as exc:
+        return TaskOutcome(task.name, False, "backend_error", None, 0.0, str(exc))
+    if result.plan is None:
+        return TaskOutcome(task.name, False, result.status, None, result.seconds, result.message)
+    context = BuildContext(skeleton=true_domain.skeleton(), task=task, true_domain=true_domain)
+    environment = build_component("environment", environment_spec, context, registry)
+    try:
+        feedback = environment.execute(result.plan)
+    except BackendError as exc:
+        return TaskOutcome(task.name, False, "backend_error", len(result.plan), result.seconds,
+                           str(exc))
+    status = "valid" if feedback.goal_reached else "invalid"
+    message = ""
+    if feedback.failure is not None:
+        message = (f"step {feedback.failure.step + 1} {feedback.failure.action} fails: "
+                   + ", ".join(str(x) for x in feedback.failure.unsatisfied))
+    elif not feedback.goal_reached:
+        message = "goal not reached: " + ", ".join(str(g) for g in feedback.unsatisfied_goals)
+    return TaskOutcome(task.name, feedback.goal_reached, status, len(result.plan),
+                       result.seconds, message)
+
+
+def _true_outcome(planner_spec: Any, planner: Any, environment_spec: Any, folder: DomainFolder,
+                  task: Task, time_limit: float, registry: Registry) -> TaskOutcome:
+    key = hashlib.sha256(json.dumps([
+        render_domain(folder.domain), render_task(task, folder.domain), str(planner_spec),
+        time_limit]).encode()).hexdigest()[:24]
+    path = _cache_dir() / f"{key}.json"
+    if path.exists():
+        try:
+            return TaskOutcome(**json.loads(path.read_text()))
+        except (ValueError, TypeError):
+            pass
+    outcome = _solve(planner, environment_spec, folder.domain, folder.domain, task, time_limit,
+                     registry)
+    if outcome.status in ("valid", "invalid", "unsolvable", "timeout"):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(attrs.asdict(outcome)))
+    return outcome
+
+
+def evaluate(folder: DomainFolder, learned: Domain, *, time_limit: float = 30.0,
+             planner: Any = "fast_downward", environment: Any = "val", jobs: int = 2,
+             learned_file: str = "", registry: Registry | None = None) -> EvaluationReport:
+    """Plan each task of ``folder`` with ``learned`` and with the true domain."""
+    registry = registry or default_registry()[1]
+    planner_spec = as_component(planner)
+    environment_spec = as_component(environment)
+    tasks = folder.tasks()
+
+    def one(task: Task) -> dict:
+        context = BuildContext(skeleton=folder.domain.skeleton(), task=task)
+        task_planner = build_component("planner", planner_spec, context, registry)
+        learned_outcome = _solve(task_planner, environment_spec, learned, folder.domain, task,
+                                 time_limit, registry)
+        true_outcome = _true_outcome(planner_spec, task_planner, environment_spec, folder, task,
+                                     time_limit, registry)
+        log.info("task_evaluated", task=task.name, learned=learned_outcome.status,
+                 true=true_outcome.status)
+        return {"task": task.name, "learned": attrs.asdict(learned_outcome),
+                "true": attrs.asdict(true_outcome)}
+
+    if isinstance(planner_spec, ComponentSpec) and jobs > 1:
+        with ThreadPoolExecutor(max_workers=jobs) as pool:
+            rows = list(pool.map(one, tasks))
+    else:
+        rows = [one(task) for task in tasks]
+    return EvaluationReport(domain=folder.name, learned_file=learned_file,
+                            time_limit=time_limit, rows=tuple(rows))
+
+

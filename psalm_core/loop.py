@@ -1,0 +1,465 @@
+"""The learning loop (paper section 4): sample, execute, generate semantics, update memory,
+sample a domain, plan; until the planner's plan reaches the goal.
+
+One iteration:
+1. the sampler proposes ``l`` trajectories from the task, the beliefs, up to ``k`` candidate
+   partial trajectories from the planner and up to ``g`` earlier failed trajectories;
+2. each is checked by prospection against a hypothesis sampled from memory;
+3. the environment executes it; NES counts every executed action, the failing one too, and NR
+   every execution that does not reach the goal;
+4. every semantics generator predicts literals from the feedback and memory folds them in;
+5. a hypothesis is sampled from memory and planned on; a plan is executed (and learned from,
+   as in step 3-4); if it reaches the goal the run succeeds. Without a plan, the planner's
+   candidates feed step 1 of the next iteration.
+
+After every iteration the run directory holds the log line, the learned domain so far and a
+pickled :class:`RunState`; ``Learner.resume`` continues from it. Every iteration draws from its
+own ``random.Random(seed, iteration)``, so a resumed run repeats the uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pickle
+import random
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import attrs
+import pluggy
+import structlog
+
+from psalm_core.components import (
+    PROTOCOLS,
+    BuildContext,
+    FailedTrajectory,
+    LearnerView,
+)
+from psalm_core.config import ComponentSpec, LearnConfig
+from psalm_core.errors import BackendError, ConfigError, PsalmError
+from psalm_core.grounding import GroundingIndex
+from psalm_core.metrics import (
+    RunSummary,
+    extra_literals,
+    missed_literals,
+    score_semantics,
+)
+from psalm_core.pddl_io import render_domain
+from psalm_core.prospection import prospect
+from psalm_core.registry import Registry, default_registry
+from psalm_core.types import Domain, Feedback, GroundAction, PlanResult, Task, Trajectory
+
+log = structlog.get_logger(__name__)
+
+STATE_FILE = "state.pkl"
+LOG_FILE = "log.jsonl"
+SUMMARY_FILE = "summary.json"
+LEARNED_FILE = "learned-domain.pddl"
+MAX_CONSECUTIVE_BACKEND_ERRORS = 3
+
+
+@attrs.frozen
+class RunInfo:
+    domain: str
+    task: str
+    seed: int
+    config: dict
+    run_dir: Path | None
+    resumed_from: int
+
+
+@attrs.frozen
+class ExecutionRecord:
+    """One execution in the environment, as the log keeps it."""
+
+    source: str
+    plan: tuple[str, ...]
+    executed_steps: int
+    goal_reached: bool
+    failure: dict | None
+    unsatisfied_goals: tuple[str, ...]
+    learned: dict
+
+
+@attrs.frozen
+class IterationRecord:
+    """One line of ``log.jsonl``."""
+
+    iteration: int
+    executions: tuple[ExecutionRecord, ...]
+    planner: dict
+    resets: int
+    executed_steps: int
+    learned_literals: int
+    success: bool
+    seconds: float
+    beliefs: dict
+
+    def to_json(self) -> dict:
+        return attrs.asdict(self)
+
+
+@attrs.define
+class Components:
+    environment: Any
+    planner: Any
+    sampler: Any
+    generators: list[Any]
+    memory: Any
+
+
+@attrs.define
+class RunState:
+    """Everything needed to continue a run, pickled after every iteration."""
+
+    config: LearnConfig
+    skeleton: Domain
+    task: Task
+    true_domain: Domain | None
+    components: Components
+    iteration: int = 0
+    resets: int = 0
+    executed_steps: int = 0
+    planner_calls: int = 0
+    backend_errors: int = 0
+    consecutive_backend_errors: int = 0
+    candidates: tuple[Trajectory, ...] = ()
+    failed: list[FailedTrajectory] = attrs.field(factory=list)
+    failing_prefixes: set[tuple[GroundAction, ...]] = attrs.field(factory=set)
+    success: bool = False
+    stop_reason: str = ""
+    wall_seconds: float = 0.0
+    domain_label: str = ""
+
+
+def build_component(kind: str, value: Any, context: BuildContext, registry: Registry) -> Any:
+    """A spec is built by its registered factory; a built object is used as it is."""
+    if isinstance(value, ComponentSpec):
+        factory = registry.factory(kind, value.name)
+        component = factory(context, **value.params)
+    else:
+        component = value
+    protocol = PROTOCOLS.get(kind)
+    if protocol is not None and not isinstance(component, protocol):
+        raise ConfigError(f"{kind} {value!s} does not provide the {protocol.__name__} "
+                          "interface")
+    return component
+
+
+def build_components(config: LearnConfig, context: BuildContext,
+                     registry: Registry) -> Components:
+    return Components(
+        environment=build_component("environment", config.environment, context, registry),
+        planner=build_component("planner", config.planner, context, registry),
+        sampler=build_component("trajectory_sampler", config.sampler, context, registry),
+        generators=[build_component("semantics_generator", g, context, registry)
+                    for g in config.generators],
+        memory=build_component("memory_policy", config.memory, context, registry),
+    )
+
+
+def _write_atomic(path: Path, data: bytes) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as handle:
+        handle.write(data)
+        handle.flush()
+        os.fsync(handle.fileno())
+    os.replace(tmp, path)
+
+
+@attrs.define
+class Learner:
+    """Runs the loop over a :class:`RunState`, writing the run directory as it goes."""
+
+    state: RunState
+    run_dir: Path | None = None
+    pm: pluggy.PluginManager | None = None
+    observers: list[Any] = attrs.field(factory=list)
+    _index: GroundingIndex | None = None
+
+    # ------------------------------------------------------------------ construction
+
+    @classmethod
+    def create(cls, config: LearnConfig, skeleton: Domain, task: Task,
+               true_domain: Domain | None = None, run_dir: str | Path | None = None,
+               registry: Registry | None = None, pm: pluggy.PluginManager | None = None,
+               domain_label: str = "") -> Learner:
+        if registry is None:
+            pm, registry = default_registry() if pm is None else (pm, Registry.from_plugin_manager(pm))
+        skeleton = skeleton.skeleton()
+        path = Path(run_dir) if run_dir is not None else None
+        if path is not None:
+            path.mkdir(parents=True, exist_ok=True)
+            if (path / STATE_FILE).exists():
+                raise ConfigError(f"{path} already holds a run; use --resume {path} to continue "
+                                  "it, or choose another --out")
+        context = BuildContext(skeleton=skeleton, task=task, true_domain=true_domain,
+                               seed=config.seed, run_dir=path)
+        components = build_components(config, context, registry)
+        state = RunState(config=config, skeleton=skeleton, task=task, true_domain=true_domain,
+                         components=components, domain_label=domain_label or skeleton.name)
+        learner = cls(state=state, run_dir=path, pm=pm)
+        learner.observers = [build_component("observer", o, context, registry)
+                             for o in config.observers]
+        if path is not None:
+            (path / LOG_FILE).write_text("")
+        return learner
+
+    @classmethod
+    def resume(cls, run_dir: str | Path, registry: Registry | None = None,
+               pm: pluggy.PluginManager | None = None,
+               max_iterations: int | None = None) -> Learner:
+        path = Path(run_dir)
+        state_path = path / STATE_FILE
+        if not state_path.exists():
+            raise ConfigError(f"{path} holds no run to resume (no {STATE_FILE})")
+        try:
+            state: RunState = pickle.loads(state_path.read_bytes())
+        except Exception as exc:
+            raise ConfigError(f"cannot read {state_path}: {exc}") from exc
+        if max_iterations is not None:
+            state.config = state.config.evolve(max_iterations=max_iterations)
+        if state.stop_reason in ("interrupted", "backend_error"):
+            state.stop_reason = ""
+            state.consecutive_backend_errors = 0
+        _truncate_log(path / LOG_FILE, state.iteration)
+        if registry is None:
+            pm, registry = default_registry() if pm is None else (pm, Registry.from_plugin_manager(pm))
+        context = BuildContext(skeleton=state.skeleton, task=state.task,
+                               true_domain=state.true_domain, seed=state.config.seed,
+                               run_dir=path)
+        learner = cls(state=state, run_dir=path, pm=pm)
+        learner.observers = [build_component("observer", o, context, registry)
+                             for o in state.config.observers
+                             if isinstance(o, ComponentSpec)]
+        return learner
+
+    # ------------------------------------------------------------------ helpers
+
+    @property
+    def index(self) -> GroundingIndex:
+        if self._index is None:
+            self._index = GroundingIndex.build(self.state.skeleton, self.state.task)
+        return self._index
+
+    def _notify(self, hook: str, **kwargs: Any) -> None:
+        for observer in self.observers:
+            method = getattr(observer, hook, None)
+            if method is not None:
+                method(**kwargs)
+        if self.pm is not None:
+            getattr(self.pm.hook, hook)(**kwargs)
+
+    def _view(self, hypothesis) -> LearnerView:
+        s = self.state
+        long_failures = [f for f in s.failed if f.feedback.executed_steps >= 3]
+        return LearnerView(
+            skeleton=s.skeleton, task=s.task, index=self.index, hypothesis=hypothesis,
+            beliefs=s.components.memory.beliefs(), candidates=s.candidates,
+            failed=tuple(long_failures[-s.config.failed_trajectories:])
+            if s.config.failed_trajectories else (),
+            iteration=s.iteration + 1, trajectory_length=s.config.prospection_steps or 10)
+
+    def _is_known_failure(self, actions: Sequence[GroundAction]) -> bool:
+        return any(tuple(actions[:n]) in self.state.failing_prefixes
+                   for n in range(1, len(actions) + 1))
+
+    def _select_candidates(self, result: PlanResult) -> tuple[Trajectory, ...]:
+        fresh = [c for c in result.candidates if c.actions
+                 and not self._is_known_failure(c.actions)]
+        fresh.sort(key=len, reverse=True)
+        return tuple(fresh[:self.state.config.candidate_trajectories])
+
+    def _execute(self, trajectory: Trajectory, view: LearnerView
+                 ) -> tuple[Feedback, ExecutionRecord]:
+        s = self.state
+        feedback = s.components.environment.execute(trajectory.actions)
+        s.executed_steps += feedback.executed_steps
+        if not feedback.goal_reached:
+            s.resets += 1
+        if feedback.failure is not None:
+            failing = tuple(trajectory.actions[:feedback.failure.step + 1])
+            s.failing_prefixes.add(failing)
+            s.failed.append(FailedTrajectory(trajectory, feedback))
+            del s.failed[:-50]
+        predictions = []
+        for generator in s.components.generators:
+            predictions.extend(generator.generate(feedback, view))
+        before = _literal_keys(s.components.memory.beliefs())
+        s.components.memory.update(predictions)
+        after = _literal_keys(s.components.memory.beliefs())
+        learned: dict[str, list[str]] = {}
+        for action, literal in sorted(after - before):
+            learned.setdefault(action, []).append(literal)
+        failure = None
+        if feedback.failure is not None:
+            failure = {"step": feedback.failure.step, "action": str(feedback.failure.action),
+                       "unsatisfied": [str(x) for x in feedback.failure.unsatisfied]}
+        record = ExecutionRecord(
+            source=trajectory.source, plan=tuple(str(a) for a in trajectory.actions),
+            executed_steps=feedback.executed_steps, goal_reached=feedback.goal_reached,
+            failure=failure, unsatisfied_goals=tuple(str(g) for g in feedback.unsatisfied_goals),
+            learned=learned)
+        return feedback, record
+
+    # ------------------------------------------------------------------ the loop
+
+    def iterate(self) -> IterationRecord:
+        s = self.state
+        started = time.perf_counter()
+        number = s.iteration + 1
+        rng = random.Random(s.config.seed * 1_000_003 + number)
+        memory = s.components.memory
+        executions: list[ExecutionRecord] = []
+        planner_info: dict[str, Any] = {}
+        try:
+            view = self._view(memory.sample(rng))
+            proposals = s.components.sampler.propose(view, rng,
+                                                     s.config.trajectories_per_iteration)
+            for proposal in proposals[:s.config.trajectories_per_iteration]:
+                trajectory = prospect(proposal, self.index, view.hypothesis,
+                                      s.config.prospection_steps, rng)
+                _, record = self._execute(trajectory, view)
+                executions.append(record)
+            hypothesis = memory.sample(rng)
+            domain = s.skeleton.with_semantics(hypothesis)
+            s.planner_calls += 1
+            result = s.components.planner.plan(domain, s.task, s.config.planner_time_limit)
+            planner_info = {"status": result.status, "seconds": round(result.seconds, 3),
+                            "plan_length": len(result.plan) if result.plan is not None else None,
+                            "candidates": len(result.candidates)}
+            if result.solved:
+                plan = Trajectory(result.plan, source="planner")
+                feedback, record = self._execute(plan, self._view(hypothesis))
+                executions.append(record)
+                if feedback.goal_reached:
+                    s.success = True
+                    s.stop_reason = "goal_reached"
+                    s.candidates = ()
+                else:
+                    valid = result.plan[:len(feedback.transitions)]
+                    s.candidates = (Trajectory(valid, source="planner-prefix"),) if valid else ()
+            else:
+                s.candidates = self._select_candidates(result)
+            s.consecutive_backend_errors = 0
+        except BackendError as exc:
+            s.backend_errors += 1
+            s.consecutive_backend_errors += 1
+            planner_info = {"status": "backend_error", "error": str(exc)}
+            log.error("backend_error", iteration=number, error=str(exc))
+            if s.consecutive_backend_errors >= MAX_CONSECUTIVE_BACKEND_ERRORS:
+                s.stop_reason = "backend_error"
+        s.iteration = number
+        seconds = time.perf_counter() - started
+        s.wall_seconds += seconds
+        beliefs = memory.beliefs()
+        record = IterationRecord(
+            iteration=number, executions=tuple(executions), planner=planner_info,
+            resets=s.resets, executed_steps=s.executed_steps,
+            learned_literals=len(_literal_keys(beliefs)), success=s.success,
+            seconds=round(seconds, 4), beliefs=beliefs)
+        if s.iteration >= s.config.max_iterations and not s.stop_reason:
+            s.stop_reason = "max_iterations"
+        self._persist(record)
+        self._notify("psalm_on_iteration", record=record)
+        return record
+
+    def run(self) -> RunSummary:
+        s = self.state
+        self._notify("psalm_on_run_start", run=RunInfo(
+            domain=s.domain_label, task=s.task.name, seed=s.config.seed,
+            config=s.config.describe(), run_dir=self.run_dir, resumed_from=s.iteration))
+        log.info("run_start", domain=s.domain_label, task=s.task.name, seed=s.config.seed,
+                 iteration=s.iteration)
+        try:
+            while not s.stop_reason and s.iteration < s.config.max_iterations:
+                self.iterate()
+        except KeyboardInterrupt:
+            # NOTE: the state on disk is that of the last finished iteration; the half-done
+            # one in memory is dropped so that --resume repeats it from its start.
+            log.warning("run_interrupted", iteration=s.iteration)
+            raise
+        if not s.stop_reason:
+            s.stop_reason = "max_iterations"
+        self._save_state()
+        summary = self.summary()
+        if self.run_dir is not None:
+            _write_atomic(self.run_dir / SUMMARY_FILE,
+                          json.dumps(summary.to_json(), indent=2).encode())
+        self._notify("psalm_on_run_end", summary=summary)
+        return summary
+
+    # ------------------------------------------------------------------ outputs
+
+    def learned_domain(self) -> Domain:
+        return self.state.skeleton.with_semantics(self.state.components.memory.final())
+
+    def summary(self) -> RunSummary:
+        s = self.state
+        learned = s.components.memory.final()
+        scores = (score_semantics(learned, s.true_domain.semantics)
+                  if s.true_domain is not None else None)
+        undecided: dict = {}
+        for generator in s.components.generators:
+            if hasattr(generator, "undecided"):
+                undecided.update(generator.undecided())
+        llm_calls = sum(getattr(g, "llm_calls", 0) for g in
+                        [s.components.sampler, *s.components.generators])
+        llm_cost = sum(getattr(g, "llm_cost_usd", 0.0) for g in
+                       [s.components.sampler, *s.components.generators])
+        return RunSummary(
+            domain=s.domain_label, task=s.task.name, seed=s.config.seed, config=s.config.name,
+            success=s.success, stop_reason=s.stop_reason or "running", iterations=s.iteration,
+            resets=s.resets, executed_steps=s.executed_steps,
+            recall=round(scores.recall, 4) if scores else None,
+            precision=round(scores.precision, 4) if scores else None,
+            f1=round(scores.f1, 4) if scores else None,
+            learned_literals=learned.literal_count(),
+            true_literals=scores.true_literals if scores else None,
+            llm_calls=llm_calls, llm_cost_usd=llm_cost, wall_seconds=round(s.wall_seconds, 3),
+            planner_calls=s.planner_calls, backend_errors=s.backend_errors,
+            missed_literals=missed_literals(learned, s.true_domain.semantics)
+            if s.true_domain is not None else {},
+            extra_literals=extra_literals(learned, s.true_domain.semantics)
+            if s.true_domain is not None else {},
+            undecided=undecided)
+
+    def _save_state(self) -> None:
+        if self.run_dir is None:
+            return
+        try:
+            data = pickle.dumps(self.state)
+        except Exception as exc:
+            raise PsalmError(f"cannot save the run state (a component is not picklable): "
+                             f"{exc}") from exc
+        _write_atomic(self.run_dir / STATE_FILE, data)
+
+    def _persist(self, record: IterationRecord) -> None:
+        if self.run_dir is None:
+            return
+        with open(self.run_dir / LOG_FILE, "a", encoding="utf-8") as handle:
+            handle.write(json.dumps(record.to_json(), sort_keys=True) + "\n")
+        (self.run_dir / LEARNED_FILE).write_text(render_domain(self.learned_domain()))
+        self._save_state()
+
+
+def _literal_keys(beliefs: dict) -> set[tuple[str, str]]:
+    return {(action, f"{kind} {literal}") for action, kinds in beliefs.items()
+            for kind, literals in kinds.items() for literal in literals}
+
+
+def _truncate_log(path: Path, iteration: int) -> None:
+    """Drop log lines past the saved state (written before a crash cut the iteration short)."""
+    if not path.exists():
+        return
+    kept = []
+    for line in path.read_text(encoding="utf-8").splitlines():
+        try:
+            if json.loads(line)["iteration"] <= iteration:
+                kept.append(line)
+        except (ValueError, KeyError):
+            break
+    path.write_text("".join(f"{line}\n" for line in kept), encoding="utf-8")

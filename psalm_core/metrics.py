@@ -1,0 +1,87 @@
+"""The measures of a learning run (paper section 3), with precision and F1 beside recall."""
+
+from __future__ import annotations
+
+from attrs import asdict, frozen
+
+from psalm_core.types import Semantics
+
+
+@frozen
+class SemanticsScores:
+    """Literal overlap of learned and true semantics, over preconditions and effects."""
+
+    true_literals: int
+    learned_literals: int
+    correct_literals: int
+
+    @property
+    def recall(self) -> float:
+        return self.correct_literals / self.true_literals if self.true_literals else 1.0
+
+    @property
+    def precision(self) -> float:
+        return self.correct_literals / self.learned_literals if self.learned_literals else (
+            1.0 if not self.true_literals else 0.0)
+
+    @property
+    def f1(self) -> float:
+        total = self.recall + self.precision
+        return 2 * self.recall * self.precision / total if total else 0.0
+
+
+def score_semantics(learned: Semantics, true: Semantics) -> SemanticsScores:
+    true_count = learned_count = correct = 0
+    for action in set(true) | set(learned):
+        t, l = true[action], learned[action]
+        true_count += len(t)
+        learned_count += len(l)
+        correct += len(t.preconditions & l.preconditions) + len(t.effects & l.effects)
+    return SemanticsScores(true_count, learned_count, correct)
+
+
+def missed_literals(learned: Semantics, true: Semantics) -> dict[str, list[str]]:
+    """Per action, true literals the learned semantics lacks (``pre``/``eff`` prefixed)."""
+    missed: dict[str, list[str]] = {}
+    for action in sorted(true):
+        t, l = true[action], learned[action]
+        items = [f"pre {lit}" for lit in sorted(t.preconditions - l.preconditions)]
+        items += [f"eff {lit}" for lit in sorted(t.effects - l.effects)]
+        if items:
+            missed[action] = items
+    return missed
+
+
+def extra_literals(learned: Semantics, true: Semantics) -> dict[str, list[str]]:
+    return missed_literals(true, learned)
+
+
+@frozen
+class RunSummary:
+    """What ``summary.json`` holds."""
+
+    domain: str
+    task: str
+    seed: int
+    config: str
+    success: bool
+    stop_reason: str
+    iterations: int
+    resets: int
+    executed_steps: int
+    recall: float | None
+    precision: float | None
+    f1: float | None
+    learned_literals: int
+    true_literals: int | None
+    llm_calls: int
+    llm_cost_usd: float
+    wall_seconds: float
+    planner_calls: int
+    backend_errors: int
+    missed_literals: dict
+    extra_literals: dict
+    undecided: dict
+
+    def to_json(self) -> dict:
+        return asdict(self)

@@ -1,0 +1,104 @@
+"""Public fakes for testing components and plugins without the real backends.
+
+They are small real implementations, not mocks: a breadth-first planner over the hypothesis,
+an environment that replays scripted feedback, and an observer that records what it saw.
+"""
+
+from __future__ import annotations
+
+import collections
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+import attrs
+
+from psalm_core.grounding import enumerate_ground_actions, ground_effects, is_applicable, successor
+from psalm_core.types import Domain, Feedback, GroundAction, PlanResult, Task
+
+
+@attrs.define
+class BreadthFirstPlanner:
+    """Optimal-length planning by breadth-first search; for small tasks in tests."""
+
+    max_states: int = 50_000
+    calls: int = 0
+
+    def plan(self, domain: Domain, task: Task, time_limit: float = 0.0) -> PlanResult:
+        self.calls += 1
+        actions = list(enumerate_ground_actions(domain, task))
+        schemas = {a.name: a for a in domain.actions}
+        start = frozenset(task.init)
+        parents: dict[frozenset, tuple[frozenset, GroundAction] | None] = {start: None}
+        frontier = collections.deque([start])
+        while frontier:
+            state = frontier.popleft()
+            if task.goal_reached(state):
+                plan: list[GroundAction] = []
+                while parents[state] is not None:
+                    state, step = parents[state]
+                    plan.append(step)
+                return PlanResult("solved", tuple(reversed(plan)))
+            if len(parents) > self.max_states:
+                return PlanResult("timeout", message="state limit reached")
+            for action in actions:
+                schema = schemas[action.name]
+                if is_applicable(schema.semantics, schema, action, state):
+                    nxt = successor(state, *ground_effects(schema.semantics, schema, action))
+                    if nxt not in parents:
+                        parents[nxt] = (state, action)
+                        frontier.append(nxt)
+        return PlanResult("unsolvable")
+
+
+@attrs.define
+class ScriptedPlanner:
+    """Answers with the given results in turn, then repeats the last one."""
+
+    results: list[PlanResult]
+    seen: list[tuple[Domain, Task]] = attrs.field(factory=list)
+
+    def plan(self, domain: Domain, task: Task, time_limit: float = 0.0) -> PlanResult:
+        self.seen.append((domain, task))
+        index = min(len(self.seen) - 1, len(self.results) - 1)
+        return self.results[index]
+
+
+@attrs.define
+class ScriptedEnvironment:
+    """Answers each execution with the next scripted Feedback (its plan replaced by the one
+    actually asked for)."""
+
+    feedbacks: list[Feedback]
+    executed: list[tuple[GroundAction, ...]] = attrs.field(factory=list)
+
+    def execute(self, plan: Sequence[GroundAction]) -> Feedback:
+        self.executed.append(tuple(plan))
+        feedback = self.feedbacks[min(len(self.executed) - 1, len(self.feedbacks) - 1)]
+        return attrs.evolve(feedback, plan=tuple(plan))
+
+
+@attrs.define
+class RecordingObserver:
+    """Keeps every hook call it receives, for assertions."""
+
+    runs: list[Any] = attrs.field(factory=list)
+    records: list[Any] = attrs.field(factory=list)
+    summaries: list[Any] = attrs.field(factory=list)
+
+    def psalm_on_run_start(self, run: Any) -> None:
+        self.runs.append(run)
+
+    def psalm_on_iteration(self, record: Any) -> None:
+        self.records.append(record)
+
+    def psalm_on_run_end(self, summary: Any) -> None:
+        self.summaries.append(summary)
+
+
+def actions(*texts: str) -> tuple[GroundAction, ...]:
+    """``actions("(pickup a)", "(stack a b)")`` as GroundActions."""
+    return tuple(GroundAction.parse(t) for t in texts)
+
+
+def plan_text(plan: Iterable[GroundAction]) -> list[str]:
+    return [str(step) for step in plan]

@@ -1,0 +1,43 @@
+"""Shared fixtures: the reference benchmark set in ../shared, when it is there."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from psalm_core.problems import load_domain_folder
+
+DOMAINS = ("barman", "blocksworld", "floortile", "grippers", "storage", "termes", "tyreworld")
+TRAINING_TASK = {"barman": 1, "blocksworld": 2, "floortile": 1, "grippers": 2, "storage": 3,
+                 "termes": 1, "tyreworld": 1}
+
+
+def reference_root() -> Path | None:
+    here = Path(__file__).resolve()
+    for parent in here.parents:
+        candidate = parent / "shared" / "benchmarks" / "llmp"
+        if candidate.is_dir():
+            return candidate
+    return None
+
+
+@pytest.fixture(scope="session")
+def llmp() -> Path:
+    root = reference_root()
+    if root is None:
+        pytest.skip("the reference benchmark set ../shared/benchmarks/llmp is not present")
+    return root
+
+
+@pytest.fixture(scope="session")
+def reference(llmp):
+    """``reference("grippers")`` -> the loaded DomainFolder of the reference set."""
+    cache = {}
+
+    def load(name: str):
+        if name not in cache:
+            cache[name] = load_domain_folder(llmp / name)
+        return cache[name]
+
+    return load

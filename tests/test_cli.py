@@ -1,0 +1,113 @@
+"""The psalm command: learn, evaluate, listings, and one clear line for bad input."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from psalm_core.cli import main
+
+
+def _psalm(*args, timeout=300):
+    return subprocess.run([sys.executable, "-m", "psalm_core.cli", *args], capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def test_learn_then_evaluate_blocksworld(reference, tmp_path, capsys):
+    out = tmp_path / "run"
+    code = main(["learn", str(reference("blocksworld").path), "--seed", "1", "--out", str(out)])
+    assert code == 0
+    printed = capsys.readouterr()
+    assert "reached the goal" in printed.out
+    assert "iteration" in printed.err and "resets" in printed.err  # progress lines
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["task"] == "bw-rand-3" and summary["success"] is True
+    code = main(["evaluate", str(reference("blocksworld").path), "--learned",
+                 str(out / "learned-domain.pddl"), "--time-limit", "20"])
+    assert code == 0
+    report = json.loads((out / "evaluation.json").read_text())
+    assert report["tasks_total"] == 20
+    assert report["tasks_solved_true"] == 20
+    assert 0 <= report["tasks_solved_learned"] <= 20
+    assert len(report["tasks"]) == 20
+    printed = capsys.readouterr().out
+    assert f"{report['tasks_solved_learned']}/20" in printed
+
+
+def test_evaluate_the_true_domain_solves_everything(reference, tmp_path, capsys):
+    from psalm_core.pddl_io import render_domain
+
+    folder = reference("grippers")
+    learned = tmp_path / "true.pddl"
+    learned.write_text(render_domain(folder.domain))
+    assert main(["evaluate", str(folder.path), "--learned", str(learned), "--out",
+                 str(tmp_path)]) == 0
+    report = json.loads((tmp_path / "evaluation.json").read_text())
+    assert report["tasks_solved_learned"] == report["tasks_solved_true"] == 20
+
+
+def test_malformed_pddl_gives_one_line_and_exit_code_1(tmp_path):
+    folder = tmp_path / "broken"
+    folder.mkdir()
+    (folder / "domain.pddl").write_text("(define (domain d)\n  (:predicates (p ?x)\n"
+                                        "  (:action a :parameters (?x) :precondition (p ?x)\n")
+    (folder / "p01.pddl").write_text("(define (problem q) (:domain d) (:objects o) "
+                                     "(:init) (:goal (p o)))")
+    result = _psalm("learn", str(folder))
+    assert result.returncode == 1
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith(f"psalm: error: {folder / 'domain.pddl'}:3:3:")
+    assert "never closed" in lines[0]
+    assert "Traceback" not in result.stderr
+
+
+def test_debug_shows_the_traceback(tmp_path):
+    result = _psalm("--debug", "learn", "no-such-domain")
+    assert result.returncode != 0 and "Traceback" in result.stderr
+
+
+def test_unknown_domain_lists_the_known_ones():
+    result = _psalm("learn", "no-such-domain")
+    assert result.returncode == 1
+    assert "unknown domain 'no-such-domain'; known:" in result.stderr
+    assert "blocksworld" in result.stderr
+
+
+def test_unknown_configuration_lists_the_known_ones(reference):
+    result = _psalm("learn", str(reference("blocksworld").path), "--config", "nope")
+    assert result.returncode == 1
+    assert "unknown configuration 'nope'; known: paper-random" in result.stderr
+
+
+def test_task_number_out_of_range(reference):
+    result = _psalm("learn", str(reference("blocksworld").path), "--task", "99")
+    assert result.returncode == 1 and "has tasks 1 to 20" in result.stderr
+
+
+def test_plugins_and_components_listings(capsys):
+    assert main(["plugins", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    names = {row["name"] for row in rows}
+    assert {"fast_downward", "val", "simulator", "rules", "random", "memory", "progress",
+            "domains"} <= names
+    fd = next(row for row in rows if row["name"] == "fast_downward")
+    assert fd["distribution"] == "psalm-planning" and fd["version"]
+    assert "psalm_register_planners" in fd["hooks"]
+    assert main(["components", "--json"]) == 0
+    listing = json.loads(capsys.readouterr().out)
+    assert listing["planner"] == ["fast_downward"]
+    assert set(listing["environment"]) >= {"val", "simulator"}
+    assert "random" in listing["trajectory_sampler"]
+    assert "rules" in listing["semantics_generator"]
+    assert "forgetting" in listing["memory_policy"]
+    assert "progress" in listing["observer"]
+
+
+@pytest.mark.parametrize("command", ["plugins", "components"])
+def test_listings_print_text(command):
+    result = _psalm(command)
+    assert result.returncode == 0 and result.stdout.strip()
