@@ -1,0 +1,4 @@
+Robots carry balls between rooms. Each robot has two grippers, and each gripper can hold one ball. A robot is always in exactly one room, and a ball is either lying in a room or held in a gripper. The goal says in which room each ball should lie.
+move: a robot drives from one room to another; the robot must be in the room it leaves; afterwards it is in the other room and no longer in the first.
+pick: a robot takes a ball with one of its grippers; the ball and the robot must be in the same room and the gripper must be free; afterwards the robot carries the ball in that gripper, the ball no longer lies in the room, and the gripper is no longer free.
+drop: a robot puts down a ball it carries; the robot must carry the ball in that gripper and be in the room; afterwards the ball lies in the room, the gripper is free, and the robot no longer carries the ball.
