@@ -1,0 +1,440 @@
+"""Plan with the real Fast Downward, run from the ``up-fast-downward`` wheel as a subprocess.
+
+When the full goal has no plan, the planner offers candidate partial trajectories: plans for
+growing subsets of the goal. The paper's authors patched Fast Downward to log partial plans;
+the stock binary cannot, so subsets of the goal are planned for instead.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import os
+import re
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from collections import OrderedDict
+from collections.abc import Sequence
+from contextlib import suppress
+from pathlib import Path
+
+import attrs
+import structlog
+from attrs import field, frozen
+
+from psalm_core.errors import BackendError, BackendUnavailableError, ConfigError
+from psalm_core.grounding import simulate
+from psalm_core.pddl_io import render_domain, render_task
+from psalm_core.types import Atom, Domain, GroundAction, Literal, PlanResult, Task, Trajectory
+from psalm_plugins.fast_downward.relaxed import (
+    RelaxedAnalyser,
+    RelaxedReachability,
+    lifted_unreachable,
+)
+
+log = structlog.get_logger(__name__)
+
+PLANNER = "fast_downward"
+DEFAULT_ALIAS = "lama-first"
+
+# Fast Downward's exit codes (driver/returncodes.py of the wheel).
+_SOLVED = {0, 1, 2, 3}  # 1-3: an anytime search found a plan, then ran out of memory or time
+_UNSOLVABLE = {10, 11, 12, 13}  # proven unsolvable, or incomplete search finished without plan
+_OUT_OF_TIME = {21, 23}
+_OUT_OF_MEMORY = {20, 22, 24}
+_EXIT_MEANING = {
+    30: "translator critical error", 31: "translator input error",
+    32: "search critical error", 33: "search input error", 34: "search unsupported",
+    35: "driver critical error", 36: "driver input error", 37: "driver unsupported",
+}
+# NOTE: a component killed by a signal makes the driver exit with 256 - signal. SIGXCPU is the
+# soft CPU limit the driver sets itself; SIGKILL follows one second later at the hard limit.
+_SIGXCPU_CODES = {-signal.SIGXCPU, 256 - signal.SIGXCPU}
+_SIGKILL_CODES = {-signal.SIGKILL, 256 - signal.SIGKILL}
+
+_MAY_HAVE_PLAN = _SOLVED | _OUT_OF_TIME | _OUT_OF_MEMORY | _SIGXCPU_CODES | _SIGKILL_CODES
+
+_COST_LINE = re.compile(r";\s*cost\s*=\s*(\d+)")
+# Below this many seconds left, no further subgoal call is started.
+_MIN_CALL_SECONDS = 0.5
+
+
+def find_driver() -> Path:
+    """The ``fast-downward.py`` driver inside the installed ``up-fast-downward`` wheel.
+
+    The package is located, not imported: its ``__init__`` imports unified-planning.
+    """
+    try:
+        spec = importlib.util.find_spec("up_fast_downward")
+    except (ImportError, ValueError) as exc:
+        raise BackendUnavailableError(f"cannot locate up_fast_downward: {exc}") from exc
+    if spec is None or not spec.submodule_search_locations:
+        raise BackendUnavailableError(
+            "Fast Downward is not installed: install the PyPI wheel up-fast-downward")
+    driver = Path(list(spec.submodule_search_locations)[0]) / "downward" / "fast-downward.py"
+    if not driver.is_file():
+        raise BackendUnavailableError(f"the up-fast-downward wheel has no driver at {driver}")
+    return driver
+
+
+@frozen
+class FdOutcome:
+    """What one Fast Downward subprocess did."""
+
+    status: str  # "solved", "unsolvable", "timeout", "error"
+    plan: tuple[GroundAction, ...] | None = None
+    cost: int | None = None
+    returncode: int | None = None
+    seconds: float = 0.0
+    message: str = ""
+
+
+def parse_plan(text: str) -> tuple[tuple[GroundAction, ...], int | None]:
+    """Actions of a Fast Downward plan file and the cost its ``; cost = N`` line states."""
+    actions = []
+    cost = None
+    for raw in text.splitlines():
+        line = raw.strip()
+        if not line:
+            continue
+        if line.startswith(";"):
+            match = _COST_LINE.match(line)
+            if match:
+                cost = int(match.group(1))
+            continue
+        actions.append(GroundAction.parse(line))
+    return tuple(actions), cost
+
+
+def _tail(path: Path, lines: int = 20) -> str:
+    try:
+        text = path.read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        return ""
+    return "\n".join(text.strip().splitlines()[-lines:])
+
+
+def _kill_group(proc: subprocess.Popen) -> None:
+    with suppress(ProcessLookupError, PermissionError):
+        os.killpg(proc.pid, signal.SIGKILL)
+
+
+@attrs.define
+class FastDownwardPlanner:
+    """The ``fast_downward`` planner: Fast Downward on the hypothesised domain.
+
+    :param alias: a Fast Downward alias (``--alias``); ``lama-first`` unless ``search`` is given.
+    :param search: a search string passed with ``--search`` (the translator runs first).
+    :param time_limit: seconds per :meth:`plan` call when the caller gives none.
+    :param memory_limit: Fast Downward's ``--overall-memory-limit`` (MiB, or with a unit: "4G").
+    :param candidates: how many candidate partial trajectories to return at most (paper: k=3).
+    :param max_fd_calls: Fast Downward subprocesses per :meth:`plan` call, the full goal's
+        included.
+    :param candidate_time_limit: seconds for each subgoal call (never past the call's own
+        limit); by default the time limit shared out over ``max_fd_calls``, at least 2 s.
+    :param memo_size: entries of the in-process memo of solved and unsolvable results.
+    :param driver: path of ``fast-downward.py``; the wheel's own by default.
+    """
+
+    alias: str | None = None
+    search: str | None = None
+    time_limit: float = 30.0
+    memory_limit: int | str | None = None
+    candidates: int = 3
+    max_fd_calls: int = 8
+    candidate_time_limit: float | None = None
+    memo_size: int = 512
+    driver: str | None = None
+    fd_calls: int = field(default=0, init=False)
+    memo_hits: int = field(default=0, init=False)
+    _memo: OrderedDict = field(factory=OrderedDict, init=False, repr=False)
+    _relaxed: RelaxedAnalyser = field(factory=RelaxedAnalyser, init=False, repr=False)
+
+    def __attrs_post_init__(self) -> None:
+        if self.alias is not None and self.search is not None:
+            raise ConfigError("planner fast_downward takes either 'alias' or 'search', not both")
+        if not self.time_limit > 0:
+            raise ConfigError(f"planner fast_downward: time_limit must be positive, "
+                              f"got {self.time_limit!r}")
+        for name in ("candidates", "memo_size"):
+            if not isinstance(getattr(self, name), int) or getattr(self, name) < 0:
+                raise ConfigError(f"planner fast_downward: {name} must be an integer >= 0, "
+                                  f"got {getattr(self, name)!r}")
+        if self.candidate_time_limit is not None and not self.candidate_time_limit > 0:
+            raise ConfigError(f"planner fast_downward: candidate_time_limit must be positive, "
+                              f"got {self.candidate_time_limit!r}")
+        if not isinstance(self.max_fd_calls, int) or self.max_fd_calls < 1:
+            raise ConfigError(f"planner fast_downward: max_fd_calls must be an integer >= 1, "
+                              f"got {self.max_fd_calls!r}")
+
+    # ------------------------------------------------------------------ public
+
+    def plan(self, domain: Domain, task: Task, time_limit: float | None = None) -> PlanResult:
+        """Plan for ``task`` on ``domain``; candidates for goal subsets when no plan is found.
+
+        Raises :class:`BackendError` when Fast Downward fails (bad input, crash) and
+        :class:`BackendUnavailableError` when it is not installed.
+        """
+        limit = self.time_limit if time_limit is None else float(time_limit)
+        if not limit > 0:
+            raise ConfigError(f"planner fast_downward: time limit must be positive, got {limit!r}")
+        start = time.perf_counter()
+        domain_text = render_domain(domain)
+        task_text = render_task(task, domain)
+        key = (domain_text, task_text, self._options(), limit)
+        cached = self._memo.get(key)
+        if cached is not None:
+            self._memo.move_to_end(key)
+            self.memo_hits += 1
+            result = attrs.evolve(cached, seconds=time.perf_counter() - start)
+            log.debug("plan_memo_hit", planner=PLANNER, status=result.status)
+            return result
+        result, deterministic = self._plan(domain, task, domain_text, task_text, limit, start)
+        if deterministic and result.status in ("solved", "unsolvable") and self.memo_size:
+            self._memo[key] = result
+            while len(self._memo) > self.memo_size:
+                self._memo.popitem(last=False)
+        if result.solved:
+            log.info("plan_found", planner=PLANNER, length=len(result.plan),
+                     seconds=round(result.seconds, 3))
+        else:
+            log.info("plan_not_found", planner=PLANNER, status=result.status,
+                     candidates=len(result.candidates), seconds=round(result.seconds, 3))
+        return result
+
+    def command(self, plan_file: str | Path, domain_file: str | Path, problem_file: str | Path,
+                time_limit: float) -> list[str]:
+        """The Fast Downward command line for one call."""
+        # NOTE: the driver rounds the time left for each component *down* to whole seconds, so
+        # --overall-time-limit 1 leaves the translator 0 s and it dies of SIGXCPU at once.
+        # Fast Downward gets at least 2 s; the subprocess timeout enforces the real limit.
+        fd_limit = max(2, math.ceil(time_limit))
+        cmd = [sys.executable, str(self._driver()), "--overall-time-limit", f"{fd_limit}s"]
+        if self.memory_limit is not None:
+            cmd += ["--overall-memory-limit", str(self.memory_limit)]
+        cmd += ["--plan-file", str(plan_file)]
+        if self.search is None:
+            cmd += ["--alias", self.alias or DEFAULT_ALIAS]
+        cmd += [str(domain_file), str(problem_file)]
+        if self.search is not None:
+            cmd += ["--search", self.search]
+        return cmd
+
+    def run_fd(self, domain_text: str, task_text: str, time_limit: float) -> FdOutcome:
+        """Run Fast Downward once on rendered PDDL.
+
+        Fast Downward's own limit is ``time_limit`` CPU seconds (at least 2); the subprocess is
+        killed, with its children, if it is still running a second (plus 5%) after that.
+        """
+        with tempfile.TemporaryDirectory(prefix="psalm-fd-") as tmp:
+            work = Path(tmp)
+            domain_file, problem_file = work / "domain.pddl", work / "problem.pddl"
+            plan_file, out_file, err_file = work / "plan", work / "stdout", work / "stderr"
+            domain_file.write_text(domain_text, encoding="utf-8")
+            problem_file.write_text(task_text, encoding="utf-8")
+            cmd = self.command(plan_file, domain_file, problem_file, time_limit)
+            # NOTE: the translator iterates over sets of strings; a fixed hash seed keeps its
+            # output, and so the plan, the same from run to run (the memo relies on that).
+            env = {**os.environ, "PYTHONHASHSEED": "0"}
+            wall_limit = time_limit + 1.0 + 0.05 * time_limit
+            self.fd_calls += 1
+            started = time.perf_counter()
+            timed_out = False
+            with out_file.open("wb") as out, err_file.open("wb") as err:
+                try:
+                    proc = subprocess.Popen(cmd, cwd=work, stdin=subprocess.DEVNULL, stdout=out,
+                                            stderr=err, env=env, start_new_session=True)
+                except OSError as exc:
+                    raise BackendUnavailableError(f"cannot start Fast Downward: {exc}",
+                                                  command=cmd) from exc
+                # The driver starts the translator and the search as children in its own
+                # process group; on a timeout (or an interrupt) the whole group is killed
+                # before the driver is reaped, so that nothing outlives this call.
+                try:
+                    proc.wait(timeout=wall_limit)
+                except subprocess.TimeoutExpired:
+                    timed_out = True
+                    _kill_group(proc)
+                    proc.wait()
+                except BaseException:
+                    _kill_group(proc)
+                    proc.wait()
+                    raise
+            seconds = time.perf_counter() - started
+            code = proc.returncode
+            log.debug("fd_call", planner=PLANNER, returncode=None if timed_out else code,
+                      seconds=round(seconds, 3), timed_out=timed_out)
+            # NOTE: an anytime alias (lama) may have written plans before a limit stopped it,
+            # and then exits 23 (or is killed); the best complete plan is still a plan.
+            best = self._best_plan(plan_file)
+            if best is not None and (timed_out or code in _MAY_HAVE_PLAN):
+                plan, cost = best
+                return FdOutcome("solved", plan=plan, cost=cost,
+                                 returncode=None if timed_out else code, seconds=seconds,
+                                 message=f"plan cost {cost}")
+            if timed_out:
+                return FdOutcome("timeout", seconds=seconds,
+                                 message=f"no answer within {wall_limit:.1f} s; killed")
+            if code in _SOLVED:
+                raise BackendError("Fast Downward reported a plan but wrote no complete plan file",
+                                   command=cmd, returncode=code,
+                                   output=_tail(err_file) + "\n" + _tail(out_file))
+            if code in _UNSOLVABLE:
+                return FdOutcome("unsolvable", returncode=code, seconds=seconds,
+                                 message=f"Fast Downward found no plan (exit code {code})")
+            if code in _OUT_OF_TIME or code in _SIGXCPU_CODES or (
+                    code in _SIGKILL_CODES and seconds >= time_limit):
+                return FdOutcome("timeout", returncode=code, seconds=seconds,
+                                 message=f"Fast Downward ran out of time (exit code {code})")
+            if code in _OUT_OF_MEMORY:
+                return FdOutcome("error", returncode=code, seconds=seconds,
+                                 message=f"Fast Downward ran out of memory (exit code {code})")
+            meaning = _EXIT_MEANING.get(code, "unexpected exit")
+            raise BackendError(f"Fast Downward failed: {meaning}", command=cmd, returncode=code,
+                               output=_tail(err_file) + "\n" + _tail(out_file))
+
+    def clear_memo(self) -> None:
+        self._memo.clear()
+
+    # ------------------------------------------------------------------ internals
+
+    def _driver(self) -> Path:
+        if self.driver is None:
+            return find_driver()
+        path = Path(self.driver)
+        if not path.is_file():
+            raise BackendUnavailableError(
+                f"Fast Downward driver not found at {path}",
+                command=[sys.executable, str(path)])
+        return path
+
+    def _options(self) -> tuple:
+        return (self.driver, self.alias, self.search, self.memory_limit, self.candidates,
+                self.max_fd_calls, self.candidate_time_limit)
+
+    @staticmethod
+    def _best_plan(plan_file: Path) -> tuple[tuple[GroundAction, ...], int | None] | None:
+        """The last complete plan Fast Downward wrote, if any.
+
+        A single search writes ``plan``; an anytime one writes ``plan.1``, ``plan.2``, ..., each
+        better than the one before. A file without its closing ``; cost`` line is incomplete.
+        """
+        paths = [plan_file] if plan_file.is_file() else []
+        paths += sorted((p for p in plan_file.parent.glob(plan_file.name + ".*")
+                         if p.suffix[1:].isdigit()), key=lambda p: int(p.suffix[1:]))
+        for path in reversed(paths):
+            plan, cost = parse_plan(path.read_text(encoding="utf-8", errors="replace"))
+            if cost is not None:
+                return plan, cost
+        return None
+
+    def _plan(self, domain: Domain, task: Task, domain_text: str, task_text: str, limit: float,
+              start: float) -> tuple[PlanResult, bool]:
+        """The uncached answer, and whether it may be memoised.
+
+        An answer may be memoised when its status does not depend on timing: a plan from a
+        search that ran to its end, or a proof that there is none. The candidates of an
+        unsolvable answer are memoised with it even if a subgoal call ran out of time: they
+        are suggestions, and repeating the calls would cost the whole time limit again.
+        """
+        deadline = start + limit
+
+        def result(status: str, plan=None, candidates=(), message: str = "") -> PlanResult:
+            return PlanResult(status, plan=plan, candidates=candidates,
+                              seconds=time.perf_counter() - start, message=message)
+
+        if task.goal_reached(task.init):
+            return result("solved", plan=(), message="the goal holds in the initial state"), True
+        open_goals = [g for g in task.goal if not g.holds_in(task.init)]
+        stuck = lifted_unreachable(domain, task)
+        if len(stuck) == len(open_goals):
+            # No action can change any open goal literal: nothing to plan for, not even a part.
+            return result("unsolvable", message=self._unreachable_message(
+                stuck, "no action can change them")), True
+        reach = self._relaxed.analyse(domain, task)
+        unreachable = [g for g in task.goal if not reach.achievable(g)]
+        calls = 0
+        if unreachable:
+            status = "unsolvable"
+            message = self._unreachable_message(unreachable, "unreachable even without deletes")
+        else:
+            outcome = self.run_fd(domain_text, task_text, limit)
+            calls += 1
+            if outcome.status == "solved":
+                # Exit codes 1-3: an anytime search stopped at a limit, so the plan it had
+                # found by then depends on timing.
+                return (result("solved", plan=outcome.plan, message=outcome.message),
+                        outcome.returncode == 0)
+            status, message = outcome.status, outcome.message
+        candidates = self._candidates(domain, task, domain_text, reach, deadline, limit, calls,
+                                      full_goal_unsolvable=calls == 1 and status == "unsolvable")
+        log.debug("plan_candidates", planner=PLANNER, count=len(candidates),
+                  lengths=[len(c) for c in candidates])
+        return result(status, candidates=candidates, message=message), status == "unsolvable"
+
+    @staticmethod
+    def _unreachable_message(literals: Sequence[Literal], reason: str) -> str:
+        shown = " ".join(str(lit) for lit in literals[:5])
+        more = f" and {len(literals) - 5} more" if len(literals) > 5 else ""
+        return f"{len(literals)} goal literal(s) {reason}: {shown}{more}"
+
+    def _candidates(self, domain: Domain, task: Task, domain_text: str,
+                    reach: RelaxedReachability, deadline: float, limit: float, calls: int,
+                    full_goal_unsolvable: bool = False) -> tuple[Trajectory, ...]:
+        """Plans for a greedily grown subset of the goal, the ``candidates`` longest first.
+
+        The goal literals that already hold come first, so that every plan recorded keeps them
+        and adds at least one more: each candidate makes progress on the goal under the
+        hypothesis. A literal is kept when the plan found so far, or else Fast Downward, reaches
+        the subset with it added; literals the relaxation cannot reach are skipped unplanned.
+        The search stops at the first subgoal call that runs out of time.
+        """
+        if self.candidates == 0:
+            return ()
+        per_call = self.candidate_time_limit
+        if per_call is None:
+            per_call = max(2.0, limit / self.max_fd_calls)
+        holding = [g for g in task.goal if g.holds_in(task.init)]
+        order = holding + [g for g in task.goal
+                           if not g.holds_in(task.init) and reach.achievable(g)]
+        subset: list[Literal] = []
+        state: frozenset[Atom] = frozenset(task.init)
+        found: list[tuple[GroundAction, ...]] = []
+        for literal in order:
+            trial = [*subset, literal]
+            if all(g.holds_in(state) for g in trial):
+                subset = trial
+                continue
+            if len(trial) == len(task.goal) and full_goal_unsolvable:
+                continue
+            if calls >= self.max_fd_calls:
+                break
+            remaining = deadline - time.perf_counter()
+            if remaining < _MIN_CALL_SECONDS:
+                break
+            sub_task = attrs.evolve(task, goal=tuple(trial))
+            outcome = self.run_fd(domain_text, render_task(sub_task, domain),
+                                  min(remaining, per_call))
+            calls += 1
+            if outcome.status == "timeout":
+                # The subgoals share the hypothesis's state space: if one could not be searched
+                # in time, the others are unlikely to fare better, so stop spending time.
+                break
+            if outcome.status != "solved":
+                continue
+            subset = trial
+            states, failed_at = simulate(domain, domain.semantics, task, outcome.plan)
+            if failed_at is not None:
+                log.warning("fd_plan_not_replayable", planner=PLANNER, step=failed_at,
+                            action=str(outcome.plan[failed_at]))
+            state = states[-1]
+            if outcome.plan:
+                found.append(outcome.plan)
+        distinct: list[tuple[GroundAction, ...]] = []
+        for plan in sorted(found, key=len, reverse=True):
+            if plan not in distinct:
+                distinct.append(plan)
+        return tuple(Trajectory(plan, source=PLANNER) for plan in distinct[:self.candidates])
