@@ -44,6 +44,16 @@ class UnknownComponentError(PsalmError):
         super().__init__(f"unknown {kind} {name!r}; known: {listing}")
 
 
+class InvalidPlanError(PsalmError):
+    """A plan step that is not a well-typed ground action of the domain and task."""
+
+    def __init__(self, step: int, action: object, reason: str) -> None:
+        self.step = step
+        self.action = action
+        self.reason = reason
+        super().__init__(f"plan step {step} {action}: {reason}")
+
+
 class BackendError(PsalmError):
     """An external backend (planner, validator, LLM) failed.
 

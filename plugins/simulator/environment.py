@@ -1,0 +1,119 @@
+"""The in-process environment: VAL's feedback without VAL's process.
+
+It applies the STRIPS semantics of :mod:`psalm_core.grounding` and reports what VAL reports:
+every ground add and delete effect of a successful action (no-op effects too, since VAL lists
+every effect it applies), every unsatisfied precondition literal of the failing action, and,
+when the whole plan executed, the goal literals that do not hold. Each ground action is compiled
+once into frozensets of atoms; an execution is then a few set operations per step.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import attrs
+
+from psalm_core.grounding import binding, ground_effects, ground_literals
+from psalm_core.types import (
+    ActionFailure,
+    Atom,
+    Domain,
+    Feedback,
+    GroundAction,
+    Literal,
+    Task,
+    Transition,
+)
+from psalm_core.plan_checking import PlanChecker
+
+
+@attrs.frozen(eq=False)
+class _CompiledAction:
+    required: frozenset[Atom]
+    forbidden: frozenset[Atom]
+    preconditions: tuple[Literal, ...]
+    transition: Transition
+
+
+def canonical(literals) -> tuple[Literal, ...]:
+    """Literals without repeats in a fixed order; both environments report them this way."""
+    return tuple(sorted(set(literals)))
+
+
+@attrs.define
+class SimulatorEnvironment:
+    """Executes plans on the true domain in process, with the same Feedback as ``val``."""
+
+    domain: Domain
+    task: Task
+    _checker: PlanChecker = attrs.field(init=False, repr=False)
+    _compiled: dict[GroundAction, _CompiledAction] = attrs.field(init=False, factory=dict,
+                                                                 repr=False)
+    # One instance per atom, so that set operations find atoms by identity before equality.
+    _atoms: dict[Atom, Atom] = attrs.field(init=False, factory=dict, repr=False)
+    _init: frozenset[Atom] = attrs.field(init=False, repr=False)
+    _goal: tuple[Literal, ...] = attrs.field(init=False, repr=False)
+    _goal_true: frozenset[Atom] = attrs.field(init=False, repr=False)
+    _goal_false: frozenset[Atom] = attrs.field(init=False, repr=False)
+
+    def __attrs_post_init__(self) -> None:
+        self._checker = PlanChecker(self.domain, self.task)
+        self._init = frozenset(self._intern(atom) for atom in self.task.init)
+        self._goal = self._literals(self.task.goal)
+        self._goal_true = frozenset(lit.atom for lit in self._goal if lit.positive)
+        self._goal_false = frozenset(lit.atom for lit in self._goal if not lit.positive)
+
+    def execute(self, plan: Sequence[GroundAction]) -> Feedback:
+        """Execute ``plan`` open loop from the initial state; stop at the first failing action."""
+        steps = tuple(plan)
+        try:
+            compiled = [self._compiled[action] for action in steps]
+        except (KeyError, TypeError):  # a step not seen before: check the plan, then compile
+            self._checker.check(steps)
+            compiled = [self._compile(action) for action in steps]
+        state = set(self._init)
+        transitions: list[Transition] = []
+        for step, action in enumerate(compiled):
+            if not (action.required <= state and state.isdisjoint(action.forbidden)):
+                # Preconditions and goal are kept in canonical order; filtering keeps it.
+                unsatisfied = [lit for lit in action.preconditions if not lit.holds_in(state)]
+                return Feedback(steps, transitions,
+                                ActionFailure(step, steps[step], unsatisfied),
+                                effects_complete=True)
+            transition = action.transition
+            state -= transition.deleted
+            state |= transition.added
+            transitions.append(transition)
+        if self._goal_true <= state and state.isdisjoint(self._goal_false):
+            return Feedback(steps, transitions, goal_reached=True, effects_complete=True)
+        unsatisfied_goals = [lit for lit in self._goal if not lit.holds_in(state)]
+        return Feedback(steps, transitions, unsatisfied_goals=unsatisfied_goals,
+                        effects_complete=True)
+
+    def _intern(self, atom: Atom) -> Atom:
+        return self._atoms.setdefault(atom, atom)
+
+    def _literals(self, literals) -> tuple[Literal, ...]:
+        return tuple(Literal(self._intern(lit.atom), lit.positive)
+                     for lit in canonical(literals))
+
+    def _compile(self, action: GroundAction) -> _CompiledAction:
+        cached = self._compiled.get(action)
+        if cached is not None:
+            return cached
+        schema = self.domain.action(action.name)
+        preconditions = self._literals(ground_literals(schema.semantics.preconditions,
+                                                       binding(schema, action)))
+        # NOTE: like VAL, deletes apply before adds, so an atom both added and deleted holds
+        # afterwards and is reported in both sets (VAL warns "adds and deletes the literal").
+        added, deleted = ground_effects(schema.semantics, schema, action)
+        transition = Transition(action, frozenset(map(self._intern, added)),
+                                frozenset(map(self._intern, deleted)))
+        compiled = _CompiledAction(
+            required=frozenset(lit.atom for lit in preconditions if lit.positive),
+            forbidden=frozenset(lit.atom for lit in preconditions if not lit.positive),
+            preconditions=preconditions,
+            transition=transition,
+        )
+        self._compiled[action] = compiled
+        return compiled
