@@ -23,6 +23,25 @@ def applicable_actions(index: GroundingIndex, hypothesis: Semantics,
             if is_applicable(hypothesis[action.name], schemas[action.name], action, state)]
 
 
+def random_applicable(index: GroundingIndex, hypothesis: Semantics, state: frozenset[Atom],
+                      rng: random.Random, tries: int = 3000) -> GroundAction | None:
+    """A uniformly random action applicable under the hypothesis, or None if there is none.
+
+    Rejection sampling first (ground action sets run to tens of thousands, and usually a good
+    share applies); the full scan only when that keeps missing.
+    """
+    schemas = {a.name: a for a in index.domain.actions}
+    pool = index.actions
+    if not pool:
+        return None
+    for _ in range(tries):
+        action = pool[rng.randrange(len(pool))]
+        if is_applicable(hypothesis[action.name], schemas[action.name], action, state):
+            return action
+    options = applicable_actions(index, hypothesis, state)
+    return rng.choice(options) if options else None
+
+
 def prospect(trajectory: Trajectory, index: GroundingIndex, hypothesis: Semantics, steps: int,
              rng: random.Random) -> Trajectory:
     if steps <= 0:
@@ -41,10 +60,9 @@ def prospect(trajectory: Trajectory, index: GroundingIndex, hypothesis: Semantic
     else:
         return trajectory
     while len(kept) < window:
-        options = applicable_actions(index, hypothesis, state)
-        if not options:
+        action = random_applicable(index, hypothesis, state, rng)
+        if action is None:
             break
-        action = rng.choice(options)
         schema = domain.action(action.name)
         kept.append(action)
         state = successor(state, *ground_effects(hypothesis[action.name], schema, action))
