@@ -61,3 +61,15 @@ def test_val_and_simulator_runs_agree(reference, tmp_path):
     _, on_val = _learn(folder, 2, tmp_path / "val", seed=3, environment=ComponentSpec("val"))
     assert (on_sim.iterations, on_sim.resets, on_sim.executed_steps, on_sim.recall) == (
         on_val.iterations, on_val.resets, on_val.executed_steps, on_val.recall)
+
+
+@pytest.mark.parametrize("name", ["blocksworld", "grippers"])
+def test_bundled_domains_learn_without_the_reference_set(name, tmp_path):
+    from psalm_core.problems import open_domain
+
+    folder = open_domain(name)
+    assert folder.bundled and folder.training_task == 1
+    for seed in range(3):
+        _, summary = _learn(folder, 1, tmp_path / f"s{seed}", seed=seed)
+        assert summary.success, (seed, summary)
+        assert summary.precision == 1.0
