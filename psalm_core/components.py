@@ -42,6 +42,14 @@ class BuildContext:
     seed: int = 0
     run_dir: Path | None = None
 
+    def require_true_domain(self, component: str) -> Domain:
+        if self.true_domain is None:
+            from psalm_core.errors import ConfigError
+
+            raise ConfigError(f"{component} needs the true domain "
+                              "(BuildContext.true_domain is None)")
+        return self.true_domain
+
 
 @frozen
 class FailedTrajectory:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from typing import Any
 
 import attrs
@@ -23,6 +23,15 @@ class ComponentSpec:
             return self.name
         args = ",".join(f"{k}={v}" for k, v in sorted(self.params.items()))
         return f"{self.name}({args})"
+
+
+def check_parameters(component: str, params: Mapping[str, Any], allowed: Iterable[str]) -> None:
+    """Factories call this so that a misspelt parameter fails with the list of valid ones."""
+    allowed = sorted(allowed)
+    unknown = sorted(set(params) - set(allowed))
+    if unknown:
+        raise ConfigError(f"unknown parameter(s) of {component}: {', '.join(unknown)}; "
+                          f"allowed: {', '.join(allowed) or 'none'}")
 
 
 def as_component(value: Any) -> Any:

@@ -10,7 +10,7 @@ from typing import Any
 import attrs
 
 from psalm_core.components import BuildContext
-from psalm_core.errors import ConfigError
+from psalm_core.config import check_parameters
 from psalm_core.hookspecs import Register, hookimpl
 from psalm_plugins.fast_downward.planner import (
     FastDownwardPlanner,
@@ -27,10 +27,7 @@ PARAMETERS: tuple[str, ...] = tuple(a.name for a in attrs.fields(FastDownwardPla
 
 def factory(context: BuildContext | None = None, **params: Any) -> FastDownwardPlanner:
     """Build the planner from configuration parameters; the build context is not needed."""
-    unknown = sorted(set(params) - set(PARAMETERS))
-    if unknown:
-        raise ConfigError(f"planner fast_downward got unknown parameter(s) "
-                          f"{', '.join(unknown)}; allowed: {', '.join(PARAMETERS)}")
+    check_parameters("the fast_downward planner", params, PARAMETERS)
     return FastDownwardPlanner(**params)
 
 

@@ -24,6 +24,7 @@ import attrs
 
 from psalm_core.components import BuildContext
 from psalm_core.errors import ConfigError
+from psalm_core.config import check_parameters
 from psalm_core.hookspecs import hookimpl
 from psalm_core.types import ActionSemantics, Literal, Semantics, SemanticsPrediction
 
@@ -103,11 +104,7 @@ class ForgettingMemory:
 
 
 def build_forgetting(context: BuildContext, **params: object) -> ForgettingMemory:
-    allowed = {"gamma", "threshold", "update_rule"}
-    unknown = set(params) - allowed
-    if unknown:
-        raise ConfigError(f"unknown parameters for memory 'forgetting': {sorted(unknown)}; "
-                          f"allowed: {sorted(allowed)}")
+    check_parameters("the forgetting memory", params, ("gamma", "threshold", "update_rule"))
     return ForgettingMemory(**params)
 
 

@@ -8,6 +8,7 @@ from typing import Any, TextIO
 import attrs
 
 from psalm_core.components import BuildContext
+from psalm_core.config import check_parameters
 from psalm_core.hookspecs import hookimpl
 
 
@@ -46,6 +47,7 @@ class ProgressPrinter:
 
 
 def build_progress(context: BuildContext, **params: Any) -> ProgressPrinter:
+    check_parameters("the progress observer", params, ("every",))
     return ProgressPrinter(**params)
 
 

@@ -11,7 +11,7 @@ import random
 import attrs
 
 from psalm_core.components import BuildContext, LearnerView
-from psalm_core.errors import ConfigError
+from psalm_core.config import check_parameters
 from psalm_core.hookspecs import hookimpl
 from psalm_core.types import Trajectory
 
@@ -38,10 +38,7 @@ class RandomSampler:
 
 
 def build_random(context: BuildContext, **params: object) -> RandomSampler:
-    unknown = set(params) - {"length"}
-    if unknown:
-        raise ConfigError(f"unknown parameters for sampler 'random': {sorted(unknown)}; "
-                          "allowed: ['length']")
+    check_parameters("the random sampler", params, ("length",))
     return RandomSampler(**params)
 
 

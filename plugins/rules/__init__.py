@@ -19,8 +19,8 @@ import attrs
 import structlog
 
 from psalm_core.components import BuildContext, LearnerView
-from psalm_core.errors import ConfigError
 from psalm_core.grounding import lift_atom
+from psalm_core.config import check_parameters
 from psalm_core.hookspecs import hookimpl
 from psalm_core.types import (
     ActionSchema,
@@ -148,8 +148,7 @@ class RuleBasedGenerator:
 
 
 def build_rules(context: BuildContext, **params: object) -> RuleBasedGenerator:
-    if params:
-        raise ConfigError(f"the rules generator takes no parameters; got {sorted(params)}")
+    check_parameters("the rules generator", params, ())
     return RuleBasedGenerator(context.skeleton)
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 from typing import Any
 
 from psalm_core.components import BuildContext
-from psalm_core.errors import ConfigError
+from psalm_core.config import check_parameters
 from psalm_core.hookspecs import Register, hookimpl
 from psalm_core.errors import InvalidPlanError
 from psalm_core.plan_checking import PlanChecker
@@ -21,13 +21,9 @@ __all__ = ["InvalidPlanError", "PlanChecker", "SimulatorEnvironment", "build_sim
 
 def build_simulator(context: BuildContext, **params: Any) -> SimulatorEnvironment:
     """Factory of the ``simulator`` environment; it takes no parameters."""
-    if params:
-        raise ConfigError(f"unknown parameter(s) of the simulator environment: "
-                          f"{', '.join(sorted(params))}; allowed: none")
-    if context.true_domain is None:
-        raise ConfigError("the simulator environment needs the true domain "
-                          "(BuildContext.true_domain is None)")
-    return SimulatorEnvironment(context.true_domain, context.task)
+    check_parameters("the simulator environment", params, ())
+    return SimulatorEnvironment(context.require_true_domain("the simulator environment"),
+                                context.task)
 
 
 @hookimpl
