@@ -161,6 +161,16 @@ def build_components(config: LearnConfig, context: BuildContext,
     )
 
 
+def _plugins(pm: pluggy.PluginManager | None, registry: Registry | None
+             ) -> tuple[pluggy.PluginManager | None, Registry]:
+    """The given manager and registry, or those of the installed plugins."""
+    if registry is not None:
+        return pm, registry
+    if pm is not None:
+        return pm, Registry.from_plugin_manager(pm)
+    return default_registry()
+
+
 def _write_atomic(path: Path, data: bytes) -> None:
     tmp = path.with_name(path.name + ".tmp")
     with open(tmp, "wb") as handle:
@@ -187,8 +197,7 @@ class Learner:
                true_domain: Domain | None = None, run_dir: str | Path | None = None,
                registry: Registry | None = None, pm: pluggy.PluginManager | None = None,
                domain_label: str = "") -> Learner:
-        if registry is None:
-            pm, registry = default_registry() if pm is None else (pm, Registry.from_plugin_manager(pm))
+        pm, registry = _plugins(pm, registry)
         skeleton = skeleton.skeleton()
         path = Path(run_dir) if run_dir is not None else None
         if path is not None:
@@ -199,7 +208,11 @@ class Learner:
         context = BuildContext(skeleton=skeleton, task=task, true_domain=true_domain,
                                seed=config.seed, run_dir=path)
         components = build_components(config, context, registry)
-        state = RunState(config=config, skeleton=skeleton, task=task, true_domain=true_domain,
+        # NOTE: built observers (progress bars, open files) stay out of the pickled state; named
+        # ones are rebuilt on resume.
+        stored = config.evolve(observers=tuple(o for o in config.observers
+                                               if isinstance(o, ComponentSpec)))
+        state = RunState(config=stored, skeleton=skeleton, task=task, true_domain=true_domain,
                          components=components, domain_label=domain_label or skeleton.name)
         learner = cls(state=state, run_dir=path, pm=pm)
         learner.observers = [build_component("observer", o, context, registry)
@@ -226,15 +239,13 @@ class Learner:
             state.stop_reason = ""
             state.consecutive_backend_errors = 0
         _truncate_log(path / LOG_FILE, state.iteration)
-        if registry is None:
-            pm, registry = default_registry() if pm is None else (pm, Registry.from_plugin_manager(pm))
+        pm, registry = _plugins(pm, registry)
         context = BuildContext(skeleton=state.skeleton, task=state.task,
                                true_domain=state.true_domain, seed=state.config.seed,
                                run_dir=path)
         learner = cls(state=state, run_dir=path, pm=pm)
         learner.observers = [build_component("observer", o, context, registry)
-                             for o in state.config.observers
-                             if isinstance(o, ComponentSpec)]
+                             for o in state.config.observers]
         return learner
 
     # ------------------------------------------------------------------ helpers

@@ -133,7 +133,7 @@ def _where(node: object) -> dict:
 
 
 def _parse_typed_list(items: Sequence[object], file: str | None) -> list[tuple[str, object]]:
-    """``a b - t c`` as ``[(a, t), (b, t), (c, object)]``; a type may be an ``(either ...)`` list."""
+    """``a b - t c`` as ``[(a, t), (b, t), (c, object)]``; a type may be ``(either ...)``."""
     result: list[tuple[str, object]] = []
     pending: list[str] = []
     i = 0
