@@ -235,7 +235,10 @@ class Learner:
             raise ConfigError(f"cannot read {state_path}: {exc}") from exc
         if max_iterations is not None:
             state.config = state.config.evolve(max_iterations=max_iterations)
-        if state.stop_reason in ("interrupted", "backend_error"):
+        resumable = ["interrupted", "backend_error"]
+        if state.iteration < state.config.max_iterations:
+            resumable.append("max_iterations")
+        if state.stop_reason in resumable:
             state.stop_reason = ""
             state.consecutive_backend_errors = 0
         _truncate_log(path / LOG_FILE, state.iteration)
@@ -390,8 +393,10 @@ class Learner:
                 self.iterate()
         except KeyboardInterrupt:
             # NOTE: the state on disk is that of the last finished iteration; the half-done
-            # one in memory is dropped so that --resume repeats it from its start.
+            # one in memory is never saved, so that --resume repeats it from its start.
             log.warning("run_interrupted", iteration=s.iteration)
+            s.stop_reason = "interrupted"
+            self._notify("psalm_on_run_end", summary=self.summary())
             raise
         if not s.stop_reason:
             s.stop_reason = "max_iterations"

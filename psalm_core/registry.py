@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from importlib import metadata
 from typing import Any
 
@@ -28,10 +28,13 @@ REGISTRATION_HOOKS: dict[str, str] = {
 
 
 def get_plugin_manager(load_entry_points: bool = True,
-                       plugins: Iterable[object] = ()) -> pluggy.PluginManager:
-    """A fresh manager with the hook specs, the installed plugins and ``plugins`` registered.
+                       plugins: Iterable[object] | Mapping[str, object] = ()
+                       ) -> pluggy.PluginManager:
+    """A fresh manager with the hook specs, the installed plugins and ``plugins`` registered
+    (a mapping registers each plugin under its key).
 
-    ``PSALM_DISABLE_PLUGINS=a,b`` blocks entry points by name before they load.
+    ``PSALM_DISABLE_PLUGINS=a,b`` blocks entry points by name before they load. A hook
+    implementation that matches no spec (a misspelt name) is a :class:`ConfigError`.
     """
     pm = pluggy.PluginManager("psalm")
     pm.add_hookspecs(hookspecs)
@@ -41,9 +44,13 @@ def get_plugin_manager(load_entry_points: bool = True,
         pm.set_blocked(name)
     if load_entry_points:
         pm.load_setuptools_entrypoints(ENTRY_POINT_GROUP)
-    for plugin in plugins:
-        pm.register(plugin)
-    pm.check_pending()
+    named = plugins.items() if isinstance(plugins, Mapping) else ((None, p) for p in plugins)
+    for name, plugin in named:
+        pm.register(plugin, name=name)
+    try:
+        pm.check_pending()
+    except pluggy.PluginValidationError as exc:
+        raise ConfigError(f"plugin {pm.get_name(exc.plugin)}: {exc}") from exc
     return pm
 
 
@@ -93,6 +100,10 @@ def plugin_versions(pm: pluggy.PluginManager) -> list[dict[str, Any]]:
     dists = {id(plugin): dist for plugin, dist in pm.list_plugin_distinfo()}
     rows = []
     for name, plugin in sorted(pm.list_name_plugin(), key=lambda item: item[0]):
+        if plugin is None:  # blocked by PSALM_DISABLE_PLUGINS
+            rows.append({"name": name, "distribution": "", "version": "", "hooks": [],
+                         "blocked": True})
+            continue
         dist = dists.get(id(plugin))
         hooks = sorted(h.name for h in pm.get_hookcallers(plugin) or ())
         rows.append({
@@ -100,6 +111,7 @@ def plugin_versions(pm: pluggy.PluginManager) -> list[dict[str, Any]]:
             "distribution": dist.metadata["Name"] if dist else "",
             "version": dist.version if dist else "",
             "hooks": hooks,
+            "blocked": False,
         })
     return rows
 

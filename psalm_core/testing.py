@@ -12,6 +12,7 @@ from typing import Any
 
 import attrs
 
+from psalm_core.hookspecs import hookimpl
 from psalm_core.grounding import enumerate_ground_actions, ground_effects, is_applicable, successor
 from psalm_core.types import Domain, Feedback, GroundAction, PlanResult, Task
 
@@ -79,18 +80,22 @@ class ScriptedEnvironment:
 
 @attrs.define
 class RecordingObserver:
-    """Keeps every hook call it receives, for assertions."""
+    """Keeps every hook call it receives, for assertions; usable as a configured observer or
+    registered in a plugin manager."""
 
     runs: list[Any] = attrs.field(factory=list)
     records: list[Any] = attrs.field(factory=list)
     summaries: list[Any] = attrs.field(factory=list)
 
+    @hookimpl
     def psalm_on_run_start(self, run: Any) -> None:
         self.runs.append(run)
 
+    @hookimpl
     def psalm_on_iteration(self, record: Any) -> None:
         self.records.append(record)
 
+    @hookimpl
     def psalm_on_run_end(self, summary: Any) -> None:
         self.summaries.append(summary)
 
