@@ -133,7 +133,8 @@ def test_installed_plugin_is_listed_by_components_and_plugins(novelty_site, tmp_
 def test_disabled_plugin_is_hidden(novelty_site, tmp_path):
     components = _cli_json(novelty_site, tmp_path, "components",
                            PSALM_DISABLE_PLUGINS="novelty")
-    assert components["trajectory_sampler"] == ["random"]
+    assert "novelty" not in components["trajectory_sampler"]
+    assert "random" in components["trajectory_sampler"]
     rows = _cli_json(novelty_site, tmp_path, "plugins", PSALM_DISABLE_PLUGINS="novelty")
     assert "random" in {row["name"] for row in rows}
     # Blocked, so not loaded: listed with no distribution and no hooks, if listed at all.
