@@ -54,6 +54,10 @@ class InvalidPlanError(PsalmError):
         super().__init__(f"plan step {step} {action}: {reason}")
 
 
+class BudgetExhaustedError(PsalmError):
+    """A per-run budget (LLM calls, dollars) is used up; the run stops with its state saved."""
+
+
 class BackendError(PsalmError):
     """An external backend (planner, validator, LLM) failed.
 

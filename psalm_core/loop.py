@@ -39,18 +39,27 @@ from psalm_core.components import (
     LearnerView,
 )
 from psalm_core.config import ComponentSpec, LearnConfig
-from psalm_core.errors import BackendError, ConfigError, PsalmError
+from psalm_core.errors import BackendError, BudgetExhaustedError, ConfigError, PsalmError
 from psalm_core.grounding import GroundingIndex
 from psalm_core.metrics import (
     RunSummary,
     extra_literals,
     missed_literals,
     score_semantics,
+    total_usage,
 )
 from psalm_core.pddl_io import render_domain
 from psalm_core.prospection import prospect
 from psalm_core.registry import Registry, default_registry
-from psalm_core.types import Domain, Feedback, GroundAction, PlanResult, Task, Trajectory
+from psalm_core.types import (
+    Domain,
+    Feedback,
+    GroundAction,
+    PlanResult,
+    Semantics,
+    Task,
+    Trajectory,
+)
 
 log = structlog.get_logger(__name__)
 
@@ -189,6 +198,7 @@ class Learner:
     pm: pluggy.PluginManager | None = None
     observers: list[Any] = attrs.field(factory=list)
     _index: GroundingIndex | None = None
+    _last_saved: bytes | None = None
 
     # ------------------------------------------------------------------ construction
 
@@ -235,7 +245,7 @@ class Learner:
             raise ConfigError(f"cannot read {state_path}: {exc}") from exc
         if max_iterations is not None:
             state.config = state.config.evolve(max_iterations=max_iterations)
-        resumable = ["interrupted", "backend_error"]
+        resumable = ["interrupted", "backend_error", "budget"]
         if state.iteration < state.config.max_iterations:
             resumable.append("max_iterations")
         if state.stop_reason in resumable:
@@ -321,6 +331,15 @@ class Learner:
 
     # ------------------------------------------------------------------ the loop
 
+    def _apply_priors(self) -> None:
+        """Generators with a ``prior(view)`` method seed the memory before anything runs
+        (paper section 5.4: beliefs predicted from action names and parameters alone)."""
+        view = self._view(Semantics())
+        for generator in self.state.components.generators:
+            prior = getattr(generator, "prior", None)
+            if callable(prior):
+                self.state.components.memory.update(prior(view))
+
     def iterate(self) -> IterationRecord:
         s = self.state
         started = time.perf_counter()
@@ -330,6 +349,8 @@ class Learner:
         executions: list[ExecutionRecord] = []
         planner_info: dict[str, Any] = {}
         try:
+            if number == 1:
+                self._apply_priors()
             view = self._view(memory.sample(rng))
             proposals = s.components.sampler.propose(view, rng,
                                                      s.config.trajectories_per_iteration)
@@ -388,9 +409,17 @@ class Learner:
             config=s.config.describe(), run_dir=self.run_dir, resumed_from=s.iteration))
         log.info("run_start", domain=s.domain_label, task=s.task.name, seed=s.config.seed,
                  iteration=s.iteration)
+        self._save_state()
         try:
             while not s.stop_reason and s.iteration < s.config.max_iterations:
                 self.iterate()
+        except BudgetExhaustedError as exc:
+            # The half-done iteration is dropped: the run goes back to the last finished one,
+            # which --resume (with a larger budget) repeats; cached answers make that free.
+            log.warning("budget_exhausted", iteration=s.iteration, reason=str(exc))
+            if self._last_saved is not None:
+                self.state = s = pickle.loads(self._last_saved)
+            s.stop_reason = "budget"
         except KeyboardInterrupt:
             # NOTE: the state on disk is that of the last finished iteration; the half-done
             # one in memory is never saved, so that --resume repeats it from its start.
@@ -419,13 +448,12 @@ class Learner:
         scores = (score_semantics(learned, s.true_domain.semantics)
                   if s.true_domain is not None else None)
         undecided: dict = {}
-        for generator in s.components.generators:
-            if hasattr(generator, "undecided"):
-                undecided.update(generator.undecided())
-        llm_calls = sum(getattr(g, "llm_calls", 0) for g in
-                        [s.components.sampler, *s.components.generators])
-        llm_cost = sum(getattr(g, "llm_cost_usd", 0.0) for g in
-                       [s.components.sampler, *s.components.generators])
+        for component in (*s.components.generators, s.components.memory):
+            if callable(getattr(component, "undecided", None)):
+                undecided.update(component.undecided())
+        usage = total_usage([s.components.environment, s.components.planner,
+                             s.components.sampler, *s.components.generators,
+                             s.components.memory])
         return RunSummary(
             domain=s.domain_label, task=s.task.name, seed=s.config.seed, config=s.config.name,
             success=s.success, stop_reason=s.stop_reason or "running", iterations=s.iteration,
@@ -435,7 +463,10 @@ class Learner:
             f1=round(scores.f1, 4) if scores else None,
             learned_literals=learned.literal_count(),
             true_literals=scores.true_literals if scores else None,
-            llm_calls=llm_calls, llm_cost_usd=llm_cost, wall_seconds=round(s.wall_seconds, 3),
+            llm_calls=int(usage["llm_calls"]), llm_cost_usd=usage["llm_cost_usd"],
+            prompt_tokens=int(usage["prompt_tokens"]),
+            completion_tokens=int(usage["completion_tokens"]),
+            cached_calls=int(usage["cached_calls"]), wall_seconds=round(s.wall_seconds, 3),
             planner_calls=s.planner_calls, backend_errors=s.backend_errors,
             missed_literals=missed_literals(learned, s.true_domain.semantics)
             if s.true_domain is not None else {},
@@ -444,17 +475,18 @@ class Learner:
             undecided=undecided)
 
     def _save_state(self) -> None:
-        if self.run_dir is None:
-            return
         try:
             data = pickle.dumps(self.state)
         except Exception as exc:
             raise PsalmError(f"cannot save the run state (a component is not picklable): "
                              f"{exc}") from exc
-        _write_atomic(self.run_dir / STATE_FILE, data)
+        self._last_saved = data
+        if self.run_dir is not None:
+            _write_atomic(self.run_dir / STATE_FILE, data)
 
     def _persist(self, record: IterationRecord) -> None:
         if self.run_dir is None:
+            self._save_state()
             return
         with open(self.run_dir / LOG_FILE, "a", encoding="utf-8") as handle:
             handle.write(json.dumps(record.to_json(), sort_keys=True) + "\n")

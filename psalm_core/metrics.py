@@ -56,6 +56,22 @@ def extra_literals(learned: Semantics, true: Semantics) -> dict[str, list[str]]:
     return missed_literals(true, learned)
 
 
+USAGE_KEYS = ("llm_calls", "prompt_tokens", "completion_tokens", "cached_calls", "llm_cost_usd")
+
+
+def total_usage(components) -> dict[str, float]:
+    """Sum of ``usage()`` over the components that report one (the LLM-backed ones)."""
+    totals: dict[str, float] = {key: 0 for key in USAGE_KEYS}
+    for component in components:
+        usage = getattr(component, "usage", None)
+        if callable(usage):
+            for key, value in usage().items():
+                if key in totals:
+                    totals[key] += value
+    totals["llm_cost_usd"] = round(float(totals["llm_cost_usd"]), 6)
+    return totals
+
+
 @frozen
 class RunSummary:
     """What ``summary.json`` holds."""
@@ -76,6 +92,9 @@ class RunSummary:
     true_literals: int | None
     llm_calls: int
     llm_cost_usd: float
+    prompt_tokens: int
+    completion_tokens: int
+    cached_calls: int
     wall_seconds: float
     planner_calls: int
     backend_errors: int

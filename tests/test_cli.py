@@ -80,7 +80,8 @@ def test_unknown_domain_lists_the_known_ones():
 def test_unknown_configuration_lists_the_known_ones(reference):
     result = _psalm("learn", str(reference("blocksworld").path), "--config", "nope")
     assert result.returncode == 1
-    assert "unknown configuration 'nope'; known: paper-random" in result.stderr
+    assert "unknown configuration 'nope'; known:" in result.stderr
+    assert "paper-random" in result.stderr
 
 
 def test_task_number_out_of_range(reference):
