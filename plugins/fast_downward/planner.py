@@ -299,6 +299,19 @@ class FastDownwardPlanner:
     def clear_memo(self) -> None:
         self._memo.clear()
 
+    def __getstate__(self) -> dict:
+        # NOTE: the run state is pickled after every iteration; the memo and the grounding
+        # cache are large and can be rebuilt (Fast Downward is deterministic here), so they
+        # are left out.
+        state = {a.name: getattr(self, a.name) for a in attrs.fields(type(self))}
+        state["_memo"] = OrderedDict()
+        state["_relaxed"] = RelaxedAnalyser()
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        for name, value in state.items():
+            object.__setattr__(self, name, value)
+
     # ------------------------------------------------------------------ internals
 
     def _driver(self) -> Path:

@@ -78,6 +78,7 @@ class RuleBasedGenerator:
     """Preconditions from errors, effects from transitions, lifted and disambiguated."""
 
     skeleton: Domain
+    max_observations: int = 200
     observations: dict[str, list[Observation]] = attrs.field(factory=dict)
     pending: dict[str, list[PendingLifting]] = attrs.field(factory=dict)
     emitted: int = 0
@@ -109,9 +110,12 @@ class RuleBasedGenerator:
 
         for index, transition in enumerate(feedback.transitions):
             action = transition.action
-            self.observations.setdefault(action.name, []).append(
-                Observation(action, states[index], transition.added, transition.deleted,
-                            feedback.effects_complete))
+            seen = self.observations.setdefault(action.name, [])
+            seen.append(Observation(action, states[index], transition.added, transition.deleted,
+                                    feedback.effects_complete))
+            # NOTE: the run state holding these is pickled every iteration; the most recent
+            # observations per action are enough to settle ambiguous liftings.
+            del seen[:-self.max_observations]
             for atom in transition.added:
                 consider(action, "eff", Literal(atom, True))
             for atom in transition.deleted:
