@@ -31,6 +31,10 @@ from psalm_core.types import ActionSemantics, Literal, Semantics, SemanticsPredi
 KINDS = ("pre", "eff")
 
 
+def _by_text(item: tuple[Literal, Belief]) -> str:
+    return str(item[0])
+
+
 @attrs.define
 class Belief:
     probability: float
@@ -84,7 +88,7 @@ class ForgettingMemory:
     def sample(self, rng: random.Random) -> Semantics:
         chosen: dict[str, ActionSemantics] = {}
         for action, kinds in sorted(self.table.items()):
-            picked = {kind: [lit for lit, b in sorted(kinds[kind].items())
+            picked = {kind: [lit for lit, b in sorted(kinds[kind].items(), key=_by_text)
                              if b.probability >= 1.0 or rng.random() < b.probability]
                       for kind in KINDS}
             chosen[action] = ActionSemantics(picked["pre"], picked["eff"])
@@ -99,7 +103,8 @@ class ForgettingMemory:
 
     def beliefs(self) -> dict[str, dict[str, dict[str, float]]]:
         return {action: {kind: {str(lit): round(b.probability, 4)
-                                for lit, b in sorted(kinds[kind].items())} for kind in KINDS}
+                                for lit, b in sorted(kinds[kind].items(), key=_by_text)}
+                         for kind in KINDS}
                 for action, kinds in sorted(self.table.items())}
 
 

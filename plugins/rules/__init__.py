@@ -81,12 +81,19 @@ class RuleBasedGenerator:
     max_observations: int = 200
     observations: dict[str, list[Observation]] = attrs.field(factory=dict)
     pending: dict[str, list[PendingLifting]] = attrs.field(factory=dict)
+    ambiguities_seen: set[tuple] = attrs.field(factory=set)
     emitted: int = 0
 
     def _lift(self, literal: Literal, schema: ActionSchema, action: GroundAction) -> list[Literal]:
         constants = [c.name for c in self.skeleton.constants]
         return [Literal(atom, literal.positive)
                 for atom in lift_atom(literal.atom, schema, action, constants)]
+
+    @staticmethod
+    def _surviving(kind: str, options: list[Literal], schema: ActionSchema,
+                   observations) -> list[Literal]:
+        return [option for option in options
+                if not any(_ruled_out(kind, option, schema, obs) for obs in observations)]
 
     def generate(self, feedback: Feedback, view: LearnerView | None = None
                  ) -> list[SemanticsPrediction]:
@@ -97,25 +104,41 @@ class RuleBasedGenerator:
         def add(action: str, kind: str, literal: Literal) -> None:
             found.setdefault(action, {"pre": set(), "eff": set()})[kind].add(literal)
 
+        fresh: list[PendingLifting] = []
+        new_observations: dict[str, list[Observation]] = {}
+
         def consider(action: GroundAction, kind: str, literal: Literal) -> None:
             schema = self.skeleton.action(action.name)
             options = self._lift(literal, schema, action)
             if not options:
                 log.warning("unliftable_literal", action=str(action), literal=str(literal))
                 return
+            if len(options) > 1:
+                # A new ambiguity is checked against everything seen so far, once; the same
+                # ambiguous observation seen again adds nothing.
+                key = (action.name, kind, tuple(options))
+                if key in self.ambiguities_seen:
+                    return
+                self.ambiguities_seen.add(key)
+                options = self._surviving(kind, options, schema,
+                                          self.observations.get(action.name, ()))
             if len(options) == 1:
                 add(action.name, kind, options[0])
-            else:
-                self.pending.setdefault(action.name, []).append(PendingLifting(kind, options))
+            elif options:
+                item = PendingLifting(kind, options)
+                self.pending.setdefault(action.name, []).append(item)
+                fresh.append(item)
 
         for index, transition in enumerate(feedback.transitions):
             action = transition.action
+            observation = Observation(action, states[index], transition.added,
+                                      transition.deleted, feedback.effects_complete)
             seen = self.observations.setdefault(action.name, [])
-            seen.append(Observation(action, states[index], transition.added, transition.deleted,
-                                    feedback.effects_complete))
+            seen.append(observation)
             # NOTE: the run state holding these is pickled every iteration; the most recent
             # observations per action are enough to settle ambiguous liftings.
             del seen[:-self.max_observations]
+            new_observations.setdefault(action.name, []).append(observation)
             for atom in transition.added:
                 consider(action, "eff", Literal(atom, True))
             for atom in transition.deleted:
@@ -124,14 +147,15 @@ class RuleBasedGenerator:
             for literal in feedback.failure.unsatisfied:
                 consider(feedback.failure.action, "pre", literal)
 
+        # Older ambiguities only need checking against this execution's observations.
         for action_name, items in self.pending.items():
             schema = self.skeleton.action(action_name)
+            observations = new_observations.get(action_name, ())
             still: list[PendingLifting] = []
             for item in items:
-                item.options = [
-                    option for option in item.options
-                    if not any(_ruled_out(item.kind, option, schema, obs)
-                               for obs in self.observations.get(action_name, ()))]
+                if observations and not any(item is f for f in fresh):
+                    item.options = self._surviving(item.kind, item.options, schema,
+                                                   observations)
                 if len(item.options) == 1:
                     add(action_name, item.kind, item.options[0])
                 elif item.options:
