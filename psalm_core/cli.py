@@ -13,6 +13,7 @@ from typing import Any
 import structlog
 
 from psalm_core.errors import PsalmError
+from psalm_core.registry import default_registry
 
 log = structlog.get_logger(__name__)
 
@@ -51,6 +52,10 @@ def _summary_lines(summary: Any, out: Path | None) -> list[str]:
         lines.append(f"literals: recall {summary.recall:.3f}  precision {summary.precision:.3f}  "
                      f"f1 {summary.f1:.3f}  ({summary.learned_literals} learned, "
                      f"{summary.true_literals} true)")
+    if summary.llm_calls:
+        lines.append(f"LLM: {summary.llm_calls} calls ({summary.cached_calls} cached), "
+                     f"{summary.prompt_tokens}+{summary.completion_tokens} tokens, "
+                     f"${summary.llm_cost_usd:.4f}")
     if out is not None:
         lines.append(f"learned domain: {out / 'learned-domain.pddl'}")
     return lines
@@ -61,9 +66,11 @@ def cmd_learn(args: argparse.Namespace) -> int:
     from psalm_core.loop import Learner
     from psalm_core.problems import open_domain
 
+    pm, _ = default_registry()
     if args.resume:
         learner = Learner.resume(args.resume, max_iterations=args.max_iterations)
         out = Path(args.resume)
+        pm.hook.psalm_cli_resume(learner=learner, args=args)
         if not args.quiet and not learner.observers:
             learner.observers = _progress_observers(learner)
     else:
@@ -72,7 +79,9 @@ def cmd_learn(args: argparse.Namespace) -> int:
         folder = open_domain(args.domain)
         task_ref = args.task if args.task is not None else folder.training_task
         task = folder.task(task_ref)
-        config = named_config(args.config)
+        config = named_config(args.config or DEFAULT_CONFIG)
+        for impl in reversed(pm.hook.psalm_cli_learn_config.get_hookimpls()):
+            config = impl.function(config=config, args=args) or config
         changes: dict[str, Any] = {"seed": args.seed}
         if args.max_iterations is not None:
             changes["max_iterations"] = args.max_iterations
@@ -95,12 +104,14 @@ def cmd_learn(args: argparse.Namespace) -> int:
         return 130
     for line in _summary_lines(summary, out):
         print(line)
+    if summary.stop_reason == "budget":
+        print(f"the run's budget is used up; continue with a larger one: "
+              f"psalm learn --resume {out} ...")
     return 0
 
 
 def _progress_observers(learner: Any) -> list[Any]:
     from psalm_core.components import BuildContext
-    from psalm_core.registry import default_registry
 
     _, registry = default_registry()
     s = learner.state
@@ -137,7 +148,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def cmd_plugins(args: argparse.Namespace) -> int:
-    from psalm_core.registry import default_registry, plugin_versions
+    from psalm_core.registry import plugin_versions
 
     pm, _ = default_registry()
     rows = plugin_versions(pm)
@@ -151,7 +162,7 @@ def cmd_plugins(args: argparse.Namespace) -> int:
 
 
 def cmd_components(args: argparse.Namespace) -> int:
-    from psalm_core.registry import REGISTRATION_HOOKS, default_registry
+    from psalm_core.registry import REGISTRATION_HOOKS
 
     _, registry = default_registry()
     listing = {kind: registry.names(kind) for kind in REGISTRATION_HOOKS}
@@ -161,6 +172,9 @@ def cmd_components(args: argparse.Namespace) -> int:
     for kind, names in listing.items():
         print(f"{kind:<20} {', '.join(names) or '-'}")
     return 0
+
+
+DEFAULT_CONFIG = "paper-random"
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -180,11 +194,13 @@ def build_parser() -> argparse.ArgumentParser:
     learn.add_argument("--max-iterations", type=int)
     learn.add_argument("--env", choices=["val", "simulator"],
                        help="environment (default: the configuration's, simulator)")
-    learn.add_argument("--config", default="paper-random", help="named configuration")
+    learn.add_argument("--config", help=f"named configuration (default {DEFAULT_CONFIG})")
     learn.add_argument("--planner-time-limit", type=float, help="seconds per planner call (W)")
     learn.add_argument("--resume", help="continue the run in this directory")
     learn.add_argument("--quiet", action="store_true", help="no progress lines")
     learn.set_defaults(func=cmd_learn)
+    pm, _ = default_registry()
+    pm.hook.psalm_cli_learn_arguments(parser=learn)
 
     evaluate = sub.add_parser("evaluate", help="plan every task with a learned domain")
     evaluate.add_argument("domain")
@@ -202,11 +218,16 @@ def build_parser() -> argparse.ArgumentParser:
     components = sub.add_parser("components", help="registered component names per kind")
     components.add_argument("--json", action="store_true")
     components.set_defaults(func=cmd_components)
+    pm.hook.psalm_cli_commands(subparsers=sub)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    try:
+        parser = build_parser()
+    except PsalmError as exc:  # a broken plugin, found while loading
+        print(f"psalm: error: {exc}", file=sys.stderr)
+        return 1
     args = parser.parse_args(argv)
     _configure_logging(args.verbose, args.debug)
     try:

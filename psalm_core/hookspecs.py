@@ -97,3 +97,42 @@ def psalm_on_run_end(summary: Any) -> None:
 
     :param summary: the :class:`psalm_core.metrics.RunSummary` written to ``summary.json``.
     """
+
+
+@hookspec
+def psalm_cli_commands(subparsers: Any) -> None:
+    """Add subcommands to ``psalm``; each sets ``func(args) -> exit code`` as its default.
+
+    :param subparsers: the ``argparse`` subparsers action of the ``psalm`` parser.
+    """
+
+
+@hookspec
+def psalm_cli_learn_arguments(parser: Any) -> None:
+    """Add flags to ``psalm learn``.
+
+    :param parser: the ``argparse`` parser of ``psalm learn``.
+    """
+
+
+@hookspec
+def psalm_cli_learn_config(config: Any, args: Any) -> Any:
+    """Adjust the configuration of a new ``psalm learn`` run from the plugin's flags.
+
+    Implementations are applied in turn, each to the result of the one before; the core's own
+    flags (seed, limits, environment) are applied after them.
+
+    :param config: the :class:`psalm_core.config.LearnConfig` so far (``--config`` or the
+        default; ``args.config`` is None when the user gave none).
+    :param args: the parsed ``argparse`` namespace.
+    :return: a new LearnConfig, or None to leave it as it is.
+    """
+
+
+@hookspec
+def psalm_cli_resume(learner: Any, args: Any) -> None:
+    """Adjust a resumed run from the plugin's flags (for example a larger budget).
+
+    :param learner: the :class:`psalm_core.loop.Learner` about to continue.
+    :param args: the parsed ``argparse`` namespace.
+    """

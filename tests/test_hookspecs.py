@@ -486,3 +486,79 @@ def test_component_without_its_protocol_is_a_config_error(planner):
         Learner.create(LearnConfig(planner=planner), folder.domain.skeleton(), folder.task(1),
                        true_domain=folder.domain, registry=registry, pm=pm)
 
+
+
+# ---------------------------------------------------------------------- command line
+
+
+class CliPlugin:
+    """Adds a subcommand, a learn flag that changes the configuration, and a resume step."""
+
+    __name__ = "cli-plugin"
+
+    def __init__(self) -> None:
+        self.resumed: list[int] = []
+
+    @hookimpl
+    def psalm_cli_commands(self, subparsers) -> None:
+        hello = subparsers.add_parser("hello")
+        hello.set_defaults(func=lambda args: print("hello from a plugin") or 0)
+
+    @hookimpl
+    def psalm_cli_learn_arguments(self, parser) -> None:
+        parser.add_argument("--forgetting-gamma", type=float)
+
+    @hookimpl
+    def psalm_cli_learn_config(self, config, args):
+        if args.forgetting_gamma is None:
+            return None
+        return config.evolve(memory=ComponentSpec("forgetting",
+                                                  {"gamma": args.forgetting_gamma}))
+
+    @hookimpl
+    def psalm_cli_resume(self, learner, args) -> None:
+        self.resumed.append(learner.state.iteration)
+
+
+@pytest.fixture
+def cli_plugin(monkeypatch):
+    import psalm_core.registry as registry_module
+
+    plugin = CliPlugin()
+    monkeypatch.setattr(registry_module, "_cached", _manager(plugin))
+    return plugin
+
+
+def _cli(*argv: str) -> int:
+    from psalm_core.cli import main
+
+    return main(list(argv))
+
+
+def test_hook_psalm_cli_commands(cli_plugin, capsys):
+    assert _cli("hello") == 0
+    assert capsys.readouterr().out.strip() == "hello from a plugin"
+
+
+def test_hook_psalm_cli_learn_arguments(cli_plugin, capsys):
+    with pytest.raises(SystemExit):
+        _cli("learn", "--help")
+    assert "--forgetting-gamma" in capsys.readouterr().out
+
+
+def test_hook_psalm_cli_learn_config(cli_plugin, tmp_path):
+    out = tmp_path / "run"
+    assert _cli("learn", "blocksworld", "--forgetting-gamma", "0.5", "--max-iterations", "2",
+                "--quiet", "--out", str(out)) == 0
+    state = Learner.resume(out).state
+    assert state.config.memory == ComponentSpec("forgetting", {"gamma": 0.5})
+    assert state.components.memory.gamma == 0.5
+    assert state.config.max_iterations == 2  # the core's flags still apply after the plugin's
+
+
+def test_hook_psalm_cli_resume(cli_plugin, tmp_path):
+    out = tmp_path / "run"
+    assert _cli("learn", "blocksworld", "--max-iterations", "2", "--quiet", "--out",
+                str(out)) == 0
+    assert _cli("learn", "--resume", str(out), "--max-iterations", "4", "--quiet") == 0
+    assert cli_plugin.resumed == [2]

@@ -1,0 +1,312 @@
+"""One way to talk to a language model: litellm, with retries, a disk cache, counters and budgets.
+
+litellm is imported on the first real call, never when this module is imported: every
+``psalm`` command loads the plugin through its entry point, and litellm takes seconds to
+import. ``LITELLM_LOCAL_MODEL_COST_MAP`` is set first so that litellm never fetches its price
+list over the network.
+
+Counters: ``calls`` counts every request a component made, ``cached_calls`` those answered from
+the disk cache; tokens and cost count only the requests that reached the provider. The budgets
+(``max_calls``, ``max_usd``) bound what reached the provider: a cached answer is free, so a
+rerun or a resumed run repeats its earlier calls at no cost.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import attrs
+import structlog
+
+from psalm_core.errors import BackendError, BudgetExhaustedError, ConfigError
+
+log = structlog.get_logger(__name__)
+
+CACHE_FORMAT = 1
+LEDGER_FILE = "llm-spend.json"
+
+# Names in litellm's exception module that are worth another try, most specific first.
+RETRYABLE = ("RateLimitError", "Timeout", "InternalServerError", "ServiceUnavailableError",
+             "BadGatewayError", "APIConnectionError")
+
+
+def import_litellm() -> Any:
+    """litellm, imported now, offline, and quiet."""
+    os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+    import litellm
+
+    litellm.suppress_debug_info = True
+    return litellm
+
+
+def default_cache_dir() -> Path:
+    """``$PSALM_CACHE_DIR/llm``, else ``~/.cache/psalm/llm`` (``$XDG_CACHE_HOME`` honoured)."""
+    base = os.environ.get("PSALM_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "psalm")
+    return Path(base) / "llm"
+
+
+def resolve_cache_dir(cache: str | os.PathLike | None, run_dir: Path | None) -> Path | None:
+    """``cache``: ``"user"`` (default folder), ``"run"`` (the run directory's ``llm-cache/``),
+    ``"off"``, or a folder path."""
+    if cache is None or cache == "user":
+        return default_cache_dir()
+    if cache == "off":
+        return None
+    if cache == "run":
+        if run_dir is None:
+            return default_cache_dir()
+        return Path(run_dir) / "llm-cache"
+    return Path(cache)
+
+
+def _check_budget(value: Any, name: str) -> None:
+    if value is not None and value < 0:
+        raise ConfigError(f"{name} must not be negative; got {value}")
+
+
+@attrs.define
+class LLMClient:
+    """``litellm.completion`` with the things a long, paid, repeatable run needs.
+
+    ``params`` go to litellm as they are (``top_p``, ``max_tokens``, ...); ``temperature`` is 0
+    unless given. ``api_base`` points at a local server (ollama, vLLM). API keys are read by
+    litellm from the provider's usual environment variables; they are never stored here, so
+    never in the pickled run state or the cache.
+    """
+
+    model: str
+    temperature: float = 0.0
+    params: Mapping[str, Any] = attrs.field(factory=dict, converter=dict)
+    api_base: str | None = None
+    timeout: float = 120.0
+    retries: int = 4
+    backoff: float = 2.0
+    max_backoff: float = 60.0
+    cache_dir: Path | None = attrs.field(default=None, converter=lambda p: None if p is None
+                                         else Path(p))
+    max_calls: int | None = attrs.field(default=None)
+    max_usd: float | None = attrs.field(default=None)
+    # The run directory keeps a spend ledger: a budget stop rolls the run back to its last
+    # finished iteration (and these counters with it), yet the calls of the dropped iteration
+    # were paid for.
+    ledger_dir: Path | None = attrs.field(default=None, converter=lambda p: None if p is None
+                                          else Path(p))
+    calls: int = 0
+    cached_calls: int = 0
+    prompt_tokens: int = 0
+    completion_tokens: int = 0
+    cost_usd: float = 0.0
+    retried: int = 0
+    failures: int = 0
+
+    def __attrs_post_init__(self) -> None:
+        if not self.model or not isinstance(self.model, str):
+            raise ConfigError("an LLM component needs a model, a litellm model string such as "
+                              "'openai/gpt-4o-mini' (psalm learn --llm MODEL)")
+        _check_budget(self.max_calls, "max_calls")
+        _check_budget(self.max_usd, "max_usd")
+        if "api_key" in self.params:
+            raise ConfigError("pass API keys through the provider's environment variable "
+                              "(e.g. OPENAI_API_KEY), never as a parameter: parameters are "
+                              "saved in the run directory")
+
+    # ------------------------------------------------------------------ accounting
+
+    def usage(self) -> dict[str, float]:
+        return {"llm_calls": self.calls, "cached_calls": self.cached_calls,
+                "prompt_tokens": self.prompt_tokens,
+                "completion_tokens": self.completion_tokens, "llm_cost_usd": self.cost_usd}
+
+    def _spent(self) -> tuple[int, float]:
+        """Provider calls and dollars spent in this run so far (the ledger when there is one)."""
+        own = (self.calls - self.cached_calls, self.cost_usd)
+        ledger = self._read_ledger()
+        if ledger is None:
+            return own
+        return max(own[0], ledger["calls"]), max(own[1], ledger["usd"])
+
+    def _ledger_path(self) -> Path | None:
+        return None if self.ledger_dir is None else self.ledger_dir / LEDGER_FILE
+
+    def _read_ledger(self) -> dict | None:
+        path = self._ledger_path()
+        if path is None or not path.exists():
+            return None
+        try:
+            data = json.loads(path.read_text())
+            return {"calls": int(data["calls"]), "usd": float(data["usd"])}
+        except (ValueError, KeyError, TypeError):
+            return None
+
+    def _record_spend(self, usd: float) -> None:
+        path = self._ledger_path()
+        if path is None:
+            return
+        ledger = self._read_ledger() or {"calls": 0, "usd": 0.0}
+        # NOTE: several LLM components of one run share the ledger; each adds its own call.
+        ledger = {"calls": ledger["calls"] + 1, "usd": ledger["usd"] + usd}
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(json.dumps(ledger))
+        os.replace(tmp, path)
+
+    def _ensure_budget(self) -> None:
+        calls, usd = self._spent()
+        if self.max_calls is not None and calls >= self.max_calls:
+            raise BudgetExhaustedError(f"LLM call budget used up: {calls} of max_calls="
+                                       f"{self.max_calls} (raise it with --max-llm-calls)")
+        if self.max_usd is not None and usd >= self.max_usd:
+            raise BudgetExhaustedError(f"LLM cost budget used up: ${usd:.4f} of max_usd="
+                                       f"{self.max_usd} (raise it with --max-usd)")
+
+    def set_budget(self, max_calls: int | None = None, max_usd: float | None = None) -> None:
+        """Change the budgets (e.g. on resume); ``None`` leaves one as it is."""
+        _check_budget(max_calls, "max_calls")
+        _check_budget(max_usd, "max_usd")
+        if max_calls is not None:
+            self.max_calls = max_calls
+        if max_usd is not None:
+            self.max_usd = max_usd
+
+    # ------------------------------------------------------------------ cache
+
+    def _request_params(self) -> dict[str, Any]:
+        return {"temperature": self.temperature, **self.params}
+
+    def cache_key(self, messages: Sequence[Mapping[str, str]]) -> str:
+        payload = json.dumps({"format": CACHE_FORMAT, "model": self.model,
+                              "messages": [dict(m) for m in messages],
+                              "params": self._request_params()}, sort_keys=True, default=str)
+        return hashlib.sha256(payload.encode()).hexdigest()
+
+    def _cache_path(self, key: str) -> Path | None:
+        return None if self.cache_dir is None else self.cache_dir / key[:2] / f"{key}.json"
+
+    def _cached(self, key: str) -> str | None:
+        path = self._cache_path(key)
+        if path is None or not path.exists():
+            return None
+        try:
+            return json.loads(path.read_text(encoding="utf-8"))["content"]
+        except (ValueError, KeyError, TypeError):
+            log.warning("llm_cache_entry_unreadable", path=str(path))
+            return None
+
+    def _store(self, key: str, content: str, usage: dict) -> None:
+        path = self._cache_path(key)
+        if path is None:
+            return
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.name + f".{os.getpid()}.tmp")
+        tmp.write_text(json.dumps({"model": self.model, "content": content, "usage": usage}),
+                       encoding="utf-8")
+        os.replace(tmp, path)
+
+    # ------------------------------------------------------------------ calls
+
+    def complete(self, prompt: str | Sequence[Mapping[str, str]], purpose: str = "") -> str:
+        """The model's answer to ``prompt`` (a user message, or a list of messages).
+
+        Raises :class:`BudgetExhaustedError` before a provider call the budget does not allow,
+        and :class:`BackendError` when the provider fails for good.
+        """
+        messages = ([{"role": "user", "content": prompt}] if isinstance(prompt, str)
+                    else [dict(m) for m in prompt])
+        key = self.cache_key(messages)
+        cached = self._cached(key)
+        if cached is not None:
+            self.calls += 1
+            self.cached_calls += 1
+            log.debug("llm_cached", model=self.model, purpose=purpose, key=key[:12])
+            return cached
+        self._ensure_budget()
+        log.debug("llm_prompt", model=self.model, purpose=purpose, prompt=messages[-1]["content"])
+        response = self._call_with_retries(messages, purpose)
+        content, usage = self._read_response(response)
+        self.calls += 1
+        self.prompt_tokens += usage["prompt_tokens"]
+        self.completion_tokens += usage["completion_tokens"]
+        self.cost_usd += usage["cost_usd"]
+        self._record_spend(usage["cost_usd"])
+        self._store(key, content, usage)
+        log.debug("llm_answer", model=self.model, purpose=purpose, answer=content)
+        return content
+
+    def _call_with_retries(self, messages: list[dict], purpose: str) -> Any:
+        litellm = import_litellm()
+        retryable = tuple(getattr(litellm, name) for name in RETRYABLE if hasattr(litellm, name))
+        kwargs = dict(self._request_params())
+        if self.api_base:
+            kwargs["api_base"] = self.api_base
+        attempt = 0
+        while True:
+            try:
+                return litellm.completion(model=self.model, messages=messages,
+                                          timeout=self.timeout, num_retries=0, **kwargs)
+            except retryable as exc:
+                if attempt >= self.retries:
+                    self.failures += 1
+                    raise BackendError(f"LLM {self.model} failed after {attempt + 1} attempts: "
+                                       f"{type(exc).__name__}: {_short(exc)}") from exc
+                delay = min(self.max_backoff, self.backoff * 2 ** attempt)
+                log.warning("llm_retry", model=self.model, purpose=purpose, attempt=attempt + 1,
+                            error=type(exc).__name__, delay=delay)
+                attempt += 1
+                self.retried += 1
+                if delay > 0:
+                    time.sleep(delay)
+            except Exception as exc:  # noqa: BLE001 - every provider error becomes a BackendError
+                self.failures += 1
+                raise BackendError(f"LLM {self.model} failed: {type(exc).__name__}: "
+                                   f"{_short(exc)}") from exc
+
+    def _read_response(self, response: Any) -> tuple[str, dict]:
+        try:
+            content = response.choices[0].message.content or ""
+        except (AttributeError, IndexError, KeyError, TypeError):
+            content = ""
+        usage = getattr(response, "usage", None)
+        prompt_tokens = int(getattr(usage, "prompt_tokens", 0) or 0)
+        completion_tokens = int(getattr(usage, "completion_tokens", 0) or 0)
+        cost = 0.0
+        try:
+            cost = float(import_litellm().completion_cost(completion_response=response) or 0.0)
+        except Exception:  # noqa: BLE001 - unknown price: the model is not in litellm's map
+            cost = 0.0
+        return str(content), {"prompt_tokens": prompt_tokens,
+                              "completion_tokens": completion_tokens, "cost_usd": cost}
+
+
+def _short(exc: BaseException, limit: int = 300) -> str:
+    text = " ".join(str(exc).split())
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
+CLIENT_PARAMETERS = ("model", "temperature", "api_base", "timeout", "retries", "backoff",
+                     "max_calls", "max_usd", "cache", "params")
+
+
+def client_from_params(context_run_dir: Path | None, params: dict[str, Any]) -> LLMClient:
+    """Build a client from a component's parameters, removing the ones it uses from ``params``.
+
+    Unknown litellm parameters go in ``params={"top_p": 0.9}``.
+    """
+    cache = params.pop("cache", None)
+    extra = params.pop("params", None) or {}
+    if not isinstance(extra, Mapping):
+        raise ConfigError(f"params must be a mapping of litellm parameters; got {extra!r}")
+    kwargs = {name: params.pop(name) for name in ("model", "temperature", "api_base", "timeout",
+                                                 "retries", "backoff", "max_calls", "max_usd")
+              if name in params}
+    if "model" not in kwargs:
+        raise ConfigError("an LLM component needs a model, a litellm model string such as "
+                          "'openai/gpt-4o-mini' (psalm learn --llm MODEL)")
+    return LLMClient(params=extra, cache_dir=resolve_cache_dir(cache, context_run_dir),
+                     ledger_dir=context_run_dir, **kwargs)
