@@ -107,6 +107,34 @@ NAMED_CONFIGS: dict[str, LearnConfig] = {
     "paper-random": LearnConfig(),
     "paper-random-no-prospection": LearnConfig(name="paper-random-no-prospection",
                                                prospection_steps=0),
+    # Active exploration without an LLM (issue 4): probes chosen for what they settle, exact
+    # settling of candidate literals, plans held back until exploration has nothing to try.
+    "explore": LearnConfig(name="explore", sampler="explore", generators=("settling",),
+                           memory="settled", prospection_steps=0, max_iterations=300),
+    # The paper's LLM configuration (section 4) and its ablations (figure 2). The model is a
+    # parameter of each "llm" component: psalm_plugins.llm.with_model (--llm MODEL) fills it.
+    "paper-llm": LearnConfig(name="paper-llm", sampler="llm", generators=("rules", "llm"),
+                             memory=ComponentSpec("forgetting", {"gamma": 0.8}),
+                             max_iterations=100),
+    "llm-no-rules": LearnConfig(name="llm-no-rules", sampler="llm", generators=("llm",),
+                                memory=ComponentSpec("forgetting", {"gamma": 0.8}),
+                                max_iterations=100),
+    "llm-no-llm-asg": LearnConfig(name="llm-no-llm-asg", sampler="llm", generators=("rules",),
+                                  memory=ComponentSpec("forgetting", {"gamma": 0.8}),
+                                  max_iterations=100),
+    "llm-random-sampler": LearnConfig(name="llm-random-sampler", sampler="random",
+                                      generators=("rules", "llm"),
+                                      memory=ComponentSpec("forgetting", {"gamma": 0.8}),
+                                      max_iterations=100),
+    "llm-no-prospection": LearnConfig(name="llm-no-prospection", sampler="llm",
+                                      generators=("rules", "llm"),
+                                      memory=ComponentSpec("forgetting", {"gamma": 0.8}),
+                                      max_iterations=100, prospection_steps=0),
+    # Paper 5.4: the random baseline with LLM-predicted initial beliefs only (one prompt per
+    # action and part before the first iteration, none after).
+    "paper-random-llm-prior": LearnConfig(
+        name="paper-random-llm-prior", generators=(
+            "rules", ComponentSpec("llm", {"prior": True, "after_feedback": False}))),
 }
 
 

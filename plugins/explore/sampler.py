@@ -1,0 +1,520 @@
+"""The ``explore`` trajectory sampler: trajectories chosen for what they settle.
+
+It reads the status of every candidate literal from the memory's beliefs (1.0 confirmed, 0.5
+open, absent ruled out; effects listed only for actions that have succeeded; the ``settled``
+memory writes them so) and builds one trajectory open loop:
+
+1. From the current state, a breadth-first search over *safe* steps (actions whose effects are
+   known and whose confirmed and open preconditions all hold, so that they cannot fail) looks
+   for a *probe*: a ground action whose execution settles literals, scored by the number of
+   open precondition candidates its grounding makes false (executing it decides each of them:
+   an error reports the true preconditions among them, and every unreported one is ruled out),
+   plus a bonus when its effects are not known yet and it may succeed. A probe is worth its
+   score divided by the steps it costs (the path to it and itself).
+2. The path and the probe are appended. If the probe may succeed and its effects are known,
+   the trajectory goes on from the state its success would give (if it fails, the environment
+   stops there, and nothing after it costs a step); otherwise it ends with the probe.
+
+Ground actions are compiled once into the atom ids of their candidate literals, and a state is
+a frozenset of ids; safe steps are found through an index on one required atom, so the search
+stays fast with tens of thousands of ground actions (termes). Probes that must fail are drawn
+from a bounded random sample of each action's groundings.
+
+When nothing within the search bounds settles anything, no trajectory is proposed: the loop
+then executes nothing, and the ``settled`` memory takes that as the signal to let the planner
+end the run.
+"""
+
+from __future__ import annotations
+
+import functools
+import random
+from collections import deque
+from collections.abc import Mapping
+
+import attrs
+
+from psalm_core.components import LearnerView
+from psalm_core.grounding import GroundingIndex
+from psalm_core.types import GroundAction, Trajectory
+from psalm_plugins.settled.candidates import candidate_atoms, parse_literal
+
+SOURCE = "explore"
+
+
+def _recipe(args: tuple[str, ...], variables: tuple[str, ...]) -> tuple:
+    """How to ground an atom's arguments: a parameter position, or a constant name."""
+    position = {v: i for i, v in enumerate(variables)}
+    return tuple((True, position[a]) if a in position else (False, a) for a in args)
+
+
+class _Schema:
+    """One action: its candidate atoms, its groundings, and the indexes built on demand."""
+
+    def __init__(self, model: _Model, schema, domain) -> None:
+        self.name = schema.name
+        self.variables = schema.variables
+        self.model = model
+        self.atoms = list(candidate_atoms(domain, schema))
+        self.recipes = [(a.predicate, _recipe(a.args, self.variables)) for a in self.atoms]
+        self.literal_bit: dict[str, tuple[int, bool]] = {}
+        for i, atom in enumerate(self.atoms):
+            self.literal_bit[f"{atom}"] = (i, True)
+            self.literal_bit[f"(not {atom})"] = (i, False)
+        self.groundings: list[tuple[str, ...]] = []
+        self._ground_atoms: dict[int, tuple[int, ...]] = {}
+        self._unique: dict[int, int] = {}
+        self._triggers: dict[int, int | None] = {}
+        self._buckets: dict[int, dict[int, list[int]]] = {}
+        self._effects: dict[int, tuple[frozenset[int], frozenset[int]]] = {}
+        # Filled from the beliefs on every proposal.
+        self.cp = self.cn = self.op = self.on = 0
+        self.effects: tuple[list, list] | None = None
+
+    def add_literal(self, text: str) -> tuple[int, bool]:
+        """A literal outside the candidate set (it can come from a widened lifting)."""
+        literal = parse_literal(text)
+        atom = literal.atom
+        if f"{atom}" not in self.literal_bit:
+            self.atoms.append(atom)
+            self.recipes.append((atom.predicate, _recipe(atom.args, self.variables)))
+            i = len(self.atoms) - 1
+            self.literal_bit[f"{atom}"] = (i, True)
+            self.literal_bit[f"(not {atom})"] = (i, False)
+            self._ground_atoms.clear()
+            self._unique.clear()
+            self._triggers.clear()
+            self._buckets.clear()
+        return self.literal_bit[text] if text in self.literal_bit else (
+            self.literal_bit[f"{atom}"][0], literal.positive)
+
+    def ground_atoms(self, g: int) -> tuple[int, ...]:
+        found = self._ground_atoms.get(g)
+        if found is None:
+            args = self.groundings[g]
+            found = tuple(self.model.atom_id(p, tuple(args[x] if var else x for var, x in r))
+                          for p, r in self.recipes)
+            self._ground_atoms[g] = found
+        return found
+
+    def unique(self, g: int) -> int:
+        """Candidates whose grounding no other candidate shares: an error that reports a
+        shared grounding leaves open which of them is the precondition."""
+        found = self._unique.get(g)
+        if found is None:
+            atoms = self.ground_atoms(g)
+            counts: dict[int, int] = {}
+            for atom in atoms:
+                counts[atom] = counts.get(atom, 0) + 1
+            found = sum(1 << i for i, atom in enumerate(atoms) if counts[atom] == 1)
+            self._unique[g] = found
+        return found
+
+    def truth(self, g: int, state: frozenset[int], indices: list[int] | None = None) -> int:
+        """Bits of the candidate atoms (of ``indices``, else all) that hold in ``state``."""
+        atoms = self.ground_atoms(g)
+        bits = 0
+        if indices is None:
+            for i, atom in enumerate(atoms):
+                if atom in state:
+                    bits |= 1 << i
+        else:
+            for i in indices:
+                if atoms[i] in state:
+                    bits |= 1 << i
+        return bits
+
+    def bucket(self, i: int) -> dict[int, list[int]]:
+        found = self._buckets.get(i)
+        if found is None:
+            found = {}
+            for g in range(len(self.groundings)):
+                found.setdefault(self.ground_atoms(g)[i], []).append(g)
+            self._buckets[i] = found
+        return found
+
+    def pick_trigger(self, mask: int) -> int | None:
+        """The required atom whose index splits the groundings most finely."""
+        if mask in self._triggers:
+            return self._triggers[mask]
+        best = self._pick_trigger(mask)
+        self._triggers[mask] = best
+        return best
+
+    def _pick_trigger(self, mask: int) -> int | None:
+        best, best_keys = None, -1
+        i = 0
+        while mask:
+            if mask & 1:
+                keys = len(self.bucket(i))
+                if keys > best_keys:
+                    best, best_keys = i, keys
+            mask >>= 1
+            i += 1
+        return best
+
+    def with_required(self, mask: int, state: frozenset[int]) -> list[int]:
+        """Groundings whose trigger atom (one of ``mask``'s) holds in ``state``."""
+        trigger = self.pick_trigger(mask)
+        if trigger is None:
+            return list(range(len(self.groundings)))
+        bucket = self.bucket(trigger)
+        found: list[int] = []
+        for atom in state:
+            found.extend(bucket.get(atom, ()))
+        return found
+
+    def ground_effects(self, g: int) -> tuple[frozenset[int], frozenset[int]]:
+        found = self._effects.get(g)
+        if found is None:
+            args = self.groundings[g]
+            adds, deletes = self.effects
+            found = (frozenset(self.model.atom_id(p, tuple(args[x] if var else x for var, x in r))
+                               for p, r in adds),
+                     frozenset(self.model.atom_id(p, tuple(args[x] if var else x for var, x in r))
+                               for p, r in deletes))
+            self._effects[g] = found
+        return found
+
+
+@functools.lru_cache(maxsize=65536)
+def _indices(mask: int) -> list[int]:
+    found = []
+    i = 0
+    while mask:
+        if mask & 1:
+            found.append(i)
+        mask >>= 1
+        i += 1
+    return found
+
+
+class _Model:
+    """The grounded task, compiled once per run."""
+
+    def __init__(self, index: GroundingIndex) -> None:
+        self.ids: dict[tuple, int] = {}
+        self.nullary: list[int] = []
+        self.by_object: dict[str, list[tuple[int, tuple[str, ...]]]] = {}
+        domain = index.domain
+        self.constants = {c.name for c in domain.constants}
+        self.schemas = {s.name: _Schema(self, s, domain) for s in domain.actions}
+        self.order = [self.schemas[s.name] for s in domain.actions]
+        for action in index.actions:
+            self.schemas[action.name].groundings.append(action.args)
+        self.init = frozenset(self.atom_id(a.predicate, a.args) for a in index.task.init)
+        self.beliefs_key: object = None
+
+    def atom_id(self, predicate: str, args: tuple[str, ...]) -> int:
+        key = (predicate, *args)
+        found = self.ids.get(key)
+        if found is None:
+            found = self.ids[key] = len(self.ids)
+            if not args:
+                self.nullary.append(found)
+            for arg in set(args):
+                self.by_object.setdefault(arg, []).append((found, args))
+        return found
+
+    def touchable(self, args: tuple[str, ...]) -> frozenset[int]:
+        """Atoms an action with these arguments could change: those over its arguments and
+        the domain's constants only."""
+        allowed = set(args) | self.constants
+        found = set(self.nullary)
+        for arg in set(args):
+            for atom, atom_args in self.by_object.get(arg, ()):
+                if allowed.issuperset(atom_args):
+                    found.add(atom)
+        return frozenset(found)
+
+    def load(self, beliefs: Mapping[str, Mapping[str, Mapping[str, float]]]) -> None:
+        for schema in self.order:
+            kinds = beliefs.get(schema.name, {})
+            cp = cn = op = on = 0
+            for text, belief in kinds.get("pre", {}).items():
+                i, positive = schema.literal_bit.get(text) or schema.add_literal(text)
+                bit = 1 << i
+                if belief >= 1.0:
+                    cp, cn = (cp | bit, cn) if positive else (cp, cn | bit)
+                elif belief > 0.0:
+                    op, on = (op | bit, on) if positive else (op, on | bit)
+            schema.cp, schema.cn, schema.op, schema.on = cp, cn, op, on
+            eff = kinds.get("eff", {})
+            effects = None
+            if eff and all(b >= 1.0 or b <= 0.0 for b in eff.values()):
+                adds, deletes = [], []
+                for text, belief in eff.items():
+                    if belief >= 1.0:
+                        lit = parse_literal(text)
+                        item = (lit.atom.predicate, _recipe(lit.atom.args, schema.variables))
+                        (adds if lit.positive else deletes).append(item)
+                effects = (sorted(adds), sorted(deletes))
+            if effects != schema.effects:
+                schema._effects.clear()
+            schema.effects = effects
+
+
+@attrs.frozen
+class _Probe:
+    score: float
+    schema: str
+    grounding: int
+    terminal: bool
+    truth: int
+    unknown: int = 0
+
+
+@attrs.define(getstate_setstate=False)
+class ExploreSampler:
+    """Explores for what each step settles (see the module docstring).
+
+    :param max_depth: safe steps searched from each point of the trajectory.
+    :param max_states: states expanded per search.
+    :param probe_samples: groundings per action drawn as probes that may fail, per state.
+    :param max_length: steps per trajectory at most.
+    :param effect_bonus: score of learning an action's effects (a probe that may succeed).
+    :param terminal_weight: factor on the score of a probe that ends the trajectory.
+    :param speculate: probes per trajectory that may succeed although their effects are not
+        known yet; after one, the atoms it could change are unknown, and the trajectory goes
+        on with steps that do not depend on them.
+    :param deep_states: states of the wider search made when the usual one finds nothing.
+    """
+
+    max_depth: int = 8
+    max_states: int = 400
+    probe_samples: int = 300
+    max_length: int = 60
+    effect_bonus: float = 4.0
+    terminal_weight: float = 1.0
+    speculate: int = 3
+    deep_states: int = 20_000
+    _model: _Model | None = attrs.field(default=None, repr=False)
+
+    # NOTE: the compiled model is a cache; the run state is pickled after every iteration, so
+    # it is left out and rebuilt on the first proposal after a resume.
+    def __getstate__(self) -> dict:
+        return {a.name: getattr(self, a.name) for a in attrs.fields(type(self))
+                if a.name != "_model"}
+
+    def __setstate__(self, state: dict) -> None:
+        for name, value in state.items():
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "_model", None)
+
+    def propose(self, view: LearnerView, rng: random.Random, count: int) -> list[Trajectory]:
+        if self._model is None:
+            self._model = _Model(view.index)
+        model = self._model
+        model.load(view.beliefs)
+        actions = self._trajectory(model, rng)
+        if not actions:
+            return []
+        return [Trajectory(tuple(actions), source=SOURCE)]
+
+    # ------------------------------------------------------------------ search
+
+    def _trajectory(self, model: _Model, rng: random.Random) -> list[GroundAction]:
+        masks = {s.name: (s.op, s.on) for s in model.order}
+        state, unknown = model.init, frozenset()
+        plan: list[GroundAction] = []
+        tried: set[str] = set()  # actions whose effects this trajectory will reveal
+        speculations = 0
+        while len(plan) < self.max_length:
+            found = self._search(model, masks, state, unknown, tried, rng,
+                                 self.max_length - len(plan))
+            if found is None and not plan and self.deep_states > self.max_states:
+                # Nothing within the usual bounds: look further, for the nearest state with
+                # anything to settle (deep in barman: a shaker must be filled first).
+                found = self._search(model, masks, state, unknown, tried, rng,
+                                     self.max_length, depth=self.max_length - 1,
+                                     states=self.deep_states, first=True)
+            if found is None:
+                break
+            path, probe = found
+            schema = model.schemas[probe.schema]
+            for name, g, nxt, nxt_unknown in path:
+                plan.append(GroundAction(name, model.schemas[name].groundings[g]))
+            if path:
+                state, unknown = path[-1][2], path[-1][3]
+            plan.append(GroundAction(schema.name, schema.groundings[probe.grounding]))
+            if probe.terminal:
+                break
+            # The rest assumes the probe succeeds: its false open literals are then ruled out.
+            op, on = masks[schema.name]
+            known = ~probe.unknown
+            masks[schema.name] = (op & (probe.truth | probe.unknown),
+                                  on & ~(probe.truth & known))
+            if schema.effects is None:
+                # Its effects are unknown, but they can only touch atoms over its arguments
+                # and the constants: the rest of the state is still known.
+                tried.add(schema.name)
+                speculations += 1
+                if speculations > self.speculate:
+                    break
+                unknown = unknown | model.touchable(schema.groundings[probe.grounding])
+            else:
+                adds, deletes = schema.ground_effects(probe.grounding)
+                state = (state - deletes) | adds
+                unknown = unknown - adds - deletes
+        return plan
+
+    def _search(self, model: _Model, masks, start: frozenset[int], unknown: frozenset[int],
+                tried: set[str], rng: random.Random, room: int, depth: int | None = None,
+                states: int | None = None, first: bool = False):
+        max_depth = self.max_depth if depth is None else depth
+        max_states = self.max_states if states is None else states
+        skip = self.max_depth if first else -1  # depths the usual search has looked at
+        best: _Probe | None = None
+        best_value = 0.0
+        best_path: list = []
+        ceiling = self._ceiling(model, masks, tried)
+        if ceiling <= 0:
+            return None
+        seen = {(start, unknown)}
+        queue = deque([(start, unknown, [])])
+        expanded = 0
+        while queue:
+            state, unsure, path = queue.popleft()
+            depth = len(path)
+            if best is not None and ceiling / (depth + 1) <= best_value:
+                break
+            if depth > skip and (not first or self._worth_probing(model, masks, state)):
+                probe = self._best_probe(model, masks, state, unsure, tried, rng)
+                if probe is not None and probe.score / (depth + 1) > best_value:
+                    best, best_value, best_path = probe, probe.score / (depth + 1), path
+                    if first:
+                        break
+            expanded += 1
+            if depth >= max_depth or depth + 2 > room or expanded >= max_states:
+                continue
+            for name, g, nxt, nxt_unsure in self._safe_steps(model, masks, state, unsure):
+                if (nxt, nxt_unsure) not in seen:
+                    seen.add((nxt, nxt_unsure))
+                    queue.append((nxt, nxt_unsure, path + [(name, g, nxt, nxt_unsure)]))
+        if best is None:
+            return None
+        return best_path, best
+
+    def _ceiling(self, model: _Model, masks, tried: set[str]) -> float:
+        """No probe can score more than this."""
+        top = 0.0
+        for s in model.order:
+            op, on = masks[s.name]
+            score = (op.bit_count() + on.bit_count())
+            if s.effects is None and s.name not in tried:
+                score += self.effect_bonus
+            top = max(top, score)
+        return top
+
+    def _safe_steps(self, model: _Model, masks, state: frozenset[int],
+                    unknown: frozenset[int]):
+        for s in model.order:
+            if s.effects is None:
+                continue
+            op, on = masks[s.name]
+            required, forbidden = s.cp | op, s.cn | on
+            indices = _indices(required | forbidden)
+            for g in s.with_required(required, state):
+                truth = s.truth(g, state, indices)
+                if required & ~truth or forbidden & truth:
+                    continue
+                if unknown and s.truth(g, unknown, indices):
+                    continue  # it depends on an atom whose value is not known
+                adds, deletes = s.ground_effects(g)
+                nxt = (state - deletes) | adds
+                if nxt != state:
+                    yield s.name, g, nxt, (unknown - adds - deletes) if unknown else unknown
+
+    def _worth_probing(self, model: _Model, masks, state: frozenset[int]) -> bool:
+        """A cheap test before scoring: some open candidate can be false in ``state`` (or an
+        action whose effects are unknown may succeed there)."""
+        for s in model.order:
+            op, on = masks[s.name]
+            if s.effects is None and s.cp and s.with_required(s.cp, state):
+                return True
+            for i in _indices(on):
+                bucket = s.bucket(i)
+                if any(atom in bucket for atom in state):
+                    return True
+            count = len(s.groundings)
+            for i in _indices(op):
+                bucket = s.bucket(i)
+                if sum(len(bucket.get(atom, ())) for atom in state) < count:
+                    return True
+        return False
+
+    def _probe_pool(self, s: _Schema, op: int, on: int, state: frozenset[int],
+                    rng: random.Random) -> set[int]:
+        """Groundings worth scoring in ``state``: those that may succeed (their trigger atom
+        holds), those that make an open negative candidate false (its atom holds: found through
+        the index), and a random sample when an open positive candidate can be false."""
+        count = len(s.groundings)
+        pool: set[int] = set(s.with_required(s.cp, state)) if s.cp else set()
+        for i in _indices(on):
+            bucket = s.bucket(i)
+            for atom in state:
+                pool.update(bucket.get(atom, ()))
+        need_sample = False
+        for i in _indices(op):
+            bucket = s.bucket(i)
+            holding = sum(len(bucket.get(atom, ())) for atom in state)
+            if holding < count:
+                need_sample = True
+                break
+        if need_sample:
+            if count <= self.probe_samples:
+                pool.update(range(count))
+            else:
+                offset = rng.randrange(count)
+                pool.update((offset + k * 7919) % count for k in range(self.probe_samples))
+        return pool
+
+    def _best_probe(self, model: _Model, masks, state: frozenset[int],
+                    unknown: frozenset[int], tried: set[str],
+                    rng: random.Random) -> _Probe | None:
+        best: _Probe | None = None
+        best_key = 0.0
+        for s in model.order:
+            op, on = masks[s.name]
+            if not (op or on) and s.effects is not None:
+                continue
+            pool = self._probe_pool(s, op, on, state, rng)
+            indices = _indices(op | on | s.cp | s.cn)
+            for g in pool:
+                truth = s.truth(g, state, indices)
+                unsure = s.truth(g, unknown, indices) if unknown else 0
+                unique = s.unique(g) & ~unsure
+                info = ((op & ~truth & unique).bit_count() + (on & truth & unique).bit_count()
+                        + 0.25 * ((op & ~truth & ~unique & ~unsure).bit_count()
+                                  + (on & truth & ~unique & ~unsure).bit_count()))
+                may_succeed = not ((s.cp & ~truth | s.cn & truth) & ~unsure)
+                if unsure & (op | on | s.cp | s.cn) and may_succeed and s.effects is not None:
+                    continue  # its outcome, and the state after it, are not known
+                score = float(info)
+                if s.effects is None and may_succeed and s.name not in tried:
+                    score += self.effect_bonus
+                if score <= 0:
+                    continue
+                terminal = not may_succeed or (s.effects is None and (
+                    s.name in tried or self.speculate <= 0))
+                # Prefer probes after which the trajectory can go on: a terminal one ends it,
+                # and the next trajectory pays its prefix again.
+                if terminal:
+                    score *= self.terminal_weight
+                key = score + (0.0 if terminal else 0.25)
+                if best is None or key > best_key:
+                    best_key = key
+                    best = _Probe(score, s.name, g, terminal, truth, unsure)
+        return best
+
+
+def build_explore(context, **params: object) -> ExploreSampler:
+    from psalm_core.errors import ConfigError
+
+    allowed = {"max_depth", "max_states", "probe_samples", "max_length", "effect_bonus",
+               "terminal_weight", "speculate", "deep_states"}
+    unknown = set(params) - allowed
+    if unknown:
+        raise ConfigError(f"unknown parameters for sampler 'explore': {sorted(unknown)}; "
+                          f"allowed: {sorted(allowed)}")
+    return ExploreSampler(**params)

@@ -1,0 +1,32 @@
+"""The ``settled`` memory policy and its companion ``settling`` semantics generator.
+
+The generator sees the raw feedback and settles candidate literals (confirmed, ruled out);
+the memory folds its predictions and keeps what is still open. See :mod:`.generator` and
+:mod:`.memory`.
+"""
+
+from __future__ import annotations
+
+from psalm_core.hookspecs import Register, hookimpl
+from psalm_plugins.settled.candidates import candidate_atoms, candidate_literals, parse_literal
+from psalm_plugins.settled.generator import (
+    NEVER_FALSIFIABLE,
+    NOT_TRIED,
+    SettlingGenerator,
+    build_settling,
+)
+from psalm_plugins.settled.memory import SettledMemory, build_settled
+
+__all__ = ["NEVER_FALSIFIABLE", "NOT_TRIED", "SettledMemory", "SettlingGenerator",
+           "build_settled", "build_settling", "candidate_atoms", "candidate_literals",
+           "parse_literal"]
+
+
+@hookimpl
+def psalm_register_semantics_generators(register: Register) -> None:
+    register("settling", build_settling)
+
+
+@hookimpl
+def psalm_register_memory_policies(register: Register) -> None:
+    register("settled", build_settled)

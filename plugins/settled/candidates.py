@@ -1,0 +1,59 @@
+"""The literals an action could have as preconditions or effects, before anything is observed.
+
+A candidate is a predicate applied to distinct terms of the action: its parameters and the
+domain's constants, each placed only where its type fits the predicate's argument type (a
+subtype of it). Both polarities are candidates: negative preconditions are legal (termes needs
+them), and a negative effect is a delete. Literals that repeat a term, such as ``(on ?x ?x)``,
+are left out: none of the benchmark domains uses one, and with them every action would carry a
+set of literals that no execution can ever decide.
+"""
+
+from __future__ import annotations
+
+import functools
+import itertools
+import re
+
+from psalm_core.types import ActionSchema, Atom, Domain, Literal
+
+
+def candidate_atoms(domain: Domain, schema: ActionSchema) -> tuple[Atom, ...]:
+    """Every atom over the action's parameters and the domain's constants, sorted."""
+    terms = [(p.name, p.type) for p in schema.parameters]
+    terms += [(c.name, c.type) for c in domain.constants]
+    found: list[Atom] = []
+    for predicate in domain.predicates:
+        pools = [[name for name, type_name in terms if domain.is_subtype(type_name, p.type)]
+                 for p in predicate.parameters]
+        for args in itertools.product(*pools):
+            if len(set(args)) == len(args):
+                found.append(Atom(predicate.name, args))
+    return tuple(sorted(set(found)))
+
+
+def candidate_literals(domain: Domain, schema: ActionSchema) -> tuple[Literal, ...]:
+    """Both polarities of every candidate atom."""
+    return tuple(Literal(atom, positive) for atom in candidate_atoms(domain, schema)
+                 for positive in (True, False))
+
+
+@functools.lru_cache(maxsize=262144)
+def literal_text(literal: Literal) -> str:
+    """``str(literal)``, cached: the run state is pickled every iteration, literals as text."""
+    return str(literal)
+
+
+_TOKEN = re.compile(r"[()]|[^\s()]+")
+
+
+@functools.lru_cache(maxsize=65536)
+def parse_literal(text: str) -> Literal:
+    """The inverse of ``str(Literal)``: ``(on ?x b)`` or ``(not (on ?x b))``."""
+    tokens = _TOKEN.findall(text.lower())
+    positive = True
+    if len(tokens) > 2 and tokens[1] == "not":
+        positive = False
+        tokens = tokens[2:-1]
+    if len(tokens) < 3 or tokens[0] != "(" or tokens[-1] != ")":
+        raise ValueError(f"not a literal: {text!r}")
+    return Literal(Atom(tokens[1], tuple(tokens[2:-1])), positive)

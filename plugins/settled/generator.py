@@ -1,0 +1,289 @@
+"""The ``settling`` semantics generator: what each execution settles, literal by literal.
+
+For every action it keeps the candidate literals (:mod:`.candidates`) and their status:
+
+- a precondition candidate is *confirmed* when an error reports its grounding unsatisfied;
+- it is *ruled out* when its grounding is false in the state before a successful execution, or
+  before a failing one whose error does not report it (the environments report every
+  unsatisfied precondition of the failing action, VAL included, so an unreported literal held
+  or is no precondition);
+- an effect candidate is ruled out by a successful execution after which its grounding does not
+  hold as an effect would make it hold, or, when the environment lists every applied effect
+  (``Feedback.effects_complete``), by one that did not report it; it is confirmed when it is
+  the only candidate left to explain a reported fact.
+
+A reported fact (an unsatisfied literal, an added or deleted atom) may lift in several ways
+when an object fills two parameters or a constant is also an argument; it is then kept as a
+disjunction, settled when all options but one are ruled out. Each prediction carries the
+settled literals of one action: ``preconditions`` and ``effects`` confirmed, and
+``non_preconditions`` and ``non_effects`` ruled out.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import attrs
+import structlog
+
+from psalm_core.components import BuildContext, LearnerView
+from psalm_core.errors import ConfigError
+from psalm_core.grounding import lift_atom
+from psalm_core.types import (
+    ActionSchema,
+    Atom,
+    Domain,
+    Feedback,
+    GroundAction,
+    Literal,
+    SemanticsPrediction,
+    Task,
+)
+from psalm_plugins.settled.candidates import candidate_literals, literal_text, parse_literal
+
+log = structlog.get_logger(__name__)
+
+SOURCE = "settling"
+NEVER_FALSIFIABLE = "never falsifiable from reachable states"
+NOT_TRIED = "not yet tried"
+
+
+@attrs.frozen
+class Execution:
+    """One execution of an action: the state before it, and what the environment said."""
+
+    action: GroundAction
+    before: frozenset[Atom]
+    succeeded: bool
+    added: frozenset[Atom] = frozenset()
+    deleted: frozenset[Atom] = frozenset()
+    unsatisfied: frozenset[Literal] = frozenset()
+    effects_complete: bool = True
+
+
+@attrs.define(getstate_setstate=False)
+class ActionBook:
+    """The settling state of one action."""
+
+    schema: ActionSchema
+    constants: tuple[str, ...]
+    complete_failures: bool = True
+    pre_universe: set[Literal] = attrs.field(factory=set)
+    eff_universe: set[Literal] = attrs.field(factory=set)
+    pre_confirmed: set[Literal] = attrs.field(factory=set)
+    pre_ruled_out: set[Literal] = attrs.field(factory=set)
+    eff_confirmed: set[Literal] = attrs.field(factory=set)
+    eff_ruled_out: set[Literal] = attrs.field(factory=set)
+    pre_pending: list[frozenset[Literal]] = attrs.field(factory=list)
+    eff_pending: list[frozenset[Literal]] = attrs.field(factory=list)
+    executions: list[Execution] = attrs.field(factory=list)
+    _texts: dict = attrs.field(factory=dict, repr=False, eq=False)
+
+    _LITERAL_SETS = ("pre_universe", "eff_universe", "pre_confirmed", "pre_ruled_out",
+                     "eff_confirmed", "eff_ruled_out")
+
+    @property
+    def succeeded(self) -> bool:
+        return any(e.succeeded for e in self.executions)
+
+    # NOTE: the run state is pickled after every iteration; literals pickle much faster as
+    # their text than as attrs objects.
+    def __getstate__(self) -> dict:
+        state = {a.name: getattr(self, a.name) for a in attrs.fields(type(self))
+                 if a.name != "_texts"}
+        for name in self._LITERAL_SETS:
+            # The sets only grow: their size tells whether the text made last time is good.
+            cached = self._texts.get(name)
+            if cached is None or cached[0] != len(state[name]):
+                cached = self._texts[name] = (len(state[name]),
+                                              [literal_text(x) for x in state[name]])
+            state[name] = cached[1]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        for name, value in state.items():
+            if name in self._LITERAL_SETS:
+                value = {parse_literal(t) for t in value}
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "_texts", {})
+
+    def pre_open(self) -> set[Literal]:
+        return self.pre_universe - self.pre_confirmed - self.pre_ruled_out
+
+    def eff_open(self) -> set[Literal]:
+        if not self.succeeded:
+            return set(self.eff_universe)
+        return self.eff_universe - self.eff_confirmed - self.eff_ruled_out
+
+    def _bind(self, action: GroundAction) -> dict[str, str]:
+        return dict(zip(self.schema.variables, action.args))
+
+    def _lift(self, literal: Literal, action: GroundAction) -> frozenset[Literal]:
+        return frozenset(Literal(atom, literal.positive)
+                         for atom in lift_atom(literal.atom, self.schema, action, self.constants))
+
+    # ------------------------------------------------------------------ rules
+
+    def _pre_ruled_out_by(self, literal: Literal, ex: Execution) -> bool:
+        grounded = literal.substitute(self._bind(ex.action))
+        if grounded.holds_in(ex.before):
+            return False
+        if ex.succeeded:
+            return True
+        return self.complete_failures and grounded not in ex.unsatisfied
+
+    def _eff_ruled_out_by(self, literal: Literal, ex: Execution) -> bool:
+        if not ex.succeeded:
+            return False
+        atom = literal.atom.substitute(self._bind(ex.action))
+        after = (ex.before - ex.deleted) | ex.added
+        if literal.positive:
+            return atom not in after or (ex.effects_complete and atom not in ex.added)
+        return (atom in after and atom not in ex.added) or (
+            ex.effects_complete and atom not in ex.deleted)
+
+    def _widen(self, kind: str, options: Iterable[Literal]) -> None:
+        """Candidates outside the universe (a type that does not fit) join it, checked against
+        every earlier execution."""
+        universe = self.pre_universe if kind == "pre" else self.eff_universe
+        for literal in options:
+            if literal in universe:
+                continue
+            universe.add(literal)
+            log.warning("candidate_outside_universe", action=self.schema.name, kind=kind,
+                        literal=str(literal))
+            for ex in self.executions[:-1]:
+                if kind == "pre" and self._pre_ruled_out_by(literal, ex):
+                    self.pre_ruled_out.add(literal)
+                if kind == "eff" and self._eff_ruled_out_by(literal, ex):
+                    self.eff_ruled_out.add(literal)
+
+    def observe(self, ex: Execution) -> None:
+        self.executions.append(ex)
+        for literal in self.pre_universe - self.pre_confirmed - self.pre_ruled_out:
+            if self._pre_ruled_out_by(literal, ex):
+                self.pre_ruled_out.add(literal)
+        if ex.succeeded:
+            for literal in self.eff_universe - self.eff_ruled_out:
+                if self._eff_ruled_out_by(literal, ex):
+                    self.eff_ruled_out.add(literal)
+            facts = [Literal(a, True) for a in ex.added] + [Literal(a, False) for a in ex.deleted]
+            for fact in facts:
+                options = self._lift(fact, ex.action)
+                if not options:
+                    log.warning("unliftable_effect", action=str(ex.action), literal=str(fact))
+                    continue
+                self._widen("eff", options)
+                self.eff_pending.append(options)
+        else:
+            for fact in ex.unsatisfied:
+                options = self._lift(fact, ex.action)
+                if not options:
+                    log.warning("unliftable_precondition", action=str(ex.action),
+                                literal=str(fact))
+                    continue
+                self._widen("pre", options)
+                self.pre_pending.append(options)
+        self._resolve()
+
+    def _resolve(self) -> None:
+        for kind in ("pre", "eff"):
+            pending = self.pre_pending if kind == "pre" else self.eff_pending
+            confirmed = self.pre_confirmed if kind == "pre" else self.eff_confirmed
+            ruled_out = self.pre_ruled_out if kind == "pre" else self.eff_ruled_out
+            still = []
+            for options in pending:
+                left = options - ruled_out
+                if not left:
+                    log.warning("contradictory_observations", action=self.schema.name,
+                                kind=kind, options=sorted(str(o) for o in options))
+                elif len(left) == 1:
+                    confirmed.update(left)
+                elif not left & confirmed:
+                    still.append(options)
+            pending[:] = still
+
+    def prediction(self) -> SemanticsPrediction:
+        return SemanticsPrediction(
+            action=self.schema.name, preconditions=self.pre_confirmed,
+            effects=self.eff_confirmed, non_preconditions=self.pre_ruled_out,
+            non_effects=self.eff_ruled_out if self.succeeded else frozenset(), source=SOURCE)
+
+
+@attrs.define
+class SettlingGenerator:
+    """Settles candidate literals from each execution's feedback (see the module docstring).
+
+    :param complete_failures: the environment reports every unsatisfied precondition of a
+        failing action (VAL and the simulator do); unreported false candidates are then ruled
+        out. Set it False for an environment that reports only some.
+    """
+
+    skeleton: Domain
+    task: Task | None = None
+    complete_failures: bool = True
+    books: dict[str, ActionBook] = attrs.field(factory=dict)
+
+    def __attrs_post_init__(self) -> None:
+        constants = tuple(c.name for c in self.skeleton.constants)
+        for schema in self.skeleton.actions:
+            self.books[schema.name] = ActionBook(
+                schema, constants, self.complete_failures,
+                pre_universe=set(candidate_literals(self.skeleton, schema)),
+                eff_universe=set(candidate_literals(self.skeleton, schema)))
+
+    def generate(self, feedback: Feedback, view: LearnerView | None = None
+                 ) -> list[SemanticsPrediction]:
+        task = view.task if view is not None else self.task
+        if task is None:
+            raise ConfigError("the settling generator needs the task (its initial state)")
+        self.task = task
+        states = feedback.states(task.init)
+        touched: list[str] = []
+        for index, transition in enumerate(feedback.transitions):
+            book = self.books[transition.action.name]
+            book.observe(Execution(transition.action, states[index], True, transition.added,
+                                   transition.deleted,
+                                   effects_complete=feedback.effects_complete))
+            touched.append(book.schema.name)
+        if feedback.failure is not None:
+            failure = feedback.failure
+            book = self.books[failure.action.name]
+            book.observe(Execution(failure.action, states[len(feedback.transitions)], False,
+                                   unsatisfied=frozenset(failure.unsatisfied)))
+            touched.append(book.schema.name)
+        return [self.books[name].prediction() for name in sorted(set(touched))]
+
+    def open_literals(self) -> dict[str, dict[str, set[Literal]]]:
+        return {name: {"pre": book.pre_open(), "eff": book.eff_open()}
+                for name, book in sorted(self.books.items())}
+
+    def undecided(self) -> dict[str, dict[str, str]]:
+        """Open literals per action with the reason they are open, for the run summary."""
+        from psalm_plugins.settled.reach import never_falsifiable
+
+        proven: dict[str, set[Literal]] = {}
+        if self.task is not None:
+            proven = never_falsifiable(self.skeleton, self.task, self.books)
+        found: dict[str, dict[str, str]] = {}
+        for name, book in sorted(self.books.items()):
+            items: dict[str, str] = {}
+            for literal in sorted(book.pre_open()):
+                items[f"pre {literal}"] = (NEVER_FALSIFIABLE if literal in proven.get(name, ())
+                                           else NOT_TRIED)
+            if not book.succeeded:
+                items["eff *"] = "never executed successfully"
+            else:
+                for literal in sorted(book.eff_open()):
+                    items[f"eff {literal}"] = "ambiguous lifting"
+            if items:
+                found[name] = items
+        return found
+
+
+def build_settling(context: BuildContext, **params: object) -> SettlingGenerator:
+    unknown = set(params) - {"complete_failures"}
+    if unknown:
+        raise ConfigError(f"unknown parameters for generator 'settling': {sorted(unknown)}; "
+                          "allowed: ['complete_failures']")
+    return SettlingGenerator(context.skeleton, context.task, **params)

@@ -1,0 +1,149 @@
+"""Which open literals no execution can ever decide: proofs over the states reachable from the
+task's initial state.
+
+A precondition candidate is decided only by executing its action in a state where its grounding
+is false. So a negative candidate ``(not p ...)`` stays open for good when no reachable state
+holds any of its groundings, and a positive one when every reachable state holds all of them.
+The reachable states are over-approximated with what is known: the confirmed preconditions
+(a subset of the true ones) and the effects settled so far. When every action's effects are
+known exactly, the states are enumerated within a budget; otherwise (or past the budget) a
+delete-relaxed fixpoint bounds the atoms that can ever hold, and the atoms that no action can
+delete bound those that always hold.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from collections.abc import Mapping
+
+from psalm_core.grounding import enumerate_ground_actions
+from psalm_core.types import Atom, Domain, GroundAction, Literal, Task
+
+MAX_STATES = 20_000
+MAX_SECONDS = 5.0
+
+
+def _ground(atom: Atom, bind: Mapping[str, str]) -> Atom:
+    return atom.substitute(bind)
+
+
+def never_falsifiable(domain: Domain, task: Task, books: Mapping[str, object],
+                      max_states: int = MAX_STATES, max_seconds: float = MAX_SECONDS
+                      ) -> dict[str, set[Literal]]:
+    """Per action, the open precondition candidates proven never false in a reachable state.
+
+    ``books`` maps action names to :class:`~psalm_plugins.settled.generator.ActionBook`.
+    """
+    grounded: dict[str, list[GroundAction]] = {}
+    for action in enumerate_ground_actions(domain, task):
+        grounded.setdefault(action.name, []).append(action)
+    union, always = _bounds(domain, task, books, grounded, max_states, max_seconds)
+    proven: dict[str, set[Literal]] = {}
+    for name, book in books.items():
+        schema = book.schema
+        binds = [dict(zip(schema.variables, g.args)) for g in grounded.get(name, ())]
+        for literal in book.pre_open():
+            atoms = [_ground(literal.atom, b) for b in binds]
+            if literal.positive:
+                safe = always is not None and all(a in always for a in atoms)
+            else:
+                safe = union is not None and not any(a in union for a in atoms)
+            if safe:
+                proven.setdefault(name, set()).add(literal)
+    return proven
+
+
+def _effects(book) -> tuple[list[Atom], list[Atom]] | None:
+    """(adds, deletes) of an action whose effects are settled exactly, else None."""
+    if not book.succeeded or book.eff_open():
+        return None
+    adds = [lit.atom for lit in book.eff_confirmed if lit.positive]
+    deletes = [lit.atom for lit in book.eff_confirmed if not lit.positive]
+    return adds, deletes
+
+
+def _bounds(domain: Domain, task: Task, books, grounded, max_states: int, max_seconds: float
+            ) -> tuple[set[Atom] | None, set[Atom] | None]:
+    """(atoms that may hold in some reachable state, atoms that hold in all), None if unknown."""
+    exact = {name: _effects(book) for name, book in books.items()}
+    if all(effects is not None for effects in exact.values()):
+        enumerated = _enumerate(task, books, grounded, exact, max_states, max_seconds)
+        if enumerated is not None:
+            return enumerated
+    return _relaxed(task, books, grounded)
+
+
+def _compile(books, grounded, effects_of):
+    compiled = []
+    for name, book in books.items():
+        effects = effects_of(name, book)
+        if effects is None:
+            continue
+        adds, deletes = effects
+        required = [lit.atom for lit in book.pre_confirmed if lit.positive]
+        forbidden = [lit.atom for lit in book.pre_confirmed if not lit.positive]
+        for action in grounded.get(name, ()):
+            bind = dict(zip(book.schema.variables, action.args))
+            compiled.append((frozenset(_ground(a, bind) for a in required),
+                             frozenset(_ground(a, bind) for a in forbidden),
+                             frozenset(_ground(a, bind) for a in adds),
+                             frozenset(_ground(a, bind) for a in deletes)))
+    return compiled
+
+
+def _enumerate(task: Task, books, grounded, exact, max_states: int, max_seconds: float):
+    compiled = _compile(books, grounded, lambda name, book: exact[name])
+    by_trigger: dict[Atom | None, list] = {}
+    for item in compiled:
+        trigger = min(item[0]) if item[0] else None
+        by_trigger.setdefault(trigger, []).append(item)
+    start = frozenset(task.init)
+    seen = {start}
+    queue = deque([start])
+    deadline = time.perf_counter() + max_seconds
+    union: set[Atom] = set(start)
+    always: set[Atom] = set(start)
+    while queue:
+        if len(seen) > max_states or time.perf_counter() > deadline:
+            return None
+        state = queue.popleft()
+        union |= state
+        always &= state
+        pool = list(by_trigger.get(None, ()))
+        for atom in state:
+            pool.extend(by_trigger.get(atom, ()))
+        for required, forbidden, adds, deletes in pool:
+            if required <= state and state.isdisjoint(forbidden):
+                nxt = (state - deletes) | adds
+                if nxt not in seen:
+                    seen.add(nxt)
+                    queue.append(nxt)
+    return union, always
+
+
+def _relaxed(task: Task, books, grounded):
+    """Delete-relaxed bounds; an action whose effects are unknown could do anything."""
+    if any(not book.succeeded for book in books.values()):
+        return None, None
+
+    def possible(name, book):
+        adds = [lit.atom for lit in book.eff_confirmed | book.eff_open() if lit.positive]
+        deletes = [lit.atom for lit in book.eff_confirmed | book.eff_open() if not lit.positive]
+        return adds, deletes
+
+    compiled = _compile(books, grounded, possible)
+    union = set(task.init)
+    changed = True
+    while changed:
+        changed = False
+        for required, _forbidden, adds, _deletes in compiled:
+            if required <= union and not adds <= union:
+                union |= adds
+                changed = True
+    deletable: set[Atom] = set()
+    for required, _forbidden, _adds, deletes in compiled:
+        if required <= union:
+            deletable |= deletes
+    always = set(task.init) - deletable
+    return union, always

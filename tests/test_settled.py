@@ -1,0 +1,201 @@
+"""The settling logic of the ``settled`` memory and its ``settling`` generator, on hand-made
+feedback."""
+
+from __future__ import annotations
+
+import random
+
+from psalm_core.components import LearnerView
+from psalm_core.grounding import GroundingIndex
+from psalm_core.pddl_io import parse_domain, parse_task
+from psalm_core.types import (
+    ActionFailure,
+    Atom,
+    Feedback,
+    GroundAction,
+    Literal,
+    Transition,
+)
+from psalm_plugins.settled import (
+    NEVER_FALSIFIABLE,
+    NOT_TRIED,
+    SettledMemory,
+    SettlingGenerator,
+    candidate_literals,
+    parse_literal,
+)
+
+DOMAIN = """
+(define (domain arm)
+  (:requirements :strips)
+  (:predicates (clear ?x) (table ?x) (empty) (holding ?x) (on ?x ?y) (heavy ?x))
+  (:action pick :parameters (?x)
+    :precondition (and (clear ?x) (table ?x) (empty))
+    :effect (and (holding ?x) (not (clear ?x)) (not (table ?x)) (not (empty))))
+  (:action stack :parameters (?x ?y)
+    :precondition (and (holding ?x) (clear ?y))
+    :effect (and (on ?x ?y) (clear ?x) (empty) (not (holding ?x)) (not (clear ?y)))))
+"""
+TASK = """
+(define (problem two) (:domain arm) (:objects a b)
+  (:init (clear a) (clear b) (table a) (table b) (empty))
+  (:goal (and (on a b))))
+"""
+
+
+def lit(text: str) -> Literal:
+    return parse_literal(text)
+
+
+def atom(text: str) -> Atom:
+    return parse_literal(text).atom
+
+
+def setup():
+    domain = parse_domain(DOMAIN)
+    task = parse_task(TASK, domain)
+    skeleton = domain.skeleton()
+    view = LearnerView(skeleton=skeleton, task=task, index=GroundingIndex.build(skeleton, task),
+                       hypothesis=skeleton.semantics, beliefs={})
+    return skeleton, task, view, SettlingGenerator(skeleton, task), SettledMemory(skeleton)
+
+
+def pick(arg: str) -> Transition:
+    return Transition(GroundAction("pick", (arg,)),
+                      added={atom(f"(holding {arg})")},
+                      deleted={atom(f"(clear {arg})"), atom(f"(table {arg})"), atom("(empty)")})
+
+
+def test_candidates_cover_both_polarities_without_repeated_terms():
+    skeleton, *_ = setup()
+    stack = {str(x) for x in candidate_literals(skeleton, skeleton.action("stack"))}
+    assert {"(on ?x ?y)", "(not (on ?y ?x))", "(empty)", "(not (empty))"} <= stack
+    assert "(on ?x ?x)" not in stack
+    assert len(stack) == 2 * (2 + 2 + 1 + 2 + 2 + 2)
+
+
+def test_a_success_rules_out_what_was_false_and_settles_the_effects():
+    skeleton, task, view, generator, memory = setup()
+    feedback = Feedback(plan=(pick("a").action,), transitions=(pick("a"),),
+                        effects_complete=True)
+    memory.update(generator.generate(feedback, view))
+    status = memory.table["pick"]
+    # False before the success: (holding a), (not (clear a)), (not (table a)), (not (empty)).
+    assert {lit("(holding ?x)"), lit("(not (clear ?x))"), lit("(not (empty))")} <= \
+        status.pre_ruled_out
+    assert lit("(clear ?x)") in status.pre_open()
+    assert status.eff_confirmed == {lit("(holding ?x)"), lit("(not (clear ?x))"),
+                                    lit("(not (table ?x))"), lit("(not (empty))")}
+    assert not status.eff_open()
+    # final() holds only what is settled: the effects, and no open precondition.
+    final = memory.final()["pick"]
+    assert final.preconditions == frozenset()
+    assert final.effects == status.eff_confirmed
+
+
+def test_an_error_confirms_what_it_reports_and_rules_out_what_it_does_not():
+    skeleton, task, view, generator, memory = setup()
+    # (stack a b) in the initial state: (holding a) is false and reported; (not (clear a)),
+    # (not (clear b)), (not (table a)) ... are false as well but not reported.
+    failure = ActionFailure(0, GroundAction("stack", ("a", "b")), (lit("(holding a)"),))
+    feedback = Feedback(plan=(failure.action,), failure=failure, effects_complete=True)
+    memory.update(generator.generate(feedback, view))
+    status = memory.table["stack"]
+    assert status.pre_confirmed == {lit("(holding ?x)")}
+    assert {lit("(not (clear ?x))"), lit("(not (clear ?y))"), lit("(not (empty))"),
+            lit("(on ?x ?y)"), lit("(holding ?y)")} <= status.pre_ruled_out
+    assert lit("(clear ?y)") in status.pre_open()  # true in that state: nothing learned
+    assert memory.final()["stack"].preconditions == {lit("(holding ?x)")}
+    assert not memory.final()["stack"].effects
+
+
+def test_an_ambiguous_report_is_resolved_by_a_second_observation():
+    skeleton, task, view, generator, memory = setup()
+    # (stack a a) after (pick a): (clear a) is reported; it lifts to (clear ?x) or (clear ?y).
+    failure = ActionFailure(1, GroundAction("stack", ("a", "a")), (lit("(clear a)"),))
+    feedback = Feedback(plan=(pick("a").action, failure.action), transitions=(pick("a"),),
+                        failure=failure, effects_complete=True)
+    memory.update(generator.generate(feedback, view))
+    status = memory.table["stack"]
+    assert lit("(clear ?x)") in status.pre_open() and lit("(clear ?y)") in status.pre_open()
+    assert not status.pre_confirmed
+    # (stack a b) after (pick a) succeeds: (clear a) was false, so (clear ?x) is no
+    # precondition, and the report of (clear a) must have meant (clear ?y).
+    stack = Transition(GroundAction("stack", ("a", "b")),
+                       added={atom("(on a b)"), atom("(clear a)"), atom("(empty)")},
+                       deleted={atom("(holding a)"), atom("(clear b)")})
+    feedback = Feedback(plan=(pick("a").action, stack.action), transitions=(pick("a"), stack),
+                        goal_reached=True, effects_complete=True)
+    memory.update(generator.generate(feedback, view))
+    assert lit("(clear ?x)") in status.pre_ruled_out
+    assert lit("(clear ?y)") in status.pre_confirmed
+    assert lit("(on ?x ?y)") in status.eff_confirmed
+
+
+def test_an_ambiguous_effect_is_resolved_by_a_second_observation():
+    skeleton, task, view, generator, memory = setup()
+    same = Transition(GroundAction("stack", ("a", "a")),
+                      added={atom("(clear a)"), atom("(empty)")},
+                      deleted={atom("(holding a)"), atom("(clear a)")})
+    feedback = Feedback(plan=(pick("a").action, same.action), transitions=(pick("a"), same),
+                        effects_complete=True)
+    memory.update(generator.generate(feedback, view))
+    status = memory.table["stack"]
+    assert {lit("(clear ?x)"), lit("(clear ?y)")} <= status.eff_open()
+    assert lit("(empty)") in status.eff_confirmed
+    stack = Transition(GroundAction("stack", ("a", "b")),
+                       added={atom("(on a b)"), atom("(clear a)"), atom("(empty)")},
+                       deleted={atom("(holding a)"), atom("(clear b)")})
+    feedback = Feedback(plan=(pick("a").action, stack.action), transitions=(pick("a"), stack),
+                        effects_complete=True)
+    memory.update(generator.generate(feedback, view))
+    assert {lit("(clear ?x)"), lit("(not (clear ?y))")} <= status.eff_confirmed
+    assert lit("(clear ?y)") in status.eff_ruled_out
+    assert not status.eff_open()
+
+
+def test_hypotheses_are_cautious_and_held_while_the_sampler_proposes():
+    skeleton, task, view, generator, memory = setup()
+    feedback = Feedback(plan=(pick("a").action,), transitions=(pick("a"),),
+                        effects_complete=True)
+    rng = random.Random(0)
+    memory.sample(rng)
+    memory.update(generator.generate(feedback, view))
+    held = memory.sample(rng)
+    assert not held["pick"].effects  # held: no effects, so the planner finds no plan
+    memory.sample(rng)
+    released = memory.sample(rng)  # three samples in a row: the sampler had nothing to try
+    assert released["pick"].effects == memory.table["pick"].eff_confirmed
+    # Cautious: every open candidate is kept, so a plan on it cannot fail on a precondition.
+    assert lit("(clear ?x)") in released["pick"].preconditions
+    assert lit("(not (holding ?x))") in released["pick"].preconditions
+    beliefs = memory.beliefs()
+    assert beliefs["pick"]["pre"]["(clear ?x)"] == 0.5
+    assert beliefs["pick"]["eff"]["(holding ?x)"] == 1.0
+    assert "(holding ?x)" not in beliefs["pick"]["pre"]  # ruled out: left out
+
+
+def test_undecided_names_the_reason():
+    skeleton, task, view, generator, memory = setup()
+    feedback = Feedback(plan=(pick("a").action,), transitions=(pick("a"),),
+                        effects_complete=True)
+    generator.generate(feedback, view)
+    undecided = generator.undecided()
+    assert undecided["pick"]["pre (clear ?x)"] == NOT_TRIED
+    assert undecided["stack"]["eff *"] == "never executed successfully"
+
+
+def test_a_literal_no_reachable_state_falsifies_is_proven_undecidable():
+    skeleton, task, view, generator, memory = setup()
+    stack = Transition(GroundAction("stack", ("a", "b")),
+                       added={atom("(on a b)"), atom("(clear a)"), atom("(empty)")},
+                       deleted={atom("(holding a)"), atom("(clear b)")})
+    generator.generate(Feedback(plan=(pick("a").action, stack.action),
+                                transitions=(pick("a"), stack), effects_complete=True), view)
+    undecided = generator.undecided()
+    # Effects are known, but not yet which preconditions hold: (heavy a) might be reachable
+    # for all the proof can tell only if some action could add it; none can.
+    assert undecided["pick"]["pre (not (heavy ?x))"] == NEVER_FALSIFIABLE
+    assert undecided["stack"]["pre (not (heavy ?y))"] == NEVER_FALSIFIABLE
+    # (holding b) is reachable (pick b), and (stack a b) can be tried there.
+    assert undecided["stack"]["pre (not (holding ?y))"] == NOT_TRIED
