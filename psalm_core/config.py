@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterable, Mapping
+from pathlib import Path
 from typing import Any
 
 import attrs
@@ -23,6 +25,14 @@ class ComponentSpec:
             return self.name
         args = ",".join(f"{k}={v}" for k, v in sorted(self.params.items()))
         return f"{self.name}({args})"
+
+
+def cache_root() -> Path:
+    """Where psalm caches what never changes (true-domain plans, LLM answers):
+    ``$PSALM_CACHE_DIR``, else ``$XDG_CACHE_HOME/psalm`` or ``~/.cache/psalm``."""
+    base = os.environ.get("PSALM_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "psalm")
+    return Path(base)
 
 
 def check_parameters(component: str, params: Mapping[str, Any], allowed: Iterable[str]) -> None:

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
@@ -18,7 +17,7 @@ import attrs
 import structlog
 
 from psalm_core.components import BuildContext
-from psalm_core.config import ComponentSpec, as_component
+from psalm_core.config import ComponentSpec, as_component, cache_root
 from psalm_core.errors import BackendError
 from psalm_core.loop import build_component
 from psalm_core.pddl_io import render_domain, render_task
@@ -66,9 +65,7 @@ class EvaluationReport:
 
 
 def _cache_dir() -> Path:
-    base = os.environ.get("PSALM_CACHE_DIR") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "psalm")
-    return Path(base) / "true-domain-plans"
+    return cache_root() / "true-domain-plans"
 
 
 def _solve(planner: Any, environment_spec: Any, domain: Domain, true_domain: Domain,

@@ -24,6 +24,7 @@ from typing import Any
 import attrs
 import structlog
 
+from psalm_core.config import cache_root
 from psalm_core.errors import BackendError, BudgetExhaustedError, ConfigError
 
 log = structlog.get_logger(__name__)
@@ -46,10 +47,8 @@ def import_litellm() -> Any:
 
 
 def default_cache_dir() -> Path:
-    """``$PSALM_CACHE_DIR/llm``, else ``~/.cache/psalm/llm`` (``$XDG_CACHE_HOME`` honoured)."""
-    base = os.environ.get("PSALM_CACHE_DIR") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "psalm")
-    return Path(base) / "llm"
+    """``llm/`` in psalm's cache folder (:func:`psalm_core.config.cache_root`)."""
+    return cache_root() / "llm"
 
 
 def resolve_cache_dir(cache: str | os.PathLike | None, run_dir: Path | None) -> Path | None:
