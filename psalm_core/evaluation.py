@@ -23,7 +23,7 @@ from psalm_core.loop import build_component
 from psalm_core.pddl_io import render_domain, render_task
 from psalm_core.problems import DomainFolder
 from psalm_core.registry import Registry, default_registry
-from psalm_core.types import Domain, Task
+from psalm_core.types import Domain, Feedback, Task
 
 log = structlog.get_logger(__name__)
 
@@ -84,14 +84,18 @@ def _solve(planner: Any, environment_spec: Any, domain: Domain, true_domain: Dom
         return TaskOutcome(task.name, False, "backend_error", len(result.plan), result.seconds,
                            str(exc))
     status = "valid" if feedback.goal_reached else "invalid"
-    message = ""
-    if feedback.failure is not None:
-        message = (f"step {feedback.failure.step + 1} {feedback.failure.action} fails: "
-                   + ", ".join(str(x) for x in feedback.failure.unsatisfied))
-    elif not feedback.goal_reached:
-        message = "goal not reached: " + ", ".join(str(g) for g in feedback.unsatisfied_goals)
     return TaskOutcome(task.name, feedback.goal_reached, status, len(result.plan),
-                       result.seconds, message)
+                       result.seconds, outcome_message(feedback))
+
+
+def outcome_message(feedback: Feedback) -> str:
+    """Why an executed plan did not reach the goal, in one line ("" when it did)."""
+    if feedback.failure is not None:
+        return (f"step {feedback.failure.step + 1} {feedback.failure.action} fails: "
+                + ", ".join(str(x) for x in feedback.failure.unsatisfied))
+    if not feedback.goal_reached:
+        return "goal not reached: " + ", ".join(str(g) for g in feedback.unsatisfied_goals)
+    return ""
 
 
 def _true_outcome(planner_spec: Any, planner: Any, environment_spec: Any, folder: DomainFolder,

@@ -23,7 +23,7 @@ import structlog
 from psalm_core.components import BuildContext
 from psalm_core.config import as_component
 from psalm_core.errors import BackendError
-from psalm_core.evaluation import EvaluationReport, evaluate
+from psalm_core.evaluation import EvaluationReport, evaluate, outcome_message
 from psalm_core.loop import build_component
 from psalm_core.metrics import score_semantics
 from psalm_core.problems import DomainFolder
@@ -98,12 +98,7 @@ def direct_plan(folder: DomainFolder, model: str | LLMClient, *, tasks: Any = No
             row.update(status="backend_error", plan_length=len(plan), message=str(exc))
             rows.append(row)
             continue
-        message = ""
-        if feedback.failure is not None:
-            message = (f"step {feedback.failure.step + 1} {feedback.failure.action} fails: "
-                       + ", ".join(str(x) for x in feedback.failure.unsatisfied))
-        elif not feedback.goal_reached:
-            message = "goal not reached: " + ", ".join(str(g) for g in feedback.unsatisfied_goals)
+        message = outcome_message(feedback)
         row.update(valid=bool(feedback.goal_reached and plan), plan_length=len(plan),
                    status="valid" if feedback.goal_reached and plan else "invalid",
                    message=message, parse=report.to_json())
