@@ -11,9 +11,15 @@ memory writes them so) and builds one trajectory open loop:
    an error reports the true preconditions among them, and every unreported one is ruled out),
    plus a bonus when its effects are not known yet and it may succeed. A probe is worth its
    score divided by the steps it costs (the path to it and itself).
-2. The path and the probe are appended. If the probe may succeed and its effects are known,
-   the trajectory goes on from the state its success would give (if it fails, the environment
-   stops there, and nothing after it costs a step); otherwise it ends with the probe.
+2. The path and the probe are appended. If the probe may succeed, the trajectory goes on from
+   the state its success would give (if it fails, the environment stops there, and nothing
+   after it costs a step). When the probe's effects are not known yet, they can still only
+   touch atoms over its arguments and the domain's constants: those become unknown, and the
+   trajectory goes on with steps that do not depend on them (at most ``speculate`` times).
+   A probe that must fail ends the trajectory.
+3. When nothing within the search bounds is worth a probe, a wider search (``deep_states``)
+   looks for the nearest state where anything can be settled (barman needs a filled shaker
+   before ``shake`` can be tried at all).
 
 Ground actions are compiled once into the atom ids of their candidate literals, and a state is
 a frozenset of ids; safe steps are found through an index on one required atom, so the search
@@ -65,6 +71,7 @@ class _Schema:
         self._ground_atoms: dict[int, tuple[int, ...]] = {}
         self._unique: dict[int, int] = {}
         self._triggers: dict[int, int | None] = {}
+        self._negatives: dict[int, dict[int, list[int]]] = {}
         self._buckets: dict[int, dict[int, list[int]]] = {}
         self._effects: dict[int, tuple[frozenset[int], frozenset[int]]] = {}
         # Filled from the beliefs on every proposal.
@@ -84,6 +91,7 @@ class _Schema:
             self._ground_atoms.clear()
             self._unique.clear()
             self._triggers.clear()
+            self._negatives.clear()
             self._buckets.clear()
         return self.literal_bit[text] if text in self.literal_bit else (
             self.literal_bit[f"{atom}"][0], literal.positive)
@@ -152,6 +160,19 @@ class _Schema:
             mask >>= 1
             i += 1
         return best
+
+    def negative_index(self, mask: int) -> dict[int, list[int]]:
+        """Atom -> groundings in which some candidate of ``mask`` grounds to it."""
+        found = self._negatives.get(mask)
+        if found is None:
+            found = {}
+            for i in _indices(mask):
+                for atom, groundings in self.bucket(i).items():
+                    found.setdefault(atom, []).extend(groundings)
+            if len(self._negatives) > 64:
+                self._negatives.clear()
+            self._negatives[mask] = found
+        return found
 
     def with_required(self, mask: int, state: frozenset[int]) -> list[int]:
         """Groundings whose trigger atom (one of ``mask``'s) holds in ``state``."""
@@ -432,9 +453,9 @@ class ExploreSampler:
             op, on = masks[s.name]
             if s.effects is None and s.cp and s.with_required(s.cp, state):
                 return True
-            for i in _indices(on):
-                bucket = s.bucket(i)
-                if any(atom in bucket for atom in state):
+            if on:
+                negatives = s.negative_index(on)
+                if any(atom in negatives for atom in state):
                     return True
             count = len(s.groundings)
             for i in _indices(op):
@@ -450,10 +471,12 @@ class ExploreSampler:
         the index), and a random sample when an open positive candidate can be false."""
         count = len(s.groundings)
         pool: set[int] = set(s.with_required(s.cp, state)) if s.cp else set()
-        for i in _indices(on):
-            bucket = s.bucket(i)
+        if on:
+            negatives = s.negative_index(on)
             for atom in state:
-                pool.update(bucket.get(atom, ()))
+                hit = negatives.get(atom)
+                if hit:
+                    pool.update(hit)
         need_sample = False
         for i in _indices(op):
             bucket = s.bucket(i)

@@ -22,7 +22,9 @@ given to the planner is empty (no action has an effect), so that it finds no pla
 planner proves that before it starts Fast Downward) and the run cannot end before exploration has settled
 what it can. The sampler signals that it has nothing left to try by proposing no trajectory:
 the loop then samples three times without an update in between (the planner's sample, the
-next view's, the next planner's), and from then on the cautious hypothesis is given.
+next view's, the next planner's), and from then on the cautious hypothesis is given. Should
+two more iterations pass with nothing executed (the cautious hypothesis has no plan: an open
+literal that cannot be falsified blocks it), the planner gets the settled literals alone.
 """
 
 from __future__ import annotations
