@@ -57,6 +57,14 @@ def _components(values: Any) -> tuple:
     return tuple(as_component(v) for v in values)
 
 
+STOP_RULES = ("goal", "settled")
+
+
+def _stop_rule(value: str) -> None:
+    if value not in STOP_RULES:
+        raise ConfigError(f"stop_when must be one of {', '.join(STOP_RULES)}; got {value!r}")
+
+
 def _positive(instance: Any, attribute: attrs.Attribute, value: Any) -> None:
     if value < 0:
         raise ConfigError(f"{attribute.name} must not be negative; got {value}")
@@ -84,6 +92,9 @@ class LearnConfig:
     failed_trajectories: int = field(default=5, validator=_positive)
     planner_time_limit: float = field(default=30.0, validator=_positive)
     seed: int = 0
+    # "goal": stop when the planner's plan reaches the goal (the paper). "settled": go on
+    # exploring while the sampler proposes anything, and only then let a plan end the run.
+    stop_when: str = field(default="goal", validator=lambda inst, attr, value: _stop_rule(value))
 
     def evolve(self, **changes: Any) -> LearnConfig:
         return attrs.evolve(self, **changes)
@@ -109,6 +120,7 @@ class LearnConfig:
             "failed_trajectories": self.failed_trajectories,
             "planner_time_limit": self.planner_time_limit,
             "seed": self.seed,
+            "stop_when": self.stop_when,
         }
 
 
@@ -120,7 +132,8 @@ NAMED_CONFIGS: dict[str, LearnConfig] = {
     # Active exploration without an LLM (issue 4): probes chosen for what they settle, exact
     # settling of candidate literals, plans held back until exploration has nothing to try.
     "explore": LearnConfig(name="explore", sampler="explore", generators=("settling",),
-                           memory="settled", prospection_steps=0, max_iterations=300),
+                           memory=ComponentSpec("settled", {"hold_plans": False}),
+                           prospection_steps=0, max_iterations=300, stop_when="settled"),
     # The paper's LLM configuration (section 4) and its ablations (figure 2). The model is a
     # parameter of each "llm" component: psalm_plugins.llm.with_model (--llm MODEL) fills it.
     "paper-llm": LearnConfig(name="paper-llm", sampler="llm", generators=("rules", "llm"),

@@ -68,6 +68,9 @@ LOG_FILE = "log.jsonl"
 SUMMARY_FILE = "summary.json"
 LEARNED_FILE = "learned-domain.pddl"
 MAX_CONSECUTIVE_BACKEND_ERRORS = 3
+# With stop_when="settled": iterations in a row where the sampler proposes nothing and the
+# planner finds no plan, after which the run gives up.
+MAX_IDLE_ITERATIONS = 3
 
 
 @attrs.frozen
@@ -135,6 +138,7 @@ class RunState:
     planner_calls: int = 0
     backend_errors: int = 0
     consecutive_backend_errors: int = 0
+    idle_iterations: int = 0
     candidates: tuple[Trajectory, ...] = ()
     failed: list[FailedTrajectory] = attrs.field(factory=list)
     failing_prefixes: set[tuple[GroundAction, ...]] = attrs.field(factory=set)
@@ -359,14 +363,23 @@ class Learner:
                                       s.config.prospection_steps, rng)
                 _, record = self._execute(trajectory, view)
                 executions.append(record)
-            hypothesis = memory.sample(rng)
-            domain = s.skeleton.with_semantics(hypothesis)
-            s.planner_calls += 1
-            result = s.components.planner.plan(domain, s.task, s.config.planner_time_limit)
-            planner_info = {"status": result.status, "seconds": round(result.seconds, 3),
-                            "plan_length": len(result.plan) if result.plan is not None else None,
-                            "candidates": len(result.candidates)}
-            if result.solved:
+            if s.config.stop_when == "settled" and proposals:
+                # Still exploring: the planner may end the run only once nothing is left that
+                # the sampler can try.
+                planner_info = {"status": "skipped", "reason": "exploring"}
+                result = None
+            else:
+                hypothesis = memory.sample(rng)
+                domain = s.skeleton.with_semantics(hypothesis)
+                s.planner_calls += 1
+                result = s.components.planner.plan(domain, s.task,
+                                                   s.config.planner_time_limit)
+                planner_info = {"status": result.status, "seconds": round(result.seconds, 3),
+                                "plan_length": len(result.plan) if result.solved else None,
+                                "candidates": len(result.candidates)}
+            if result is None:
+                s.idle_iterations = 0
+            elif result.solved:
                 plan = Trajectory(result.plan, source="planner")
                 feedback, record = self._execute(plan, self._view(hypothesis))
                 executions.append(record)
@@ -379,6 +392,10 @@ class Learner:
                     s.candidates = (Trajectory(valid, source="planner-prefix"),) if valid else ()
             else:
                 s.candidates = self._select_candidates(result)
+                if s.config.stop_when == "settled" and not proposals:
+                    s.idle_iterations += 1
+                    if s.idle_iterations >= MAX_IDLE_ITERATIONS:
+                        s.stop_reason = "nothing_to_settle"
             s.consecutive_backend_errors = 0
         except BackendError as exc:
             s.backend_errors += 1
@@ -456,6 +473,7 @@ class Learner:
                              s.components.memory])
         return RunSummary(
             domain=s.domain_label, task=s.task.name, seed=s.config.seed, config=s.config.name,
+            stop_when=s.config.stop_when,
             success=s.success, stop_reason=s.stop_reason or "running", iterations=s.iteration,
             resets=s.resets, executed_steps=s.executed_steps,
             recall=round(scores.recall, 4) if scores else None,

@@ -80,6 +80,7 @@ class RunSummary:
     task: str
     seed: int
     config: str
+    stop_when: str
     success: bool
     stop_reason: str
     iterations: int

@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import pytest
 
-from psalm_core.config import named_config
+from psalm_core.config import LearnConfig, named_config
+from psalm_core.errors import ConfigError
 from psalm_core.loop import Learner
 from psalm_core.problems import PAPER_TRAINING_TASK
 from psalm_plugins.settled import NEVER_FALSIFIABLE
@@ -49,3 +50,19 @@ def test_an_interrupted_explore_run_resumes_to_the_same_result(reference, tmp_pa
     assert resumed.success
     assert (resumed.executed_steps, resumed.resets, resumed.recall, resumed.precision) == (
         whole.executed_steps, whole.resets, whole.recall, whole.precision)
+
+
+def test_stop_rule_is_validated_and_reported(reference, tmp_path):
+    with pytest.raises(ConfigError, match="stop_when"):
+        LearnConfig(stop_when="never")
+    folder = reference("grippers")
+    config = named_config("explore")
+    assert config.stop_when == "settled"
+    learner = Learner.create(config, folder.domain.skeleton(), folder.task(2),
+                             true_domain=folder.domain, run_dir=tmp_path / "run")
+    summary = learner.run()
+    assert summary.stop_when == "settled" and summary.success
+    records = (tmp_path / "run" / "log.jsonl").read_text().splitlines()
+    # While the sampler still proposes, the planner is not asked; the last iteration plans.
+    assert '"status": "skipped"' in records[0]
+    assert '"status": "solved"' in records[-1]
