@@ -70,7 +70,7 @@ LEARNED_FILE = "learned-domain.pddl"
 MAX_CONSECUTIVE_BACKEND_ERRORS = 3
 # With stop_when="settled": iterations in a row where the sampler proposes nothing and the
 # planner finds no plan, after which the run gives up.
-MAX_IDLE_ITERATIONS = 3
+MAX_IDLE_ITERATIONS = 5
 
 
 @attrs.frozen

@@ -39,11 +39,14 @@ from collections import deque
 from collections.abc import Mapping
 
 import attrs
+import structlog
 
 from psalm_core.components import LearnerView
 from psalm_core.grounding import GroundingIndex
 from psalm_core.types import GroundAction, Trajectory
 from psalm_plugins.settled.candidates import candidate_atoms, parse_literal
+
+log = structlog.get_logger(__name__)
 
 SOURCE = "explore"
 
@@ -310,6 +313,9 @@ class ExploreSampler:
     speculate: int = 3
     deep_states: int = 20_000
     _model: _Model | None = attrs.field(default=None, repr=False)
+    # The last proposal and the beliefs it was made under: the same proposal under the same
+    # beliefs means its execution taught nothing, and proposing it again would loop.
+    _last: tuple | None = attrs.field(default=None, repr=False)
 
     # NOTE: the compiled model is a cache; the run state is pickled after every iteration, so
     # it is left out and rebuilt on the first proposal after a resume.
@@ -327,10 +333,14 @@ class ExploreSampler:
             self._model = _Model(view.index)
         model = self._model
         model.load(view.beliefs)
-        actions = self._trajectory(model, rng)
+        actions = tuple(self._trajectory(model, rng))
         if not actions:
             return []
-        return [Trajectory(tuple(actions), source=SOURCE)]
+        if self._last == (actions, view.beliefs):
+            log.info("explore_repeats_itself", length=len(actions))
+            return []
+        self._last = (actions, view.beliefs)
+        return [Trajectory(actions, source=SOURCE)]
 
     # ------------------------------------------------------------------ search
 

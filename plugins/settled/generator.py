@@ -150,8 +150,8 @@ class ActionBook:
             if literal in universe:
                 continue
             universe.add(literal)
-            log.warning("candidate_outside_universe", action=self.schema.name, kind=kind,
-                        literal=str(literal))
+            log.info("candidate_outside_universe", action=self.schema.name, kind=kind,
+                     literal=str(literal))
             for ex in self.executions[:-1]:
                 if kind == "pre" and self._pre_ruled_out_by(literal, ex):
                     self.pre_ruled_out.add(literal)
