@@ -26,11 +26,12 @@ ANCHOR_NES = {"barman": 781, "blocksworld": 20, "floortile": 85, "grippers": 11,
 
 
 def reference_root() -> Path:
-    for parent in Path(__file__).resolve().parents:
-        candidate = parent / "shared" / "benchmarks" / "llmp"
-        if candidate.is_dir():
-            return candidate
-    raise SystemExit("the reference set ../shared/benchmarks/llmp was not found")
+    from psalm_core.problems import find_reference_set
+
+    root = find_reference_set(__file__)
+    if root is None:
+        raise SystemExit("the reference set ../shared/benchmarks/llmp was not found")
+    return root
 
 
 def run_cell(domain: str, seed: int, args: dict) -> dict:

@@ -30,12 +30,13 @@ DOMAINS = ("barman", "blocksworld", "floortile", "grippers", "storage", "termes"
 
 
 def reference_root() -> Path:
-    for parent in Path(__file__).resolve().parents:
-        candidate = parent / "shared" / "benchmarks" / "llmp"
-        if candidate.is_dir():
-            return candidate
-    raise SystemExit("the reference set ../shared/benchmarks/llmp was not found; "
+    from psalm_core.problems import find_reference_set
+
+    root = find_reference_set(__file__)
+    if root is None:
+        raise SystemExit("the reference set ../shared/benchmarks/llmp was not found; "
                      "use --source bundled")
+    return root
 
 
 def run_cell(domain: str, noise: float | None, seed: int, args: dict) -> dict:

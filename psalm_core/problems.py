@@ -20,6 +20,16 @@ from psalm_core.types import Domain, Task
 PAPER_TRAINING_TASK = {"barman": 1, "blocksworld": 2, "floortile": 1, "grippers": 2,
                        "storage": 3, "termes": 1, "tyreworld": 1}
 
+def find_reference_set(start: str | Path) -> Path | None:
+    """The LLM+P benchmark set in ``shared/benchmarks/llmp`` beside ``start`` or one of its
+    parents (where the project's checkout and CI keep it), or None."""
+    for parent in Path(start).resolve().parents:
+        candidate = parent / "shared" / "benchmarks" / "llmp"
+        if candidate.is_dir():
+            return candidate
+    return None
+
+
 _TASK_FILE = re.compile(r"^p(\d+)\.pddl$")
 
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from psalm_core.problems import load_domain_folder
+from psalm_core.problems import find_reference_set, load_domain_folder
 
 DOMAINS = ("barman", "blocksworld", "floortile", "grippers", "storage", "termes", "tyreworld")
 TRAINING_TASK = {"barman": 1, "blocksworld": 2, "floortile": 1, "grippers": 2, "storage": 3,
@@ -14,12 +14,7 @@ TRAINING_TASK = {"barman": 1, "blocksworld": 2, "floortile": 1, "grippers": 2, "
 
 
 def reference_root() -> Path | None:
-    here = Path(__file__).resolve()
-    for parent in here.parents:
-        candidate = parent / "shared" / "benchmarks" / "llmp"
-        if candidate.is_dir():
-            return candidate
-    return None
+    return find_reference_set(__file__)
 
 
 @pytest.fixture(scope="session")
