@@ -79,7 +79,10 @@ def cmd_learn(args: argparse.Namespace) -> int:
         folder = open_domain(args.domain)
         task_ref = args.task if args.task is not None else folder.training_task
         task = folder.task(task_ref)
-        config = named_config(args.config or DEFAULT_CONFIG)
+        if args.continue_from and not args.config:
+            config = _earlier_config(Path(args.continue_from))
+        else:
+            config = named_config(args.config or DEFAULT_CONFIG)
         for impl in reversed(pm.hook.psalm_cli_learn_config.get_hookimpls()):
             config = impl.function(config=config, args=args) or config
         changes: dict[str, Any] = {"seed": args.seed}
@@ -95,7 +98,8 @@ def cmd_learn(args: argparse.Namespace) -> int:
         out = Path(args.out) if args.out else _default_out(folder.name, task.name, args.seed)
         learner = Learner.create(config, folder.domain.skeleton(), task,
                                  true_domain=folder.domain, run_dir=out,
-                                 domain_label=folder.name)
+                                 domain_label=folder.name, continue_from=args.continue_from,
+                                 domain_folder=folder.path)
     try:
         summary = learner.run()
     except KeyboardInterrupt:
@@ -108,6 +112,21 @@ def cmd_learn(args: argparse.Namespace) -> int:
         print(f"the run's budget is used up; continue with a larger one: "
               f"psalm learn --resume {out} ...")
     return 0
+
+
+def _earlier_config(run_dir: Path) -> Any:
+    """The configuration of the run in ``run_dir``, which a continuing run keeps."""
+    import pickle
+
+    from psalm_core.loop import STATE_FILE
+
+    path = run_dir / STATE_FILE
+    if not path.exists():
+        raise PsalmError(f"{run_dir} holds no run to continue from (no {STATE_FILE})")
+    try:
+        return pickle.loads(path.read_bytes()).config.evolve(observers=())
+    except Exception as exc:
+        raise PsalmError(f"cannot read {path}: {exc}") from exc
 
 
 def _progress_observers(learner: Any) -> list[Any]:
@@ -174,6 +193,47 @@ def cmd_components(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench(args: argparse.Namespace) -> int:
+    from psalm_core.bench import load_grid, run_grid
+    from psalm_core.grids import SHIPPED_GRIDS
+    from psalm_core.problems import find_reference_set
+
+    if args.list or not args.grid:
+        for name, grid in SHIPPED_GRIDS.items():
+            print(f"{name:<18} {grid.description}")
+        return 0
+    grid = load_grid(args.grid)
+    changes: dict[str, Any] = {}
+    for key in ("domains", "seeds", "time_limit", "max_iterations"):
+        if getattr(args, key) is not None:
+            changes[key] = getattr(args, key)
+    if args.no_evaluate:
+        changes["evaluate"] = False
+    grid = grid.evolve(**changes)
+    root = args.domains_root or find_reference_set(Path.cwd() / "grid") or find_reference_set(
+        __file__)
+    pm, _ = default_registry()
+    model_config = None
+    if getattr(args, "llm", None):
+        def model_config(config: Any) -> Any:
+            flags = argparse.Namespace(**{**vars(args), "config": config.name})
+            for impl in reversed(pm.hook.psalm_cli_learn_config.get_hookimpls()):
+                config = impl.function(config=config, args=flags) or config
+            return config
+    out = Path(args.out) if args.out else Path("bench") / grid.name
+    result = run_grid(grid, out, jobs=args.jobs, engine=args.engine, scheduler=args.scheduler,
+                      domains_root=root, model_config=model_config, progress=not args.quiet,
+                      plots=not args.no_plots, rerun=args.rerun)
+    print((out / "tables.md").read_text(), end="")
+    print(f"\n{len(result.rows)} cells ({result.ran} run now, {result.reused} from an earlier "
+          f"run, {len(result.failed)} failed) in {result.seconds:.0f} s with {args.engine} "
+          f"engine, {args.jobs} workers; rows in {out / 'rows.csv'}")
+    if result.skipped_needing_model:
+        print(f"{result.skipped_needing_model} cells need a language model and were left out: "
+              "give --llm MODEL to run them")
+    return 0
+
+
 DEFAULT_CONFIG = "paper-random"
 
 
@@ -197,6 +257,10 @@ def build_parser() -> argparse.ArgumentParser:
     learn.add_argument("--config", help=f"named configuration (default {DEFAULT_CONFIG})")
     learn.add_argument("--planner-time-limit", type=float, help="seconds per planner call (W)")
     learn.add_argument("--resume", help="continue the run in this directory")
+    learn.add_argument("--continue-from", metavar="RUN_DIR",
+                       help="start from the memory of the earlier run in RUN_DIR and learn "
+                            "from another task (continual learning); the configuration is "
+                            "that run's unless --config is given")
     learn.add_argument("--quiet", action="store_true", help="no progress lines")
     learn.set_defaults(func=cmd_learn)
     pm, _ = default_registry()
@@ -210,6 +274,32 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--jobs", type=int, default=2, help="tasks planned in parallel")
     evaluate.add_argument("--out", help="folder for evaluation.json (default: beside --learned)")
     evaluate.set_defaults(func=cmd_evaluate)
+
+    bench = sub.add_parser("bench", help="run a grid of domains x configurations x seeds")
+    bench.add_argument("grid", nargs="?", help="shipped grid name (see --list), or a .toml "
+                                               "or .py grid file")
+    bench.add_argument("--list", action="store_true", help="list the shipped grids")
+    bench.add_argument("--out", help="results folder (default bench/GRID); a grid run again "
+                                     "there skips the cells that finished")
+    bench.add_argument("--jobs", type=int, default=2, help="cells run in parallel")
+    bench.add_argument("--engine", default="local", choices=["local", "dask", "serial"],
+                       help="local process pool, a Dask cluster, or one cell at a time")
+    bench.add_argument("--scheduler", metavar="ADDRESS",
+                       help="Dask scheduler to use (default: start a local cluster)")
+    bench.add_argument("--domains", nargs="+", help="only these domains")
+    bench.add_argument("--seeds", nargs="+", type=int, help="these seeds")
+    bench.add_argument("--time-limit", type=float, help="planner seconds per evaluated task")
+    bench.add_argument("--max-iterations", type=int)
+    bench.add_argument("--no-evaluate", action="store_true", help="learn only")
+    bench.add_argument("--domains-root", type=Path,
+                       help="folder of domain folders (default: shared/benchmarks/llmp found "
+                            "beside the working directory, else the bundled domains)")
+    bench.add_argument("--no-plots", action="store_true", help="tables only, no PNG plots")
+    bench.add_argument("--rerun", action="store_true",
+                       help="run every cell again, even those finished in --out")
+    bench.add_argument("--quiet", action="store_true", help="no progress bar")
+    bench.set_defaults(func=cmd_bench)
+    pm.hook.psalm_cli_learn_arguments(parser=bench)
 
     plugins = sub.add_parser("plugins", help="loaded plugins, versions and hooks")
     plugins.add_argument("--json", action="store_true")

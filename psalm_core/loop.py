@@ -146,6 +146,10 @@ class RunState:
     stop_reason: str = ""
     wall_seconds: float = 0.0
     domain_label: str = ""
+    continued_from: str = ""
+    # The folder the domain and task came from, when they came from one (psalm report
+    # evaluates on its tasks).
+    domain_folder: str = ""
 
 
 def build_component(kind: str, value: Any, context: BuildContext, registry: Registry) -> Any:
@@ -210,7 +214,10 @@ class Learner:
     def create(cls, config: LearnConfig, skeleton: Domain, task: Task,
                true_domain: Domain | None = None, run_dir: str | Path | None = None,
                registry: Registry | None = None, pm: pluggy.PluginManager | None = None,
-               domain_label: str = "") -> Learner:
+               domain_label: str = "", continue_from: str | Path | None = None,
+               domain_folder: str | Path | None = None) -> Learner:
+        """A new run. With ``continue_from`` (an earlier run's directory) the run starts from
+        that run's memory and generators, learned on another task of the same domain."""
         pm, registry = _plugins(pm, registry)
         skeleton = skeleton.skeleton()
         path = Path(run_dir) if run_dir is not None else None
@@ -222,12 +229,16 @@ class Learner:
         context = BuildContext(skeleton=skeleton, task=task, true_domain=true_domain,
                                seed=config.seed, run_dir=path)
         components = build_components(config, context, registry)
+        if continue_from is not None:
+            _carry_over(Path(continue_from), config, skeleton, components)
         # NOTE: built observers (progress bars, open files) stay out of the pickled state; named
         # ones are rebuilt on resume.
         stored = config.evolve(observers=tuple(o for o in config.observers
                                                if isinstance(o, ComponentSpec)))
         state = RunState(config=stored, skeleton=skeleton, task=task, true_domain=true_domain,
-                         components=components, domain_label=domain_label or skeleton.name)
+                         components=components, domain_label=domain_label or skeleton.name,
+                         continued_from=str(continue_from) if continue_from else "",
+                         domain_folder=str(domain_folder) if domain_folder else "")
         learner = cls(state=state, run_dir=path, pm=pm)
         learner.observers = [build_component("observer", o, context, registry)
                              for o in config.observers]
@@ -490,7 +501,7 @@ class Learner:
             if s.true_domain is not None else {},
             extra_literals=extra_literals(learned, s.true_domain.semantics)
             if s.true_domain is not None else {},
-            undecided=undecided)
+            undecided=undecided, continued_from=getattr(s, "continued_from", ""))
 
     def _save_state(self) -> None:
         try:
@@ -510,6 +521,29 @@ class Learner:
             handle.write(json.dumps(record.to_json(), sort_keys=True) + "\n")
         (self.run_dir / LEARNED_FILE).write_text(render_domain(self.learned_domain()))
         self._save_state()
+
+
+def _carry_over(previous_dir: Path, config: LearnConfig, skeleton: Domain,
+                components: Components) -> None:
+    """Replace the fresh memory and generators by those of the run in ``previous_dir``."""
+    state_path = previous_dir / STATE_FILE
+    if not state_path.exists():
+        raise ConfigError(f"{previous_dir} holds no run to continue from (no {STATE_FILE})")
+    try:
+        previous: RunState = pickle.loads(state_path.read_bytes())
+    except Exception as exc:
+        raise ConfigError(f"cannot read {state_path}: {exc}") from exc
+    if previous.skeleton.name != skeleton.name or [a.name for a in previous.skeleton.actions
+                                                    ] != [a.name for a in skeleton.actions]:
+        raise ConfigError(f"{previous_dir} learned domain {previous.skeleton.name!r}; it "
+                          f"cannot be continued on {skeleton.name!r}")
+    for part in ("memory", "generators"):
+        if getattr(previous.config, part) != getattr(config, part):
+            raise ConfigError(f"{previous_dir} used {part} {getattr(previous.config, part)}; "
+                              f"continue it with the same {part}, not "
+                              f"{getattr(config, part)}")
+    components.memory = previous.components.memory
+    components.generators = previous.components.generators
 
 
 def _literal_keys(beliefs: dict) -> set[tuple[str, str]]:

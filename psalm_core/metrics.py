@@ -102,6 +102,7 @@ class RunSummary:
     missed_literals: dict
     extra_literals: dict
     undecided: dict
+    continued_from: str = ""
 
     def to_json(self) -> dict:
         return asdict(self)

@@ -1,0 +1,557 @@
+"""Grids of learning runs: domains x configurations x seeds, one result row per cell.
+
+A cell learns from the domain's training task and evaluates the learned domain on all tasks.
+Rows go to ``results.jsonl`` as cells finish, so an interrupted grid continues where it
+stopped; ``rows.csv``, ``rows.json`` and ``tables.md`` are rewritten at the end. Each cell
+keeps its run directory (``runs/CELL``), which ``psalm learn --resume`` and ``psalm report``
+read.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import logging
+import re
+import runpy
+import sys
+import time
+import tomllib
+import traceback
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+import attrs
+from attrs import field, frozen
+
+from psalm_core.config import LearnConfig, named_config
+from psalm_core.errors import ConfigError, PsalmError
+
+RESULTS_FILE = "results.jsonl"
+ROWS_CSV = "rows.csv"
+ROWS_JSON = "rows.json"
+TABLES_FILE = "tables.md"
+EVALUATION_FILE = "evaluation.json"
+CELL_FILE = "cell.txt"
+ENGINES = ("local", "dask", "serial")
+
+# Columns whose values depend on the machine's speed and load; everything else in a row is
+# a function of the cell alone (see ``comparable``).
+TIMING_COLUMNS = ("learn_seconds", "eval_seconds", "wall_seconds")
+
+COLUMNS = (
+    "cell", "domain", "config", "series", "x", "seed", "task", "status", "error",
+    "success", "stop_reason", "stop_when", "iterations", "nr", "nes", "recall", "precision",
+    "f1", "learned_literals", "true_literals", "undecided", "missed", "extra",
+    "missed_detail", "extra_detail",
+    "tasks_total", "solved_learned", "solved_true", "llm_calls", "cached_calls",
+    "prompt_tokens", "completion_tokens", "llm_cost_usd", "prospection_steps",
+    "trajectories_per_iteration", "candidate_trajectories", "failed_trajectories",
+    "max_iterations", "time_limit", "continued_from", *TIMING_COLUMNS)
+
+
+@frozen
+class ConfigEntry:
+    """One configuration of a grid: a named configuration with changes.
+
+    ``series`` and ``x`` place the entry on an ablation curve (``series`` "random", ``x`` 5
+    for the random sampler with v=5); ``needs_model`` marks entries with LLM components,
+    which run only when a model is given.
+    """
+
+    label: str
+    base: str
+    overrides: dict = field(factory=dict, converter=dict)
+    needs_model: bool = False
+    series: str = ""
+    x: float | None = None
+
+    def build(self) -> LearnConfig:
+        try:
+            return named_config(self.base).evolve(name=self.label, **self.overrides)
+        except TypeError as exc:
+            raise ConfigError(f"configuration {self.label!r}: {exc}") from None
+
+
+def _entries(values: Iterable[Any]) -> tuple[ConfigEntry, ...]:
+    return tuple(v if isinstance(v, ConfigEntry) else ConfigEntry(label=v, base=v)
+                 for v in values)
+
+
+@frozen
+class Grid:
+    """Domains x configurations x seeds. ``tasks`` maps a domain to its training task (the
+    paper's by default); ``chain`` learns a domain from several tasks in turn, each stage
+    starting from the memory of the one before (the paper's continual learning)."""
+
+    name: str
+    domains: tuple[str, ...] = field(converter=tuple)
+    configs: tuple[ConfigEntry, ...] = field(converter=_entries)
+    seeds: tuple[int, ...] = field(default=(0, 1, 2), converter=tuple)
+    time_limit: float = 10.0
+    evaluate: bool = True
+    max_iterations: int | None = None
+    tasks: dict = field(factory=dict, converter=dict)
+    chain: tuple[int, ...] = field(default=(), converter=tuple)
+    description: str = ""
+    # Published executed-step counts to compare with, per domain (a row of the NES table).
+    anchors: dict = field(factory=dict, converter=dict)
+
+    def evolve(self, **changes: Any) -> Grid:
+        return attrs.evolve(self, **changes)
+
+
+@frozen
+class Cell:
+    """One run of a grid, with everything a worker process needs."""
+
+    domain: str
+    domain_path: str
+    entry: ConfigEntry
+    config: LearnConfig
+    seed: int
+    task: str
+    time_limit: float
+    evaluate: bool
+    run_dir: str
+    chained: bool = False
+    continue_from: str = ""
+    fresh: bool = False  # start over even if the run directory holds this cell's run
+
+    @property
+    def key(self) -> str:
+        stage = f"__t{self.task}" if self.chained else ""
+        label = re.sub(r"[^A-Za-z0-9._=+-]+", "-", self.entry.label).strip("-")
+        return f"{self.domain}__{label}__s{self.seed}{stage}"
+
+    @property
+    def fingerprint(self) -> str:
+        """Changes when anything that decides the cell's result changes."""
+        text = json.dumps([self.domain, self.config.describe(), self.task, self.time_limit,
+                           self.evaluate, self.continue_from], sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+# ---------------------------------------------------------------------------- grid files
+
+
+def load_grid(ref: str | Path) -> Grid:
+    """A shipped grid by name, a ``.toml`` file, or a ``.py`` file that defines ``GRID``."""
+    path = Path(ref)
+    if path.suffix == ".toml":
+        return _grid_from_toml(path)
+    if path.suffix == ".py":
+        if not path.exists():
+            raise ConfigError(f"grid file {path} does not exist")
+        grid = runpy.run_path(str(path)).get("GRID")
+        if not isinstance(grid, Grid):
+            raise ConfigError(f"{path}: expected a variable GRID holding a psalm_core.bench.Grid")
+        return grid
+    from psalm_core.grids import SHIPPED_GRIDS
+
+    if str(ref) in SHIPPED_GRIDS:
+        return SHIPPED_GRIDS[str(ref)]
+    from psalm_core.errors import UnknownComponentError
+
+    raise UnknownComponentError("grid", str(ref), SHIPPED_GRIDS)
+
+
+_GRID_KEYS = {a.name for a in attrs.fields(Grid)}
+_ENTRY_KEYS = {a.name for a in attrs.fields(ConfigEntry)}
+
+
+def _grid_from_toml(path: Path) -> Grid:
+    if not path.exists():
+        raise ConfigError(f"grid file {path} does not exist")
+    text = path.read_text(encoding="utf-8")
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        found = re.search(r"(.*) \(at line (\d+), column (\d+)\)", str(exc))
+        if found:
+            raise ConfigError(f"{path}:{found[2]}:{found[3]}: {found[1]}") from None
+        lines = text.splitlines() or [""]
+        message = str(exc).replace(" (at end of document)", "")
+        raise ConfigError(f"{path}:{len(lines)}:{len(lines[-1]) + 1}: {message} at the end "
+                          "of the file") from None
+    unknown = set(data) - _GRID_KEYS
+    if unknown:
+        raise ConfigError(f"{_where(path, text, sorted(unknown)[0])}: unknown grid key "
+                          f"{sorted(unknown)[0]!r}; expected one of {', '.join(sorted(_GRID_KEYS))}")
+    for key in ("name", "domains", "configs"):
+        if key not in data:
+            raise ConfigError(f"{path}: the grid needs {key!r}")
+    entries = []
+    for raw in data["configs"]:
+        if isinstance(raw, str):
+            entries.append(ConfigEntry(label=raw, base=raw))
+            continue
+        bad = set(raw) - _ENTRY_KEYS
+        if bad or "label" not in raw:
+            name = sorted(bad)[0] if bad else "label"
+            raise ConfigError(f"{_where(path, text, name)}: a [[configs]] entry needs 'label' "
+                              f"and 'base' and may have {', '.join(sorted(_ENTRY_KEYS))}; "
+                              f"got {name!r}")
+        entries.append(ConfigEntry(**{"base": raw["label"], **raw}))
+    data["configs"] = entries
+    grid = Grid(**data)
+    from psalm_core.config import NAMED_CONFIGS
+
+    for entry in grid.configs:
+        try:
+            entry.build()
+        except PsalmError as exc:
+            needle = entry.base if entry.base not in NAMED_CONFIGS else entry.label
+            raise ConfigError(f"{_where(path, text, repr(needle)[1:-1], quoted=True)}: "
+                              f"{exc}") from None
+    return grid
+
+
+def _where(path: Path, text: str, needle: str, quoted: bool = False) -> str:
+    """``path:line:column`` of the first mention of ``needle`` (as a TOML string when
+    ``quoted``), or just ``path``."""
+    for number, line in enumerate(text.splitlines(), start=1):
+        column = max(line.find(f'"{needle}"'), line.find(f"'{needle}'")) if quoted \
+            else line.find(needle)
+        if column >= 0:
+            return f"{path}:{number}:{column + 1}"
+    return str(path)
+
+
+# ---------------------------------------------------------------------------- planning a grid
+
+
+def resolve_domain(name: str, domains_root: Path | None) -> Path:
+    from psalm_core.problems import bundled_domains
+
+    if domains_root is not None and (domains_root / name / "domain.pddl").exists():
+        return domains_root / name
+    path = Path(name)
+    if (path / "domain.pddl").exists():
+        return path.resolve()
+    bundled = bundled_domains()
+    if name in bundled:
+        return bundled[name]
+    where = f" in {domains_root} or" if domains_root else ""
+    raise ConfigError(f"domain {name!r} not found{where} among the bundled domains "
+                      f"({', '.join(sorted(bundled))})")
+
+
+def plan_cells(grid: Grid, out: Path, domains_root: Path | None,
+               model_config: Callable[[LearnConfig], LearnConfig] | None = None) -> list[Cell]:
+    """The grid's cells in order. Entries that need a model are left out without one."""
+    from psalm_core.problems import PAPER_TRAINING_TASK, open_domain
+
+    cells = []
+    for domain in grid.domains:
+        path = resolve_domain(domain, domains_root)
+        folder = open_domain(path)
+        default_task = PAPER_TRAINING_TASK.get(domain, 1) if not folder.bundled else 1
+        for entry in grid.configs:
+            if entry.needs_model and model_config is None:
+                continue
+            config = entry.build()
+            if entry.needs_model:
+                config = model_config(config)
+            if grid.max_iterations is not None:
+                config = config.evolve(max_iterations=grid.max_iterations)
+            for seed in grid.seeds:
+                seeded = config.evolve(seed=seed)
+                tasks = grid.chain or (grid.tasks.get(domain, default_task),)
+                previous = ""
+                for task in tasks:
+                    cell = Cell(domain=domain, domain_path=str(path), entry=entry,
+                                config=seeded, seed=seed, task=str(task),
+                                time_limit=grid.time_limit, evaluate=grid.evaluate,
+                                run_dir="", chained=bool(grid.chain),
+                                continue_from=previous)
+                    cell = attrs.evolve(cell, run_dir=str(out / "runs" / cell.key))
+                    cells.append(cell)
+                    previous = cell.run_dir if grid.chain else ""
+    return cells
+
+
+def cells_needing_model(grid: Grid) -> int:
+    entries = sum(entry.needs_model for entry in grid.configs)
+    return entries * len(grid.domains) * len(grid.seeds) * max(1, len(grid.chain))
+
+
+# ---------------------------------------------------------------------------- one cell
+
+
+def run_cell(cell: Cell) -> dict:
+    """Learn, then evaluate; never raises: a failure becomes a row with status "error"."""
+    import structlog
+
+    structlog.configure(wrapper_class=structlog.make_filtering_bound_logger(logging.ERROR),
+                        cache_logger_on_first_use=False)
+    started = time.perf_counter()
+    row = _base_row(cell)
+    try:
+        row.update(_learn_and_evaluate(cell))
+        row["status"] = "ok"
+    except Exception as exc:  # a grid goes on past a failed cell; the row says why
+        row["status"] = "error"
+        row["error"] = f"{type(exc).__name__}: {exc}".splitlines()[0][:500]
+        run_dir = Path(cell.run_dir)
+        run_dir.mkdir(parents=True, exist_ok=True)
+        (run_dir / "error.txt").write_text(traceback.format_exc())
+    row["wall_seconds"] = round(time.perf_counter() - started, 2)
+    return row
+
+
+def _base_row(cell: Cell) -> dict:
+    row: dict[str, Any] = {column: None for column in COLUMNS}
+    config = cell.config
+    row.update(cell=cell.key, domain=cell.domain, config=cell.entry.label,
+               series=cell.entry.series, x=cell.entry.x, seed=cell.seed, task=cell.task,
+               error="", prospection_steps=config.prospection_steps,
+               trajectories_per_iteration=config.trajectories_per_iteration,
+               candidate_trajectories=config.candidate_trajectories,
+               failed_trajectories=config.failed_trajectories,
+               max_iterations=config.max_iterations, time_limit=cell.time_limit,
+               continued_from=Path(cell.continue_from).name if cell.continue_from else "",
+               fingerprint=cell.fingerprint)
+    return row
+
+
+def _learn_and_evaluate(cell: Cell) -> dict:
+    from psalm_core.evaluation import evaluate
+    from psalm_core.loop import STATE_FILE, Learner
+    from psalm_core.problems import open_domain
+
+    folder = open_domain(cell.domain_path)
+    run_dir = Path(cell.run_dir)
+    started = time.perf_counter()
+    marker = run_dir / CELL_FILE
+    same_cell = (not cell.fresh and marker.exists()
+                 and marker.read_text().strip() == cell.fingerprint)
+    if same_cell and (run_dir / STATE_FILE).exists():
+        # Interrupted, or finished without its row written: the run goes on from its state
+        # (a finished one stops at once).
+        learner = Learner.resume(run_dir)
+    else:
+        if run_dir.exists():
+            _clear_run(run_dir)
+        run_dir.mkdir(parents=True, exist_ok=True)
+        marker.write_text(cell.fingerprint + "\n")
+        task = folder.task(cell.task)
+        learner = Learner.create(cell.config, folder.domain.skeleton(), task,
+                                 true_domain=folder.domain, run_dir=run_dir,
+                                 domain_label=cell.domain,
+                                 continue_from=cell.continue_from or None,
+                                 domain_folder=folder.path)
+    summary = learner.run()
+    learn_seconds = time.perf_counter() - started
+    row: dict[str, Any] = {
+        "task": summary.task, "success": summary.success, "stop_reason": summary.stop_reason,
+        "stop_when": summary.stop_when, "iterations": summary.iterations,
+        "nr": summary.resets, "nes": summary.executed_steps, "recall": summary.recall,
+        "precision": summary.precision, "f1": summary.f1,
+        "learned_literals": summary.learned_literals, "true_literals": summary.true_literals,
+        "undecided": sum(len(items) for items in summary.undecided.values()),
+        "missed": _count(summary.missed_literals), "extra": _count(summary.extra_literals),
+        "missed_detail": _detail(summary.missed_literals),
+        "extra_detail": _detail(summary.extra_literals),
+        "llm_calls": summary.llm_calls, "cached_calls": summary.cached_calls,
+        "prompt_tokens": summary.prompt_tokens, "completion_tokens": summary.completion_tokens,
+        "llm_cost_usd": summary.llm_cost_usd, "learn_seconds": round(learn_seconds, 2)}
+    if cell.evaluate:
+        started = time.perf_counter()
+        report = evaluate(folder, learner.learned_domain(), time_limit=cell.time_limit, jobs=1,
+                          learned_file=str(run_dir / "learned-domain.pddl"))
+        (run_dir / EVALUATION_FILE).write_text(json.dumps(report.to_json(), indent=2))
+        row.update(tasks_total=report.tasks_total, solved_learned=report.tasks_solved_learned,
+                   solved_true=report.tasks_solved_true,
+                   eval_seconds=round(time.perf_counter() - started, 2))
+    return row
+
+
+def _count(literals: dict) -> int:
+    return sum(len(items) for items in literals.values())
+
+
+def _detail(literals: dict, limit: int = 400) -> str:
+    text = "; ".join(f"{action}: {', '.join(items)}" for action, items in literals.items())
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def _clear_run(run_dir: Path) -> None:
+    for path in run_dir.iterdir():
+        if path.is_file():
+            path.unlink()
+
+
+# ---------------------------------------------------------------------------- engines
+
+
+def _serial(cells: Sequence[Cell], jobs: int, scheduler: str | None) -> Iterator[dict]:
+    for cell in cells:
+        yield run_cell(cell)
+
+
+def _local(cells: Sequence[Cell], jobs: int, scheduler: str | None) -> Iterator[dict]:
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    with ProcessPoolExecutor(max_workers=max(1, jobs)) as pool:
+        futures = [pool.submit(run_cell, cell) for cell in cells]
+        for future in as_completed(futures):
+            yield future.result()
+
+
+def _dask(cells: Sequence[Cell], jobs: int, scheduler: str | None) -> Iterator[dict]:
+    try:
+        from dask.distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise ConfigError("--engine dask needs Dask distributed: pip install "
+                          "'psalm-planning[cluster]'") from None
+    cluster = None
+    if scheduler:
+        client = Client(scheduler)
+    else:
+        cluster = LocalCluster(n_workers=max(1, jobs), threads_per_worker=1, processes=True,
+                               dashboard_address=None)
+        client = Client(cluster)
+    try:
+        # NOTE: retries=0 and pure=False: a cell is run once, and two cells with equal
+        # inputs (there are none) would still both run.
+        futures = [client.submit(run_cell, cell, pure=False, key=f"psalm-{cell.key}")
+                   for cell in cells]
+        for future in as_completed(futures):
+            yield future.result()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+_ENGINE_FUNCTIONS = {"serial": _serial, "local": _local, "dask": _dask}
+
+
+# ---------------------------------------------------------------------------- running a grid
+
+
+@frozen
+class GridResult:
+    out: Path
+    rows: tuple[dict, ...]
+    ran: int
+    reused: int
+    skipped_needing_model: int
+    seconds: float
+
+    @property
+    def failed(self) -> tuple[dict, ...]:
+        return tuple(row for row in self.rows if row["status"] != "ok")
+
+
+def read_results(out: Path) -> dict[str, dict]:
+    """The latest row per cell in ``results.jsonl`` (a torn last line is ignored)."""
+    rows: dict[str, dict] = {}
+    path = out / RESULTS_FILE
+    if not path.exists():
+        return rows
+    for line in path.read_text(encoding="utf-8").splitlines():
+        try:
+            row = json.loads(line)
+        except ValueError:
+            continue
+        rows[row["cell"]] = row
+    return rows
+
+
+def run_grid(grid: Grid, out: str | Path, *, jobs: int = 2, engine: str = "local",
+             scheduler: str | None = None, domains_root: str | Path | None = None,
+             model_config: Callable[[LearnConfig], LearnConfig] | None = None,
+             progress: bool = False, plots: bool = False, rerun: bool = False) -> GridResult:
+    """Run the cells of ``grid`` not yet finished in ``out`` (all of them with ``rerun``)
+    and write rows and tables."""
+    if engine not in ENGINES:
+        raise ConfigError(f"engine must be one of {', '.join(ENGINES)}; got {engine!r}")
+    started = time.perf_counter()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    root = Path(domains_root) if domains_root is not None else None
+    cells = plan_cells(grid, out, root, model_config)
+    (out / "grid.json").write_text(json.dumps(_describe(grid, cells), indent=2))
+    done = {} if rerun else read_results(out)
+    finished = {cell.key for cell in cells
+                if done.get(cell.key, {}).get("status") == "ok"
+                and done[cell.key].get("fingerprint") == cell.fingerprint}
+    pending = [attrs.evolve(cell, fresh=rerun) for cell in cells if cell.key not in finished]
+    # A chain's later stages need the earlier ones: they run stage by stage.
+    waves = _waves(pending)
+    bar = _progress_bar(len(cells), len(finished), progress)
+    with open(out / RESULTS_FILE, "a", encoding="utf-8") as results:
+        for wave in waves:
+            for row in _ENGINE_FUNCTIONS[engine](wave, jobs, scheduler):
+                results.write(json.dumps(row, sort_keys=True) + "\n")
+                results.flush()
+                done[row["cell"]] = row
+                if bar is not None:
+                    bar.set_postfix_str(f"{row['cell']} {row['status']}", refresh=False)
+                    bar.update(1)
+    if bar is not None:
+        bar.close()
+    rows = tuple(done[cell.key] for cell in cells if cell.key in done)
+    write_rows(out, rows)
+    from psalm_core.tables import grid_tables
+
+    (out / TABLES_FILE).write_text(grid_tables(rows, title=grid.name, anchors=grid.anchors))
+    if plots:
+        from psalm_core.plots import write_plots
+
+        write_plots(rows, out)
+    return GridResult(out=out, rows=rows, ran=len(pending), reused=len(finished),
+                      skipped_needing_model=0 if model_config else cells_needing_model(grid),
+                      seconds=time.perf_counter() - started)
+
+
+def _waves(cells: list[Cell]) -> list[list[Cell]]:
+    """Cells grouped so that a chain stage runs after the stage it continues."""
+    waves: list[list[Cell]] = []
+    depth: dict[str, int] = {}
+    for cell in cells:
+        level = depth.get(cell.continue_from, -1) + 1 if cell.continue_from else 0
+        depth[cell.run_dir] = level
+        while len(waves) <= level:
+            waves.append([])
+        waves[level].append(cell)
+    return waves
+
+
+def _progress_bar(total: int, initial: int, enabled: bool) -> Any:
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, unit="cell", file=sys.stderr, dynamic_ncols=True)
+
+
+def _describe(grid: Grid, cells: Sequence[Cell]) -> dict:
+    return {"name": grid.name, "description": grid.description, "domains": list(grid.domains),
+            "seeds": list(grid.seeds), "time_limit": grid.time_limit,
+            "evaluate": grid.evaluate, "chain": list(grid.chain), "anchors": grid.anchors,
+            "configs": [attrs.asdict(entry) for entry in grid.configs],
+            "cells": [{"cell": c.key, "fingerprint": c.fingerprint,
+                       "config": c.config.describe()} for c in cells]}
+
+
+def write_rows(out: Path, rows: Sequence[dict]) -> None:
+    columns = list(COLUMNS)
+    (out / ROWS_JSON).write_text(json.dumps(
+        [{column: row.get(column) for column in columns} for row in rows], indent=2))
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=columns, extrasaction="ignore")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: "" if row.get(k) is None else row.get(k) for k in columns})
+    (out / ROWS_CSV).write_text(buffer.getvalue())
+
+
+def comparable(row: dict) -> dict:
+    """A row without the columns that depend on the machine's speed."""
+    return {k: v for k, v in row.items() if k not in TIMING_COLUMNS}

@@ -1,0 +1,249 @@
+"""``psalm bench``: grids of learning runs, resumable, with tables, plots and a Dask engine."""
+
+from __future__ import annotations
+
+import csv
+import json
+import struct
+
+import pytest
+
+from psalm_core.bench import (
+    COLUMNS,
+    ConfigEntry,
+    Grid,
+    comparable,
+    load_grid,
+    read_results,
+    run_grid,
+)
+from psalm_core.cli import main
+from psalm_core.errors import ConfigError
+from psalm_core.grids import SHIPPED_GRIDS
+from psalm_core.plots import write_plots
+from psalm_core.tables import grid_tables
+
+SMALL = Grid(name="small", domains=("grippers", "blocksworld"), configs=("explore",),
+             seeds=(0,), time_limit=5.0)
+
+
+def _png_size(path) -> tuple[int, int]:
+    data = path.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    return struct.unpack(">II", data[16:24])
+
+
+@pytest.fixture(scope="module")
+def small_grid(tmp_path_factory):
+    out = tmp_path_factory.mktemp("bench") / "small"
+    return out, run_grid(SMALL, out, engine="serial", plots=True)
+
+
+def test_grid_writes_one_row_per_cell_with_the_measures(small_grid):
+    out, result = small_grid
+    assert [row["cell"] for row in result.rows] == ["grippers__explore__s0",
+                                                   "blocksworld__explore__s0"]
+    for row in result.rows:
+        assert row["status"] == "ok", row["error"]
+        assert row["success"] and row["recall"] == 1.0 and row["precision"] == 1.0
+        assert row["tasks_total"] == 10 and row["solved_learned"] == row["solved_true"] == 10
+        assert row["nes"] > 0 and row["iterations"] > 0 and row["learn_seconds"] > 0
+        assert row["llm_calls"] == 0
+        run_dir = out / "runs" / row["cell"]
+        summary = json.loads((run_dir / "summary.json").read_text())
+        assert summary["executed_steps"] == row["nes"] and summary["resets"] == row["nr"]
+        assert json.loads((run_dir / "evaluation.json").read_text())["tasks_solved_learned"] == 10
+    with open(out / "rows.csv", newline="") as handle:
+        csv_rows = list(csv.DictReader(handle))
+    assert list(csv_rows[0]) == list(COLUMNS)
+    assert [int(r["nes"]) for r in csv_rows] == [r["nes"] for r in result.rows]
+    assert json.loads((out / "rows.json").read_text())[1]["domain"] == "blocksworld"
+
+
+def test_tables_follow_the_paper_layout(small_grid):
+    out, result = small_grid
+    text = (out / "tables.md").read_text()
+    assert "| config | grippers | blocksworld |" in text
+    assert "| explore | 100 | 100 |" in text  # plan success rate, table 2
+    assert "| true domain | 100 | 100 |" in text
+    nes = {row["domain"]: row["nes"] for row in result.rows}
+    assert f"| explore | {nes['grippers']} | {nes['blocksworld']} |" in text
+
+
+def test_plots_are_pngs(small_grid):
+    out, _ = small_grid
+    for name in ("nes.png", "nr.png"):
+        width, height = _png_size(out / name)
+        assert width >= 600 and height >= 400
+        assert (out / name).stat().st_size > 10_000
+
+
+def test_a_finished_grid_is_not_run_again(small_grid):
+    out, first = small_grid
+    again = run_grid(SMALL, out, engine="serial")
+    assert (again.ran, again.reused) == (0, 2)
+    assert [comparable(r) for r in again.rows] == [comparable(r) for r in first.rows]
+
+
+def test_a_lost_row_is_rebuilt_from_the_run_directory(small_grid, tmp_path):
+    out, first = small_grid
+    results = out / "results.jsonl"
+    saved = results.read_text()
+    lines = saved.splitlines()
+    results.write_text(lines[0] + "\n" + lines[1][:20])  # the second row torn mid-write
+    log_before = (out / "runs" / "blocksworld__explore__s0" / "log.jsonl").read_text()
+    try:
+        again = run_grid(SMALL, out, engine="serial")
+        assert (again.ran, again.reused) == (1, 1)
+        assert comparable(again.rows[1]) == comparable(first.rows[1])
+        # resumed from its saved state, which had finished: no iteration ran again
+        assert (out / "runs" / "blocksworld__explore__s0" / "log.jsonl").read_text() \
+            == log_before
+    finally:
+        results.write_text(saved)
+
+
+def test_a_failed_cell_is_recorded_and_the_grid_goes_on(tmp_path):
+    grid = Grid(name="faulty", domains=("grippers",), seeds=(0,), evaluate=False,
+                configs=(ConfigEntry("broken", "paper-random", {"sampler": "no-such"}),
+                         ConfigEntry("explore", "explore")))
+    result = run_grid(grid, tmp_path, engine="serial")
+    broken, fine = result.rows
+    assert broken["status"] == "error"
+    assert "no-such" in broken["error"] and "trajectory sampler" in broken["error"]
+    assert (tmp_path / "runs" / broken["cell"] / "error.txt").read_text().startswith(
+        "Traceback")
+    assert fine["status"] == "ok" and fine["success"]
+    assert "## Failed cells" in (tmp_path / "tables.md").read_text()
+    # a failed cell is tried again when the grid is restarted
+    again = run_grid(grid, tmp_path, engine="serial")
+    assert (again.ran, again.reused) == (1, 1)
+
+
+def test_a_changed_configuration_reruns_its_cells(tmp_path):
+    grid = Grid(name="g", domains=("grippers",), configs=("explore",), seeds=(0,),
+                evaluate=False)
+    run_grid(grid, tmp_path, engine="serial")
+    changed = grid.evolve(max_iterations=3)
+    result = run_grid(changed, tmp_path, engine="serial")
+    assert result.ran == 1
+    assert result.rows[0]["max_iterations"] == 3 and result.rows[0]["iterations"] <= 3
+    assert run_grid(changed, tmp_path, engine="serial").ran == 0
+    again = run_grid(changed, tmp_path, engine="serial", rerun=True)
+    assert again.ran == 1 and comparable(again.rows[0]) == comparable(result.rows[0])
+
+
+def test_dask_local_cluster_gives_identical_rows(small_grid, tmp_path):
+    pytest.importorskip("dask.distributed")
+    _, serial = small_grid
+    result = run_grid(SMALL, tmp_path, engine="dask", jobs=2)
+    assert [comparable(r) for r in result.rows] == [comparable(r) for r in serial.rows]
+
+
+def test_local_process_pool_gives_identical_rows(small_grid, tmp_path):
+    _, serial = small_grid
+    result = run_grid(SMALL, tmp_path, engine="local", jobs=2)
+    assert [comparable(r) for r in result.rows] == [comparable(r) for r in serial.rows]
+
+
+def test_continual_chain_starts_each_stage_from_the_last(tmp_path):
+    grid = Grid(name="chain", domains=("storage",), configs=("paper-random",), seeds=(0,),
+                chain=(1, 2, 3), evaluate=False)
+    result = run_grid(grid, tmp_path, engine="serial")
+    first, second, third = result.rows
+    assert [r["task"][-1] for r in result.rows] == ["1", "2", "3"]
+    assert first["continued_from"] == "" and second["continued_from"] == first["cell"]
+    assert third["continued_from"] == second["cell"]
+    # each stage knows at least what the one before learned
+    assert first["recall"] <= second["recall"] <= third["recall"]
+    log = (tmp_path / "runs" / second["cell"] / "log.jsonl").read_text().splitlines()
+    assert json.loads(log[0])["learned_literals"] >= first["learned_literals"]
+    assert f"| paper-random ({second['task']}) |" in grid_tables(result.rows)
+
+
+def test_llm_cells_run_only_with_a_model(tmp_path):
+    from psalm_core.problems import open_domain
+    from psalm_plugins.llm import with_model
+    from psalm_plugins.llm.testing import OracleModel, script_provider
+
+    grid = Grid(name="llm", domains=("grippers",), seeds=(0,), evaluate=False,
+                configs=(ConfigEntry("PSALM", "paper-llm", needs_model=True),
+                         ConfigEntry("explore", "explore")))
+    without = run_grid(grid, tmp_path / "without", engine="serial")
+    assert [r["config"] for r in without.rows] == ["explore"]
+    assert without.skipped_needing_model == 1
+    folder = open_domain("grippers")
+    oracle = OracleModel(folder.domain, folder.task(1))
+    with script_provider({"oracle": oracle}):
+        result = run_grid(grid, tmp_path / "with", engine="serial",
+                          model_config=lambda c: with_model(c, "psalm-script/oracle",
+                                                            cache="off", backoff=0))
+    psalm = result.rows[0]
+    assert psalm["config"] == "PSALM" and psalm["status"] == "ok", psalm["error"]
+    assert psalm["success"] and psalm["llm_calls"] == sum(oracle.answered.values()) > 0
+    assert "## LLM calls" in (tmp_path / "with" / "tables.md").read_text()
+
+
+def test_ablation_rows_get_a_curve(tmp_path):
+    rows = []
+    for x, nes in ((0, 40), (5, 20), (10, 10)):
+        rows.append({column: None for column in COLUMNS} | {
+            "cell": f"grippers__v={x}", "domain": "grippers", "config": f"random v={x}",
+            "series": "random", "x": x, "seed": 0, "status": "ok", "success": True,
+            "nes": nes, "nr": 1})
+    written = write_plots(rows, tmp_path)
+    assert [p.name for p in written] == ["nes.png", "nr.png", "ablation-nes.png"]
+    assert _png_size(tmp_path / "ablation-nes.png")[0] > 200
+
+
+def test_shipped_grids_cover_the_paper():
+    assert {"default", "table2", "figure4", "ablation-v", "ablation-l", "ablation-k",
+            "ablation-g", "continual-storage"} <= set(SHIPPED_GRIDS)
+    figure4 = SHIPPED_GRIDS["figure4"]
+    assert len([e for e in figure4.configs if e.needs_model]) == 5
+    assert [e.x for e in SHIPPED_GRIDS["ablation-v"].configs if e.series == "random"] == [
+        0, 1, 5, 10]
+    for grid in SHIPPED_GRIDS.values():
+        for entry in grid.configs:
+            entry.build()  # every entry names a known configuration and valid fields
+
+
+def test_toml_grid_file(tmp_path):
+    path = tmp_path / "grid.toml"
+    path.write_text('name = "mine"\ndomains = ["grippers"]\nseeds = [3]\n'
+                    '[[configs]]\nlabel = "v5"\nbase = "paper-random"\n'
+                    'overrides = { prospection_steps = 5 }\nseries = "random"\nx = 5\n')
+    grid = load_grid(path)
+    assert grid.seeds == (3,) and grid.configs[0].build().prospection_steps == 5
+    assert grid.configs[0].x == 5
+
+
+@pytest.mark.parametrize("text, expected", [
+    ('name = "g"\ndomains = ["grippers"]\nconfigs = ["explore"]\nsede = [1]\n',
+     "grid.toml:4:1: unknown grid key 'sede'"),
+    ('name = "g"\ndomains = ["grippers"]\n[[configs]]\nlabel = "a"\nbase = "nope"\n',
+     "grid.toml:5:8: unknown configuration 'nope'"),
+    ('name = "g"\ndomains = ["grippers"\n', "grid.toml:2:22: Unclosed array at the end"),
+])
+def test_bad_grid_file_is_one_line_and_exit_1(tmp_path, capsys, text, expected):
+    path = tmp_path / "grid.toml"
+    path.write_text(text)
+    with pytest.raises(ConfigError):
+        load_grid(path)
+    assert main(["bench", str(path), "--out", str(tmp_path / "out")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and expected in err
+
+
+def test_python_grid_file_and_cli(tmp_path, capsys):
+    path = tmp_path / "grid.py"
+    path.write_text("from psalm_core.bench import Grid\n"
+                    "GRID = Grid(name='py', domains=['grippers'], configs=['explore'], "
+                    "seeds=[0], evaluate=False)\n")
+    assert main(["bench", str(path), "--out", str(tmp_path / "out"), "--quiet",
+                 "--no-plots", "--engine", "serial"]) == 0
+    out = capsys.readouterr().out
+    assert "| explore | 100.0 |" in out and "1 cells (1 run now, 0 from an earlier run" in out
+    assert read_results(tmp_path / "out")["grippers__explore__s0"]["status"] == "ok"
+    assert main(["bench", "--list"]) == 0
+    assert "continual-storage" in capsys.readouterr().out
