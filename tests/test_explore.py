@@ -3,17 +3,30 @@ from the reference training tasks, on the simulator, with the real Fast Downward
 
 from __future__ import annotations
 
+import random
+
+import attrs
 import pytest
 
+from psalm_core.components import LearnerView
 from psalm_core.config import LearnConfig, named_config
 from psalm_core.errors import ConfigError
+from psalm_core.grounding import GroundingIndex
 from psalm_core.loop import Learner
 from psalm_core.problems import PAPER_TRAINING_TASK
-from psalm_plugins.settled import NEVER_FALSIFIABLE
+from psalm_core.types import Feedback, GroundAction, Transition
+from psalm_plugins.explore import ExploreSampler
+from psalm_plugins.settled import (
+    NEVER_FALSIFIABLE,
+    SettledMemory,
+    SettlingGenerator,
+    StatusBeliefs,
+)
 
-# The largest NES seen over seeds 0-2 (benchmarks/explore.py), with a little room; the issue's
-# anchors (blocksworld 20, grippers 11, storage 14) are printed by the benchmark beside them.
-NES_LIMIT = {"blocksworld": 40, "grippers": 30, "storage": 45}
+# NES is deterministic per seed: 31, 21 and 38 on seeds 0-2 (benchmarks/explore.py), with one
+# step of room. The issue's anchors (blocksworld 20, grippers 11, storage 14) are printed by
+# the benchmark beside them; the final plan alone is 6, 11 and 3 steps.
+NES_LIMIT = {"blocksworld": 32, "grippers": 22, "storage": 39}
 
 
 @pytest.mark.slow
@@ -66,3 +79,32 @@ def test_stop_rule_is_validated_and_reported(reference, tmp_path):
     # While the sampler still proposes, the planner is not asked; the last iteration plans.
     assert '"status": "skipped"' in records[0]
     assert '"status": "solved"' in records[-1]
+
+
+def test_the_sampler_reads_typed_statuses_and_plain_beliefs_alike(reference):
+    """The ``settled`` memory's beliefs carry typed statuses; another memory's plain belief
+    values are read by the stated rule, and here they say the same, so the proposals agree."""
+    folder = reference("blocksworld")
+    skeleton = folder.domain.skeleton()
+    task = folder.task(PAPER_TRAINING_TASK["blocksworld"])
+    index = GroundingIndex.build(skeleton, task)
+    memory, generator = SettledMemory(skeleton), SettlingGenerator(skeleton, task)
+    unstack = GroundAction("unstack", ("b1", "b3"))
+    after = folder.domain.semantics["unstack"]
+    bind = dict(zip(skeleton.action("unstack").variables, unstack.args))
+    transition = Transition(unstack,
+                            added={x.atom.substitute(bind) for x in after.effects if x.positive},
+                            deleted={x.atom.substitute(bind) for x in after.effects
+                                     if not x.positive})
+    view = LearnerView(skeleton=skeleton, task=task, index=index, hypothesis=memory.final(),
+                       beliefs={})
+    memory.update(generator.generate(Feedback(plan=(unstack,), transitions=(transition,),
+                                              effects_complete=True), view))
+    typed = memory.beliefs()
+    assert isinstance(typed, StatusBeliefs)
+    proposals = []
+    for beliefs in (typed, dict(typed)):
+        sampler = ExploreSampler()
+        proposals.append(sampler.propose(attrs.evolve(view, beliefs=beliefs),
+                                         random.Random(0), 1))
+    assert proposals[0] and proposals[0] == proposals[1]

@@ -5,7 +5,10 @@ from __future__ import annotations
 
 import random
 
-from psalm_core.components import LearnerView
+import pytest
+
+from psalm_core.components import BuildContext, LearnerView
+from psalm_core.errors import ConfigError
 from psalm_core.grounding import GroundingIndex
 from psalm_core.pddl_io import parse_domain, parse_task
 from psalm_core.types import (
@@ -19,10 +22,13 @@ from psalm_core.types import (
 from psalm_plugins.settled import (
     NEVER_FALSIFIABLE,
     NOT_TRIED,
+    LiteralStatus,
     SettledMemory,
     SettlingGenerator,
+    build_settled,
     candidate_literals,
     parse_literal,
+    statuses_of,
 )
 
 DOMAIN = """
@@ -154,25 +160,65 @@ def test_an_ambiguous_effect_is_resolved_by_a_second_observation():
     assert not status.eff_open()
 
 
-def test_hypotheses_are_cautious_and_held_while_the_sampler_proposes():
+def test_hypotheses_are_cautious_then_settled_only_when_nothing_is_executed():
     skeleton, task, view, generator, memory = setup()
     feedback = Feedback(plan=(pick("a").action,), transitions=(pick("a"),),
                         effects_complete=True)
     rng = random.Random(0)
-    memory.sample(rng)
     memory.update(generator.generate(feedback, view))
-    held = memory.sample(rng)
-    assert not held["pick"].effects  # held: no effects, so the planner finds no plan
-    memory.sample(rng)
-    released = memory.sample(rng)  # three samples in a row: the sampler had nothing to try
-    assert released["pick"].effects == memory.table["pick"].eff_confirmed
+    cautious = memory.sample(rng)
+    assert cautious["pick"].effects == memory.table["pick"].eff_confirmed
     # Cautious: every open candidate is kept, so a plan on it cannot fail on a precondition.
-    assert lit("(clear ?x)") in released["pick"].preconditions
-    assert lit("(not (holding ?x))") in released["pick"].preconditions
+    assert lit("(clear ?x)") in cautious["pick"].preconditions
+    assert lit("(not (holding ?x))") in cautious["pick"].preconditions
+    assert not cautious["stack"].effects  # never succeeded: the planner cannot use it
+    for _ in range(4):
+        assert memory.sample(rng) == cautious
+    # Two iterations (two samples each) with nothing executed: settled literals alone.
+    assert memory.sample(rng) == memory.final()
+    memory.update([])
+    assert memory.sample(rng) == cautious
+
+
+def test_statuses_are_typed_and_beliefs_carry_them():
+    skeleton, task, view, generator, memory = setup()
+    # (stack b a) after (pick a): (holding b) and (clear a) are false, and reported.
+    failure = ActionFailure(1, GroundAction("stack", ("b", "a")),
+                            (lit("(holding b)"), lit("(clear a)")))
+    feedback = Feedback(plan=(pick("a").action, failure.action), transitions=(pick("a"),),
+                        failure=failure, effects_complete=True)
+    memory.update(generator.generate(feedback, view))
+    statuses = memory.statuses()
+    assert statuses["pick"].preconditions["(clear ?x)"] is LiteralStatus.OPEN
+    assert statuses["pick"].preconditions["(holding ?x)"] is LiteralStatus.RULED_OUT
+    assert statuses["pick"].effects["(holding ?x)"] is LiteralStatus.CONFIRMED
+    assert statuses["pick"].effects_known
+    assert statuses["stack"].preconditions["(clear ?y)"] is LiteralStatus.CONFIRMED
+    assert statuses["stack"].effects is None and not statuses["stack"].effects_known
     beliefs = memory.beliefs()
     assert beliefs["pick"]["pre"]["(clear ?x)"] == 0.5
     assert beliefs["pick"]["eff"]["(holding ?x)"] == 1.0
     assert "(holding ?x)" not in beliefs["pick"]["pre"]  # ruled out: left out
+    assert beliefs["stack"]["eff"] == {}
+    assert statuses_of(beliefs) == statuses
+    # Another memory's beliefs read by the stated rule: 1 confirmed, in between open,
+    # 0 or absent ruled out; effects unknown while none is listed.
+    plain = statuses_of({"pick": {"pre": {"(clear ?x)": 1.0, "(empty)": 0.3},
+                                  "eff": {"(holding ?x)": 1.0, "(table ?x)": 0.0}},
+                         "stack": {"pre": {}, "eff": {}}})
+    assert plain["pick"].preconditions == {"(clear ?x)": LiteralStatus.CONFIRMED,
+                                           "(empty)": LiteralStatus.OPEN}
+    assert plain["pick"].effects_known and plain["stack"].effects is None
+
+
+def test_unknown_parameters_are_refused():
+    skeleton, task, *_ = setup()
+    context = BuildContext(skeleton=skeleton, task=task)
+    assert build_settled(context).sources == {"settling", "rules"}
+    with pytest.raises(ConfigError, match="hold_plans"):
+        build_settled(context, hold_plans=False)
+    with pytest.raises(ConfigError, match="sources"):
+        build_settled(context, gamma=0.5)
 
 
 def test_undecided_names_the_reason():

@@ -1,8 +1,9 @@
 """The ``explore`` trajectory sampler: trajectories chosen for what they settle.
 
-It reads the status of every candidate literal from the memory's beliefs (1.0 confirmed, 0.5
-open, absent ruled out; effects listed only for actions that have succeeded; the ``settled``
-memory writes them so) and builds one trajectory open loop:
+It reads the status of every candidate literal (confirmed, open, ruled out; effects only for
+actions that have succeeded) through :func:`~psalm_plugins.settled.status.statuses_of`: typed,
+as the ``settled`` memory gives them, or read from another memory's belief values by the rule
+stated there. It builds one trajectory open loop:
 
 1. From the current state, a breadth-first search over *safe* steps (actions whose effects are
    known and whose confirmed and open preconditions all hold, so that they cannot fail) looks
@@ -45,6 +46,7 @@ from psalm_core.components import LearnerView
 from psalm_core.grounding import GroundingIndex
 from psalm_core.types import GroundAction, Trajectory
 from psalm_plugins.settled.candidates import candidate_atoms, parse_literal
+from psalm_plugins.settled.status import ActionStatuses, LiteralStatus, statuses_of
 
 log = structlog.get_logger(__name__)
 
@@ -77,7 +79,7 @@ class _Schema:
         self._negatives: dict[int, dict[int, list[int]]] = {}
         self._buckets: dict[int, dict[int, list[int]]] = {}
         self._effects: dict[int, tuple[frozenset[int], frozenset[int]]] = {}
-        # Filled from the beliefs on every proposal.
+        # Filled from the statuses on every proposal.
         self.cp = self.cn = self.op = self.on = 0
         self.effects: tuple[list, list] | None = None
 
@@ -226,8 +228,9 @@ class _Model:
         self.order = [self.schemas[s.name] for s in domain.actions]
         for action in index.actions:
             self.schemas[action.name].groundings.append(action.args)
-        self.init = frozenset(self.atom_id(a.predicate, a.args) for a in index.task.init)
-        self.beliefs_key: object = None
+        # Sorted: atom ids follow the order they are first met in, which must not depend on
+        # string hashing, or ties between probes would break differently in every process.
+        self.init = frozenset(self.atom_id(a.predicate, a.args) for a in sorted(index.task.init))
 
     def atom_id(self, predicate: str, args: tuple[str, ...]) -> int:
         key = (predicate, *args)
@@ -251,24 +254,25 @@ class _Model:
                     found.add(atom)
         return frozenset(found)
 
-    def load(self, beliefs: Mapping[str, Mapping[str, Mapping[str, float]]]) -> None:
+    def load(self, statuses: Mapping[str, ActionStatuses]) -> None:
         for schema in self.order:
-            kinds = beliefs.get(schema.name, {})
+            status = statuses.get(schema.name, ActionStatuses())
             cp = cn = op = on = 0
-            for text, belief in kinds.get("pre", {}).items():
+            for text, literal_status in status.preconditions.items():
+                if literal_status is LiteralStatus.RULED_OUT:
+                    continue
                 i, positive = schema.literal_bit.get(text) or schema.add_literal(text)
                 bit = 1 << i
-                if belief >= 1.0:
+                if literal_status is LiteralStatus.CONFIRMED:
                     cp, cn = (cp | bit, cn) if positive else (cp, cn | bit)
-                elif belief > 0.0:
+                else:
                     op, on = (op | bit, on) if positive else (op, on | bit)
             schema.cp, schema.cn, schema.op, schema.on = cp, cn, op, on
-            eff = kinds.get("eff", {})
             effects = None
-            if eff and all(b >= 1.0 or b <= 0.0 for b in eff.values()):
+            if status.effects_known:
                 adds, deletes = [], []
-                for text, belief in eff.items():
-                    if belief >= 1.0:
+                for text, literal_status in status.effects.items():
+                    if literal_status is LiteralStatus.CONFIRMED:
                         lit = parse_literal(text)
                         item = (lit.atom.predicate, _recipe(lit.atom.args, schema.variables))
                         (adds if lit.positive else deletes).append(item)
@@ -313,8 +317,8 @@ class ExploreSampler:
     speculate: int = 3
     deep_states: int = 20_000
     _model: _Model | None = attrs.field(default=None, repr=False)
-    # The last proposal and the beliefs it was made under: the same proposal under the same
-    # beliefs means its execution taught nothing, and proposing it again would loop.
+    # The last proposal and the statuses it was made under: the same proposal under the same
+    # statuses means its execution taught nothing, and proposing it again would loop.
     _last: tuple | None = attrs.field(default=None, repr=False)
 
     # NOTE: the compiled model is a cache; the run state is pickled after every iteration, so
@@ -332,14 +336,15 @@ class ExploreSampler:
         if self._model is None:
             self._model = _Model(view.index)
         model = self._model
-        model.load(view.beliefs)
+        statuses = statuses_of(view.beliefs)
+        model.load(statuses)
         actions = tuple(self._trajectory(model, rng))
         if not actions:
             return []
-        if self._last == (actions, view.beliefs):
+        if self._last == (actions, statuses):
             log.info("explore_repeats_itself", length=len(actions))
             return []
-        self._last = (actions, view.beliefs)
+        self._last = (actions, statuses)
         return [Trajectory(actions, source=SOURCE)]
 
     # ------------------------------------------------------------------ search

@@ -1,8 +1,8 @@
 """The ``settled`` memory policy and its companion ``settling`` semantics generator.
 
 The generator sees the raw feedback and settles candidate literals (confirmed, ruled out);
-the memory folds its predictions and keeps what is still open. See :mod:`.generator` and
-:mod:`.memory`.
+the memory folds its predictions, keeps what is still open, and tells samplers each literal's
+status (:mod:`.status`). See :mod:`.generator` and :mod:`.memory`.
 """
 
 from __future__ import annotations
@@ -16,10 +16,16 @@ from psalm_plugins.settled.generator import (
     build_settling,
 )
 from psalm_plugins.settled.memory import SettledMemory, build_settled
+from psalm_plugins.settled.status import (
+    ActionStatuses,
+    LiteralStatus,
+    StatusBeliefs,
+    statuses_of,
+)
 
-__all__ = ["NEVER_FALSIFIABLE", "NOT_TRIED", "SettledMemory", "SettlingGenerator",
-           "build_settled", "build_settling", "candidate_atoms", "candidate_literals",
-           "parse_literal"]
+__all__ = ["NEVER_FALSIFIABLE", "NOT_TRIED", "ActionStatuses", "LiteralStatus", "SettledMemory",
+           "SettlingGenerator", "StatusBeliefs", "build_settled", "build_settling",
+           "candidate_atoms", "candidate_literals", "parse_literal", "statuses_of"]
 
 
 @hookimpl

@@ -13,18 +13,14 @@ confirmed, a non-precondition or non-effect ruled out, and every other candidate
   settle more cheaply; each failure costs the whole plan prefix.)
 - ``final`` gives only what is settled: confirmed preconditions and confirmed effects.
 - ``beliefs`` gives 1.0 for confirmed literals and 0.5 for open ones (ruled-out ones are left
-  out); effects only for actions that have executed successfully. The ``explore`` sampler reads
-  the statuses from there.
+  out); effects only for actions that have executed successfully. It is a
+  :class:`~psalm_plugins.settled.status.StatusBeliefs`, which carries the same knowledge typed
+  (``statuses()``): the ``explore`` sampler reads that, not the numbers.
 
-``hold_plans`` emulates the stopping rule "stop when settled" inside the current loop, which
-stops as soon as a plan reaches the goal: while the sampler keeps proposing, the hypothesis
-given to the planner is empty (no action has an effect), so that it finds no plan (the
-planner proves that before it starts Fast Downward) and the run cannot end before exploration has settled
-what it can. The sampler signals that it has nothing left to try by proposing no trajectory:
-the loop then samples three times without an update in between (the planner's sample, the
-next view's, the next planner's), and from then on the cautious hypothesis is given. Should
-two more iterations pass with nothing executed (the cautious hypothesis has no plan: an open
-literal that cannot be falsified blocks it), the planner gets the settled literals alone.
+Planning is held back by the loop's stopping rule ``stop_when="settled"``, which asks the
+planner only once the sampler proposes nothing. Should two such iterations pass in a row (the
+cautious hypothesis has no plan: an open literal that cannot be falsified blocks it), the
+planner gets the settled literals alone.
 """
 
 from __future__ import annotations
@@ -35,12 +31,13 @@ from collections.abc import Sequence
 import attrs
 
 from psalm_core.components import BuildContext
-from psalm_core.errors import ConfigError
+from psalm_core.config import check_parameters
 from psalm_core.types import ActionSemantics, Domain, Literal, Semantics, SemanticsPrediction
 from psalm_plugins.settled.candidates import candidate_literals, literal_text, parse_literal
+from psalm_plugins.settled.status import ActionStatuses, LiteralStatus, StatusBeliefs
 
 EXACT_SOURCES = frozenset({"settling", "rules"})
-OPEN = 0.5
+BELIEF = {LiteralStatus.CONFIRMED: 1.0, LiteralStatus.OPEN: 0.5}
 
 
 @attrs.define(getstate_setstate=False)
@@ -90,18 +87,15 @@ class ActionStatus:
 class SettledMemory:
     """Settled and open literals per action (see the module docstring).
 
-    :param hold_plans: keep the planner from ending the run while the sampler still proposes.
     :param sources: prediction sources folded in; others are ignored, since a guess settles
         nothing.
     """
 
     skeleton: Domain
-    hold_plans: bool = True
     sources: frozenset[str] = EXACT_SOURCES
     table: dict[str, ActionStatus] = attrs.field(factory=dict)
     samples_since_update: int = 0
-    released: bool = False
-    _beliefs: dict | None = attrs.field(default=None, repr=False)
+    _beliefs: StatusBeliefs | None = attrs.field(default=None, repr=False)
 
     def __attrs_post_init__(self) -> None:
         for schema in self.skeleton.actions:
@@ -130,17 +124,11 @@ class SettledMemory:
 
     def sample(self, rng: random.Random) -> Semantics:
         self.samples_since_update += 1
-        # NOTE: an iteration samples twice (for the sampler's view, then for the planner), and
-        # the first sample of the next iteration follows the planner's without an update; a
-        # third sample in a row means an iteration in which nothing was executed.
-        if self.samples_since_update >= 3:
-            self.released = True
-        if self.hold_plans and not self.released:
-            return Semantics()
+        # NOTE: an iteration samples twice (for the sampler's view, then for the planner); six
+        # samples without an update are two iterations in a row with nothing executed: the
+        # sampler has nothing to try and the cautious hypothesis has no plan (an open literal
+        # it cannot falsify blocks it). Plan on the settled literals alone; a failure teaches.
         if self.samples_since_update >= 6:
-            # Two iterations in a row with nothing executed: the sampler has nothing to try
-            # and the cautious hypothesis has no plan (an open literal it cannot falsify
-            # blocks it). Plan on the settled literals alone; a failure teaches something.
             return self.final()
         return self.cautious()
 
@@ -148,21 +136,23 @@ class SettledMemory:
         return Semantics({name: ActionSemantics(status.pre_confirmed, status.eff_confirmed)
                           for name, status in sorted(self.table.items())})
 
-    def beliefs(self) -> dict[str, dict[str, dict[str, float]]]:
+    def beliefs(self) -> StatusBeliefs:
         if self._beliefs is None:
-            self._beliefs = self._compute_beliefs()
+            statuses = self.statuses()
+            self._beliefs = StatusBeliefs(_belief_values(statuses), statuses)
         return self._beliefs
 
-    def _compute_beliefs(self) -> dict[str, dict[str, dict[str, float]]]:
-        found: dict[str, dict[str, dict[str, float]]] = {}
+    def statuses(self) -> dict[str, ActionStatuses]:
+        """Per action, the status of every candidate literal; effects only once the action
+        has executed successfully."""
+        if self._beliefs is not None:
+            return self._beliefs.statuses
+        found = {}
         for name, status in sorted(self.table.items()):
-            pre = {str(lit): 1.0 for lit in status.pre_confirmed}
-            pre.update({str(lit): OPEN for lit in status.pre_open()})
-            eff: dict[str, float] = {}
-            if status.succeeded:
-                eff = {str(lit): 1.0 for lit in status.eff_confirmed}
-                eff.update({str(lit): OPEN for lit in status.eff_open()})
-            found[name] = {"pre": dict(sorted(pre.items())), "eff": dict(sorted(eff.items()))}
+            found[name] = ActionStatuses(
+                _statuses(status.pre_confirmed, status.pre_open(), status.pre_ruled_out),
+                _statuses(status.eff_confirmed, status.eff_open(), status.eff_ruled_out)
+                if status.succeeded else None)
         return found
 
     def open_count(self) -> int:
@@ -170,12 +160,25 @@ class SettledMemory:
                    for s in self.table.values())
 
 
+def _statuses(confirmed: set[Literal], open_: set[Literal], ruled_out: set[Literal]
+              ) -> dict[str, LiteralStatus]:
+    found = {literal_text(x): LiteralStatus.RULED_OUT for x in ruled_out}
+    found.update({literal_text(x): LiteralStatus.OPEN for x in open_})
+    found.update({literal_text(x): LiteralStatus.CONFIRMED for x in confirmed})
+    return dict(sorted(found.items()))
+
+
+def _belief_values(statuses: dict[str, ActionStatuses]) -> dict[str, dict[str, dict[str, float]]]:
+    """The belief of each confirmed or open literal; ruled-out ones are left out."""
+    def values(items) -> dict[str, float]:
+        return {text: BELIEF[s] for text, s in (items or {}).items() if s in BELIEF}
+
+    return {name: {"pre": values(s.preconditions), "eff": values(s.effects)}
+            for name, s in statuses.items()}
+
+
 def build_settled(context: BuildContext, **params: object) -> SettledMemory:
-    allowed = {"hold_plans", "sources"}
-    unknown = set(params) - allowed
-    if unknown:
-        raise ConfigError(f"unknown parameters for memory 'settled': {sorted(unknown)}; "
-                          f"allowed: {sorted(allowed)}")
+    check_parameters("memory 'settled'", params, ["sources"])
     if "sources" in params:
         params["sources"] = frozenset(params["sources"])
     return SettledMemory(context.skeleton, **params)
