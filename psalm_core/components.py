@@ -15,6 +15,7 @@ from attrs import field, frozen
 
 from psalm_core.grounding import GroundingIndex
 from psalm_core.types import (
+    ActionStatuses,
     Domain,
     Feedback,
     GroundAction,
@@ -72,6 +73,9 @@ class LearnerView:
     failed: tuple[FailedTrajectory, ...] = field(default=(), converter=tuple)
     iteration: int = 0
     trajectory_length: int = 10
+    # Typed statuses per action, from a memory that has ``statuses()`` (e.g. ``settled``);
+    # None for memories that keep belief values only.
+    statuses: Mapping[str, ActionStatuses] | None = None
 
 
 @runtime_checkable

@@ -295,12 +295,14 @@ class Learner:
     def _view(self, hypothesis) -> LearnerView:
         s = self.state
         long_failures = [f for f in s.failed if f.feedback.executed_steps >= 3]
+        statuses = getattr(s.components.memory, "statuses", None)
         return LearnerView(
             skeleton=s.skeleton, task=s.task, index=self.index, hypothesis=hypothesis,
             beliefs=s.components.memory.beliefs(), candidates=s.candidates,
             failed=tuple(long_failures[-s.config.failed_trajectories:])
             if s.config.failed_trajectories else (),
-            iteration=s.iteration + 1, trajectory_length=s.config.prospection_steps or 10)
+            iteration=s.iteration + 1, trajectory_length=s.config.prospection_steps or 10,
+            statuses=statuses() if callable(statuses) else None)
 
     def _is_known_failure(self, actions: Sequence[GroundAction]) -> bool:
         return any(tuple(actions[:n]) in self.state.failing_prefixes

@@ -12,8 +12,8 @@ from typing import Any
 
 import attrs
 
-from psalm_core.hookspecs import hookimpl
 from psalm_core.grounding import enumerate_ground_actions, ground_effects, is_applicable, successor
+from psalm_core.hookspecs import hookimpl
 from psalm_core.types import Domain, Feedback, GroundAction, PlanResult, Task
 
 

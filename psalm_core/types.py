@@ -7,6 +7,7 @@ or a constant.
 
 from __future__ import annotations
 
+import enum
 from collections.abc import Iterable, Mapping
 
 import attrs
@@ -317,3 +318,29 @@ class SemanticsPrediction:
     source: str = "rules"
     non_preconditions: frozenset[Literal] = field(default=frozenset(), converter=_frozenset)
     non_effects: frozenset[Literal] = field(default=frozenset(), converter=_frozenset)
+
+
+class LiteralStatus(enum.Enum):
+    """What a memory that settles literals knows of one candidate literal."""
+
+    CONFIRMED = "confirmed"
+    OPEN = "open"
+    RULED_OUT = "ruled_out"
+
+
+@frozen
+class ActionStatuses:
+    """The status of each candidate literal of one action, literals written as ``str(Literal)``.
+
+    ``effects`` is None while the action has never executed successfully: nothing is known
+    about its effects then, not even which candidates are open.
+    """
+
+    preconditions: Mapping[str, LiteralStatus] = field(factory=dict, converter=dict)
+    effects: Mapping[str, LiteralStatus] | None = field(
+        default=None, converter=attrs.converters.optional(dict))
+
+    @property
+    def effects_known(self) -> bool:
+        """Every effect candidate is settled."""
+        return self.effects is not None and LiteralStatus.OPEN not in self.effects.values()

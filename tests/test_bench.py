@@ -162,9 +162,10 @@ def test_continual_chain_starts_each_stage_from_the_last(tmp_path):
 
 
 def test_llm_cells_run_only_with_a_model(tmp_path):
-    from psalm_core.problems import open_domain
     from psalm_plugins.llm import with_model
     from psalm_plugins.llm.testing import OracleModel, script_provider
+
+    from psalm_core.problems import open_domain
 
     grid = Grid(name="llm", domains=("grippers",), seeds=(0,), evaluate=False,
                 configs=(ConfigEntry("PSALM", "paper-llm", needs_model=True),

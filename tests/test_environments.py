@@ -12,6 +12,8 @@ import time
 from pathlib import Path
 
 import pytest
+from psalm_plugins.simulator import InvalidPlanError, SimulatorEnvironment
+from psalm_plugins.val import ValEnvironment, default_validate_path
 
 from psalm_core.components import BuildContext, Environment
 from psalm_core.errors import BackendError, BackendUnavailableError, ConfigError, PsalmError
@@ -25,8 +27,6 @@ from psalm_core.pddl_io import (
 )
 from psalm_core.registry import Registry, get_plugin_manager
 from psalm_core.types import Atom, Domain, Feedback, GroundAction, Literal, Task
-from psalm_plugins.simulator import InvalidPlanError, SimulatorEnvironment
-from psalm_plugins.val import ValEnvironment, default_validate_path
 
 BENCHMARKS = Path(__file__).resolve().parents[2] / "shared" / "benchmarks" / "llmp"
 

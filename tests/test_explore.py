@@ -7,6 +7,12 @@ import random
 
 import attrs
 import pytest
+from psalm_plugins.explore import ExploreSampler
+from psalm_plugins.settled import (
+    NEVER_FALSIFIABLE,
+    SettledMemory,
+    SettlingGenerator,
+)
 
 from psalm_core.components import LearnerView
 from psalm_core.config import LearnConfig, named_config
@@ -15,13 +21,6 @@ from psalm_core.grounding import GroundingIndex
 from psalm_core.loop import Learner
 from psalm_core.problems import PAPER_TRAINING_TASK
 from psalm_core.types import Feedback, GroundAction, Transition
-from psalm_plugins.explore import ExploreSampler
-from psalm_plugins.settled import (
-    NEVER_FALSIFIABLE,
-    SettledMemory,
-    SettlingGenerator,
-    StatusBeliefs,
-)
 
 # NES is deterministic per seed: 31, 21 and 38 on seeds 0-2 (benchmarks/explore.py), with one
 # step of room. The anchors (blocksworld 20, grippers 11, storage 14) are printed by
@@ -100,11 +99,10 @@ def test_the_sampler_reads_typed_statuses_and_plain_beliefs_alike(reference):
                        beliefs={})
     memory.update(generator.generate(Feedback(plan=(unstack,), transitions=(transition,),
                                               effects_complete=True), view))
-    typed = memory.beliefs()
-    assert isinstance(typed, StatusBeliefs)
     proposals = []
-    for beliefs in (typed, dict(typed)):
+    for statuses in (memory.statuses(), None):
         sampler = ExploreSampler()
-        proposals.append(sampler.propose(attrs.evolve(view, beliefs=beliefs),
+        proposals.append(sampler.propose(attrs.evolve(view, beliefs=memory.beliefs(),
+                                                      statuses=statuses),
                                          random.Random(0), 1))
     assert proposals[0] and proposals[0] == proposals[1]

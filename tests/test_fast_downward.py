@@ -10,13 +10,6 @@ from pathlib import Path
 
 import attrs
 import pytest
-
-from psalm_core.components import BuildContext, Planner
-from psalm_core.errors import BackendError, BackendUnavailableError, ConfigError
-from psalm_core.grounding import simulate
-from psalm_core.pddl_io import adopt_constant_types, load_domain, load_task
-from psalm_core.registry import Registry, get_plugin_manager
-from psalm_core.types import Domain, GroundAction, Literal, Semantics, Task
 from psalm_plugins.fast_downward import (
     PARAMETERS,
     FastDownwardPlanner,
@@ -25,6 +18,13 @@ from psalm_plugins.fast_downward import (
     parse_plan,
 )
 from psalm_plugins.fast_downward.relaxed import RelaxedAnalyser
+
+from psalm_core.components import BuildContext, Planner
+from psalm_core.errors import BackendError, BackendUnavailableError, ConfigError
+from psalm_core.grounding import simulate
+from psalm_core.pddl_io import adopt_constant_types, load_domain, load_task
+from psalm_core.registry import Registry, get_plugin_manager
+from psalm_core.types import Domain, GroundAction, Literal, Semantics, Task
 
 BENCHMARKS = Path(__file__).resolve().parents[2] / "shared" / "benchmarks" / "llmp"
 

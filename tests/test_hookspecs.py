@@ -13,6 +13,10 @@ from pathlib import Path
 import attrs
 import pluggy
 import pytest
+from psalm_plugins.memory import ForgettingMemory
+from psalm_plugins.random import RandomSampler
+from psalm_plugins.rules import build_rules
+from psalm_plugins.simulator import SimulatorEnvironment
 
 from psalm_core import hookspecs
 from psalm_core.config import ComponentSpec, LearnConfig
@@ -23,10 +27,6 @@ from psalm_core.metrics import RunSummary
 from psalm_core.problems import open_domain
 from psalm_core.registry import ENTRY_POINT_GROUP, Registry, get_plugin_manager
 from psalm_core.testing import BreadthFirstPlanner, RecordingObserver
-from psalm_plugins.memory import ForgettingMemory
-from psalm_plugins.random import RandomSampler
-from psalm_plugins.rules import build_rules
-from psalm_plugins.simulator import SimulatorEnvironment
 
 BUILT_IN_PLUGINS = {"fast_downward", "val", "simulator", "rules", "random", "memory",
                     "progress", "domains"}

@@ -10,14 +10,6 @@ import pytest
 pytest.importorskip("litellm", reason="the llm extra is not installed (pip install -e '.[llm]')")
 
 import psalm_plugins.llm as llm  # noqa: E402
-from psalm_core.config import named_config
-from psalm_core.errors import BackendError, BudgetExhaustedError
-from psalm_core.loop import Learner
-from psalm_core.pddl_io import load_domain
-from psalm_core.problems import open_domain
-from psalm_core.registry import Registry, get_plugin_manager
-from psalm_core.testing import ScriptedPlanner
-from psalm_core.types import PlanResult, Trajectory
 from psalm_plugins.llm import client as client_module
 from psalm_plugins.llm.baselines import direct_plan, one_shot_domain
 from psalm_plugins.llm.client import LLMClient
@@ -32,6 +24,15 @@ from psalm_plugins.llm.testing import (
     ScriptedModel,
     script_provider,
 )
+
+from psalm_core.config import named_config
+from psalm_core.errors import BackendError, BudgetExhaustedError
+from psalm_core.loop import Learner
+from psalm_core.pddl_io import load_domain
+from psalm_core.problems import open_domain
+from psalm_core.registry import Registry, get_plugin_manager
+from psalm_core.testing import ScriptedPlanner
+from psalm_core.types import PlanResult, Trajectory
 
 MODEL = "psalm-script/oracle"
 

@@ -4,10 +4,17 @@ from __future__ import annotations
 
 import pytest
 import structlog
-
 from conftest import DOMAINS
+
 from psalm_core.errors import PddlError
-from psalm_core.pddl_io import load_domain, load_task, parse_domain, parse_task, render_domain, render_task
+from psalm_core.pddl_io import (
+    load_domain,
+    load_task,
+    parse_domain,
+    parse_task,
+    render_domain,
+    render_task,
+)
 from psalm_core.types import Literal
 
 # Literal counts (preconditions, effects) as read from the reference files.

@@ -15,13 +15,6 @@ from pathlib import Path
 
 import attrs
 import pytest
-
-from psalm_core.cli import main
-from psalm_core.compare import domain_differences
-from psalm_core.config import LearnConfig
-from psalm_core.loop import LOG_FILE, STATE_FILE, Learner
-from psalm_core.problems import open_domain
-from psalm_core.types import Literal
 from psalm_plugins.report import (
     EVALUATION_FILE,
     REPORT_FILE,
@@ -33,6 +26,13 @@ from psalm_plugins.report.charts import belief_curves, render_chart
 from psalm_plugins.report.page import DETAILED_HEAD, DETAILED_TAIL
 from psalm_plugins.report.timeline import QuietSpan, build_timeline, visible_steps
 from psalm_plugins.report.writer import _tasks_folder
+
+from psalm_core.cli import main
+from psalm_core.compare import domain_differences
+from psalm_core.config import LearnConfig
+from psalm_core.loop import LOG_FILE, STATE_FILE, Learner
+from psalm_core.problems import open_domain
+from psalm_core.types import Literal
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 NASTY_LABEL = '<script>alert("x")</script> & grippers'

@@ -6,8 +6,9 @@ generator (named configuration ``explore``).
 
 from __future__ import annotations
 
-from psalm_core.hookspecs import Register, hookimpl
 from psalm_plugins.explore.sampler import ExploreSampler, build_explore
+
+from psalm_core.hookspecs import Register, hookimpl
 
 __all__ = ["ExploreSampler", "build_explore"]
 

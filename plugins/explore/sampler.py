@@ -41,12 +41,12 @@ from collections.abc import Mapping
 
 import attrs
 import structlog
+from psalm_plugins.settled.candidates import candidate_atoms, parse_literal
+from psalm_plugins.settled.status import view_statuses
 
 from psalm_core.components import LearnerView
 from psalm_core.grounding import GroundingIndex
-from psalm_core.types import GroundAction, Trajectory
-from psalm_plugins.settled.candidates import candidate_atoms, parse_literal
-from psalm_plugins.settled.status import ActionStatuses, LiteralStatus, statuses_of
+from psalm_core.types import ActionStatuses, GroundAction, LiteralStatus, Trajectory
 
 log = structlog.get_logger(__name__)
 
@@ -336,7 +336,7 @@ class ExploreSampler:
         if self._model is None:
             self._model = _Model(view.index)
         model = self._model
-        statuses = statuses_of(view.beliefs)
+        statuses = view_statuses(view)
         model.load(statuses)
         actions = tuple(self._trajectory(model, rng))
         if not actions:

@@ -24,16 +24,16 @@ from pathlib import Path
 import attrs
 import structlog
 from attrs import field, frozen
-
-from psalm_core.errors import BackendError, BackendUnavailableError, ConfigError
-from psalm_core.grounding import simulate
-from psalm_core.pddl_io import render_domain, render_task
-from psalm_core.types import Atom, Domain, GroundAction, Literal, PlanResult, Task, Trajectory
 from psalm_plugins.fast_downward.relaxed import (
     RelaxedAnalyser,
     RelaxedReachability,
     lifted_unreachable,
 )
+
+from psalm_core.errors import BackendError, BackendUnavailableError, ConfigError
+from psalm_core.grounding import simulate
+from psalm_core.pddl_io import render_domain, render_task
+from psalm_core.types import Atom, Domain, GroundAction, Literal, PlanResult, Task, Trajectory
 
 log = structlog.get_logger(__name__)
 

@@ -16,11 +16,6 @@ from typing import Any
 
 import attrs
 import structlog
-
-from psalm_core.components import BuildContext, LearnerView
-from psalm_core.config import check_parameters
-from psalm_core.errors import BackendError, ConfigError
-from psalm_core.types import ActionSchema, Feedback, Literal, SemanticsPrediction, Trajectory
 from psalm_plugins.llm.client import CLIENT_PARAMETERS, LLMClient, client_from_params
 from psalm_plugins.llm.parsing import (
     ParseReport,
@@ -39,6 +34,11 @@ from psalm_plugins.llm.prompting import (
     feedback_text,
     task_values,
 )
+
+from psalm_core.components import BuildContext, LearnerView
+from psalm_core.config import check_parameters
+from psalm_core.errors import BackendError, ConfigError
+from psalm_core.types import ActionSchema, Feedback, Literal, SemanticsPrediction, Trajectory
 
 log = structlog.get_logger(__name__)
 

@@ -24,6 +24,7 @@ from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
 import attrs
+from psalm_plugins.llm.client import import_litellm
 
 from psalm_core.pddl_io import render_domain
 from psalm_core.types import (
@@ -36,7 +37,6 @@ from psalm_core.types import (
     Semantics,
     Task,
 )
-from psalm_plugins.llm.client import import_litellm
 
 PROVIDER = "psalm-script"
 

@@ -23,8 +23,8 @@ from collections.abc import Sequence
 import attrs
 
 from psalm_core.components import BuildContext
-from psalm_core.errors import ConfigError
 from psalm_core.config import check_parameters
+from psalm_core.errors import ConfigError
 from psalm_core.hookspecs import hookimpl
 from psalm_core.types import ActionSemantics, Literal, Semantics, SemanticsPrediction
 

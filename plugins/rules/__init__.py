@@ -19,8 +19,8 @@ import attrs
 import structlog
 
 from psalm_core.components import BuildContext, LearnerView
-from psalm_core.grounding import lift_atom
 from psalm_core.config import check_parameters
+from psalm_core.grounding import lift_atom
 from psalm_core.hookspecs import hookimpl
 from psalm_core.types import (
     ActionSchema,

@@ -7,7 +7,6 @@ status (:mod:`.status`). See :mod:`.generator` and :mod:`.memory`.
 
 from __future__ import annotations
 
-from psalm_core.hookspecs import Register, hookimpl
 from psalm_plugins.settled.candidates import candidate_atoms, candidate_literals, parse_literal
 from psalm_plugins.settled.generator import (
     NEVER_FALSIFIABLE,
@@ -16,16 +15,13 @@ from psalm_plugins.settled.generator import (
     build_settling,
 )
 from psalm_plugins.settled.memory import SettledMemory, build_settled
-from psalm_plugins.settled.status import (
-    ActionStatuses,
-    LiteralStatus,
-    StatusBeliefs,
-    statuses_of,
-)
+from psalm_plugins.settled.status import statuses_of, view_statuses
 
-__all__ = ["NEVER_FALSIFIABLE", "NOT_TRIED", "ActionStatuses", "LiteralStatus", "SettledMemory",
-           "SettlingGenerator", "StatusBeliefs", "build_settled", "build_settling",
-           "candidate_atoms", "candidate_literals", "parse_literal", "statuses_of"]
+from psalm_core.hookspecs import Register, hookimpl
+
+__all__ = ["NEVER_FALSIFIABLE", "NOT_TRIED", "SettledMemory", "SettlingGenerator",
+           "build_settled", "build_settling", "candidate_atoms", "candidate_literals",
+           "parse_literal", "statuses_of", "view_statuses"]
 
 
 @hookimpl

@@ -25,6 +25,7 @@ from collections.abc import Iterable
 
 import attrs
 import structlog
+from psalm_plugins.settled.candidates import candidate_literals, literal_text, parse_literal
 
 from psalm_core.components import BuildContext, LearnerView
 from psalm_core.errors import ConfigError
@@ -39,7 +40,6 @@ from psalm_core.types import (
     SemanticsPrediction,
     Task,
 )
-from psalm_plugins.settled.candidates import candidate_literals, literal_text, parse_literal
 
 log = structlog.get_logger(__name__)
 

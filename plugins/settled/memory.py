@@ -12,10 +12,11 @@ confirmed, a non-precondition or non-effect ruled out, and every other candidate
   preconditions only, makes the planner propose plans that fail on literals exploration would
   settle more cheaply; each failure costs the whole plan prefix.)
 - ``final`` gives only what is settled: confirmed preconditions and confirmed effects.
+- ``statuses`` gives the same knowledge typed (``LiteralStatus`` per candidate literal); the
+  loop passes it to the sampler as ``LearnerView.statuses``, which ``explore`` reads.
 - ``beliefs`` gives 1.0 for confirmed literals and 0.5 for open ones (ruled-out ones are left
-  out); effects only for actions that have executed successfully. It is a
-  :class:`~psalm_plugins.settled.status.StatusBeliefs`, which carries the same knowledge typed
-  (``statuses()``): the ``explore`` sampler reads that, not the numbers.
+  out), for logs, reports and prompts; effects only for actions that have executed
+  successfully.
 
 Planning is held back by the loop's stopping rule ``stop_when="settled"``, which asks the
 planner only once the sampler proposes nothing. Should two such iterations pass in a row (the
@@ -29,12 +30,19 @@ import random
 from collections.abc import Sequence
 
 import attrs
+from psalm_plugins.settled.candidates import candidate_literals, literal_text, parse_literal
 
 from psalm_core.components import BuildContext
 from psalm_core.config import check_parameters
-from psalm_core.types import ActionSemantics, Domain, Literal, Semantics, SemanticsPrediction
-from psalm_plugins.settled.candidates import candidate_literals, literal_text, parse_literal
-from psalm_plugins.settled.status import ActionStatuses, LiteralStatus, StatusBeliefs
+from psalm_core.types import (
+    ActionSemantics,
+    ActionStatuses,
+    Domain,
+    Literal,
+    LiteralStatus,
+    Semantics,
+    SemanticsPrediction,
+)
 
 EXACT_SOURCES = frozenset({"settling", "rules"})
 BELIEF = {LiteralStatus.CONFIRMED: 1.0, LiteralStatus.OPEN: 0.5}
@@ -95,7 +103,7 @@ class SettledMemory:
     sources: frozenset[str] = EXACT_SOURCES
     table: dict[str, ActionStatus] = attrs.field(factory=dict)
     samples_since_update: int = 0
-    _beliefs: StatusBeliefs | None = attrs.field(default=None, repr=False)
+    _status_cache: dict[str, ActionStatuses] | None = attrs.field(default=None, repr=False)
 
     def __attrs_post_init__(self) -> None:
         for schema in self.skeleton.actions:
@@ -104,7 +112,7 @@ class SettledMemory:
 
     def update(self, predictions: Sequence[SemanticsPrediction]) -> None:
         self.samples_since_update = 0
-        self._beliefs = None
+        self._status_cache = None
         for p in predictions:
             if p.source not in self.sources:
                 continue
@@ -136,24 +144,20 @@ class SettledMemory:
         return Semantics({name: ActionSemantics(status.pre_confirmed, status.eff_confirmed)
                           for name, status in sorted(self.table.items())})
 
-    def beliefs(self) -> StatusBeliefs:
-        if self._beliefs is None:
-            statuses = self.statuses()
-            self._beliefs = StatusBeliefs(_belief_values(statuses), statuses)
-        return self._beliefs
+    def beliefs(self) -> dict[str, dict[str, dict[str, float]]]:
+        return _belief_values(self.statuses())
 
     def statuses(self) -> dict[str, ActionStatuses]:
         """Per action, the status of every candidate literal; effects only once the action
         has executed successfully."""
-        if self._beliefs is not None:
-            return self._beliefs.statuses
-        found = {}
-        for name, status in sorted(self.table.items()):
-            found[name] = ActionStatuses(
-                _statuses(status.pre_confirmed, status.pre_open(), status.pre_ruled_out),
-                _statuses(status.eff_confirmed, status.eff_open(), status.eff_ruled_out)
-                if status.succeeded else None)
-        return found
+        if self._status_cache is None:
+            self._status_cache = {
+                name: ActionStatuses(
+                    _statuses(status.pre_confirmed, status.pre_open(), status.pre_ruled_out),
+                    _statuses(status.eff_confirmed, status.eff_open(), status.eff_ruled_out)
+                    if status.succeeded else None)
+                for name, status in sorted(self.table.items())}
+        return self._status_cache
 
     def open_count(self) -> int:
         return sum(len(s.pre_open()) + (len(s.eff_open()) if s.succeeded else 0)

@@ -1,50 +1,16 @@
-"""Typed statuses of candidate literals: what a memory that settles literals tells a sampler.
+"""Typed statuses of candidate literals, as a sampler reads them from a learner view.
 
 A memory such as ``settled`` knows, per action, which literals are confirmed, ruled out or still
-open; belief values cannot say that without a convention. Its ``beliefs()`` returns
-:class:`StatusBeliefs`: the usual ``{action: {"pre"|"eff": {literal: belief}}}`` mapping for
-logs and prompts, which also carries the typed statuses it was made from. A sampler reads them
-with :func:`statuses_of`, which reads any other memory's beliefs by a stated rule instead.
+open, and says so through ``statuses()``, which the loop puts in ``LearnerView.statuses``.
+For any other memory :func:`view_statuses` reads its belief values by a stated rule.
 """
 
 from __future__ import annotations
 
-import enum
 from collections.abc import Mapping
 
-import attrs
-
-
-class LiteralStatus(enum.Enum):
-    CONFIRMED = "confirmed"
-    OPEN = "open"
-    RULED_OUT = "ruled_out"
-
-
-@attrs.frozen
-class ActionStatuses:
-    """The status of each candidate literal of one action, literals written as ``str(Literal)``.
-
-    ``effects`` is None while the action has never executed successfully: nothing is known
-    about its effects then, not even which candidates are open.
-    """
-
-    preconditions: Mapping[str, LiteralStatus] = attrs.field(factory=dict, converter=dict)
-    effects: Mapping[str, LiteralStatus] | None = attrs.field(
-        default=None, converter=attrs.converters.optional(dict))
-
-    @property
-    def effects_known(self) -> bool:
-        """Every effect candidate is settled."""
-        return self.effects is not None and LiteralStatus.OPEN not in self.effects.values()
-
-
-class StatusBeliefs(dict):
-    """Beliefs as a plain dict (logs, prompts, JSON), with the statuses they were made from."""
-
-    def __init__(self, beliefs: Mapping, statuses: Mapping[str, ActionStatuses]) -> None:
-        super().__init__(beliefs)
-        self.statuses = dict(statuses)
+from psalm_core.components import LearnerView
+from psalm_core.types import ActionStatuses, LiteralStatus
 
 
 def _status(belief: float) -> LiteralStatus:
@@ -55,14 +21,15 @@ def _status(belief: float) -> LiteralStatus:
     return LiteralStatus.RULED_OUT
 
 
+def view_statuses(view: LearnerView) -> Mapping[str, ActionStatuses]:
+    """The memory's statuses when it gives them, else its beliefs read by :func:`statuses_of`."""
+    return view.statuses if view.statuses is not None else statuses_of(view.beliefs)
+
+
 def statuses_of(beliefs: Mapping[str, Mapping[str, Mapping[str, float]]]
                 ) -> dict[str, ActionStatuses]:
-    """The statuses that ``beliefs`` carries; for a memory that gives belief values only,
-    these read as: 1 confirmed, between 0 and 1 open, 0 or absent ruled out, and effects
-    unknown while none is listed."""
-    carried = getattr(beliefs, "statuses", None)
-    if carried is not None:
-        return carried
+    """Belief values read as statuses: 1 confirmed, between 0 and 1 open, 0 or absent ruled
+    out, and effects unknown while none is listed."""
     found = {}
     for action, kinds in beliefs.items():
         eff = kinds.get("eff", {})

@@ -14,6 +14,7 @@ from collections.abc import Sequence
 import attrs
 
 from psalm_core.grounding import binding, ground_effects, ground_literals
+from psalm_core.plan_checking import PlanChecker
 from psalm_core.types import (
     ActionFailure,
     Atom,
@@ -24,7 +25,6 @@ from psalm_core.types import (
     Task,
     Transition,
 )
-from psalm_core.plan_checking import PlanChecker
 
 
 @attrs.frozen(eq=False)

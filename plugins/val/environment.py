@@ -20,12 +20,12 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import attrs
+from psalm_plugins.val.output import ValOutputError, parse_validate_output
 
 from psalm_core.errors import BackendError, BackendUnavailableError, ConfigError
 from psalm_core.pddl_io import render_domain, render_plan, render_task
-from psalm_core.types import Domain, Feedback, GroundAction, Task
 from psalm_core.plan_checking import PlanChecker
-from psalm_plugins.val.output import ValOutputError, parse_validate_output
+from psalm_core.types import Domain, Feedback, GroundAction, Task
 
 DEFAULT_TIMEOUT = 60.0
 
