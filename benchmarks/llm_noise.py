@@ -12,7 +12,7 @@ probability ``noise``, malformed answers with ``noise/2``, server errors and tim
 ``noise/4`` each. The response cache is off by default so every call draws its noise afresh
 (with the cache, an identical prompt repeats its earlier mistake, as a model at temperature 0
 would). Beside it, the non-LLM default (``paper-random``). With ``--evaluate`` every learned
-domain plans all tasks, as in ``paper_random.py``.
+domain plans all tasks, as ``psalm bench`` does.
 """
 
 from __future__ import annotations

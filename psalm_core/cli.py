@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import os
 import sys
 import time
 from pathlib import Path
@@ -12,6 +13,7 @@ from typing import Any
 
 import structlog
 
+from psalm_core.config import DEFAULT_CONFIG
 from psalm_core.errors import PsalmError
 from psalm_core.registry import default_registry
 
@@ -22,7 +24,10 @@ class _StderrLogger:
     """Writes to whatever ``sys.stderr`` is at the time of the call (tests swap it)."""
 
     def msg(self, message: str) -> None:
-        print(message, file=sys.stderr, flush=True)
+        try:
+            print(message, file=sys.stderr, flush=True)
+        except BrokenPipeError:
+            pass
 
     log = debug = info = warning = warn = error = critical = exception = msg
 
@@ -234,9 +239,6 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-DEFAULT_CONFIG = "paper-random"
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="psalm", description="Learn the action semantics of a planning domain from "
@@ -322,6 +324,10 @@ def main(argv: list[str] | None = None) -> int:
     _configure_logging(args.verbose, args.debug)
     try:
         return args.func(args)
+    except BrokenPipeError:
+        # The reader of stdout went away (``| head``); the run directory is complete.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     except PsalmError as exc:
         if args.debug:
             raise

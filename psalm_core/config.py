@@ -124,6 +124,11 @@ class LearnConfig:
         }
 
 
+# What ``psalm learn`` runs without --config (and ``psalm bench default``). ``explore`` takes
+# its place once it uses fewer executed steps than the random sampler on every reference
+# domain; on blocksworld it does not yet (31 against a median of 30 over seeds 0-9).
+DEFAULT_CONFIG = "paper-random"
+
 # Named configurations users can start from (``psalm learn --config NAME``).
 NAMED_CONFIGS: dict[str, LearnConfig] = {
     "paper-random": LearnConfig(),

@@ -7,6 +7,7 @@ Entries with ``needs_model`` run only when ``psalm bench`` is given ``--llm MODE
 from __future__ import annotations
 
 from psalm_core.bench import ConfigEntry, Grid
+from psalm_core.config import DEFAULT_CONFIG
 
 PAPER_DOMAINS = ("barman", "blocksworld", "floortile", "grippers", "storage", "termes",
                  "tyreworld")
@@ -36,9 +37,13 @@ def _ablation(parameter: str, field: str, values: tuple[int, ...], random: bool 
 
 SHIPPED_GRIDS: dict[str, Grid] = {
     grid.name: grid for grid in (
-        Grid(name="default", domains=PAPER_DOMAINS, configs=("explore",),
+        Grid(name="default", domains=PAPER_DOMAINS, configs=(DEFAULT_CONFIG,),
              anchors=BEST_PUBLISHED_NES,
-             description="the default non-LLM configuration on the seven reference domains"),
+             description=f"the default configuration of psalm learn ({DEFAULT_CONFIG}) on "
+                         "the seven reference domains"),
+        Grid(name="explore", domains=PAPER_DOMAINS, configs=("explore",),
+             anchors=BEST_PUBLISHED_NES,
+             description="active exploration (issue 4) on the seven reference domains"),
         Grid(name="nollm", domains=PAPER_DOMAINS, configs=("explore", "paper-random"),
              anchors=BEST_PUBLISHED_NES,
              description="exploration beside the paper's random baseline"),

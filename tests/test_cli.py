@@ -112,3 +112,14 @@ def test_plugins_and_components_listings(capsys):
 def test_listings_print_text(command):
     result = _psalm(command)
     assert result.returncode == 0 and result.stdout.strip()
+
+
+def test_a_closed_pipe_does_not_cut_the_run_short(tmp_path):
+    """``psalm learn ... 2>&1 | head -1``: the reader leaves after one line; the run goes on
+    to the end and writes its summary."""
+    out = tmp_path / "run"
+    psalm = f"'{sys.executable}' -m psalm_core.cli"
+    shown = subprocess.run(f"{psalm} learn grippers --out '{out}' 2>&1 | head -1",
+                           shell=True, capture_output=True, text=True, timeout=300)
+    assert shown.stdout.startswith("learning grippers")
+    assert json.loads((out / "summary.json").read_text())["success"] is True

@@ -22,7 +22,7 @@ from psalm_core.loop import Learner
 from psalm_core.problems import PAPER_TRAINING_TASK
 from psalm_core.types import Feedback, GroundAction, Transition
 
-# NES is deterministic per seed: 31, 21 and 38 on seeds 0-2 (benchmarks/explore.py), with one
+# NES is deterministic per seed: 31, 21 and 38 on seeds 0-2 (`psalm bench explore`), with one
 # step of room. The anchors (blocksworld 20, grippers 11, storage 14) are printed by
 # the benchmark beside them; the final plan alone is 6, 11 and 3 steps.
 NES_LIMIT = {"blocksworld": 32, "grippers": 22, "storage": 39}

@@ -1,9 +1,9 @@
 """The ``explore`` trajectory sampler: trajectories chosen for what they settle.
 
 It reads the status of every candidate literal (confirmed, open, ruled out; effects only for
-actions that have succeeded) through :func:`~psalm_plugins.settled.status.statuses_of`: typed,
-as the ``settled`` memory gives them, or read from another memory's belief values by the rule
-stated there. It builds one trajectory open loop:
+actions that have succeeded) through :func:`~psalm_plugins.settled.status.view_statuses`:
+typed, as the ``settled`` memory gives them in ``LearnerView.statuses``, or read from another
+memory's belief values by the rule stated there. It builds one trajectory open loop:
 
 1. From the current state, a breadth-first search over *safe* steps (actions whose effects are
    known and whose confirmed and open preconditions all hold, so that they cannot fail) looks
