@@ -2,7 +2,8 @@
 
 The true domain is planned with the same planner and limit, so a learned domain is judged
 against what is achievable at all (floortile's true domain itself times out on most tasks).
-The true domain's answers do not depend on learning; they are cached on disk.
+Answers of a registered planner are cached on disk per domain, task, planner and limit: the
+true domain is planned once, and so is a learned domain that several seeds arrive at.
 """
 
 from __future__ import annotations
@@ -65,7 +66,7 @@ class EvaluationReport:
 
 
 def _cache_dir() -> Path:
-    return cache_root() / "true-domain-plans"
+    return cache_root() / "plans"
 
 
 def _solve(planner: Any, environment_spec: Any, domain: Domain, true_domain: Domain,
@@ -98,18 +99,25 @@ def outcome_message(feedback: Feedback) -> str:
     return ""
 
 
-def _true_outcome(planner_spec: Any, planner: Any, environment_spec: Any, folder: DomainFolder,
-                  task: Task, time_limit: float, registry: Registry) -> TaskOutcome:
+def _cached_outcome(planner_spec: Any, planner: Any, environment_spec: Any, domain: Domain,
+                    folder: DomainFolder, task: Task, time_limit: float,
+                    registry: Registry) -> TaskOutcome:
+    """``_solve`` through a disk cache: a domain, a task, a planner and a limit give the same
+    answer every time (seeds that learn the same domain are planned once). Planner objects
+    passed in ready-made are not cached: their name says nothing of what they do."""
+    if not isinstance(planner_spec, ComponentSpec):
+        return _solve(planner, environment_spec, domain, folder.domain, task, time_limit,
+                      registry)
     key = hashlib.sha256(json.dumps([
-        render_domain(folder.domain), render_task(task, folder.domain), str(planner_spec),
-        time_limit]).encode()).hexdigest()[:24]
+        render_domain(domain), render_domain(folder.domain), render_task(task, folder.domain),
+        str(planner_spec), str(environment_spec), time_limit]).encode()).hexdigest()[:24]
     path = _cache_dir() / f"{key}.json"
     if path.exists():
         try:
             return TaskOutcome(**json.loads(path.read_text()))
         except (ValueError, TypeError):
             pass
-    outcome = _solve(planner, environment_spec, folder.domain, folder.domain, task, time_limit,
+    outcome = _solve(planner, environment_spec, domain, folder.domain, task, time_limit,
                      registry)
     if outcome.status in ("valid", "invalid", "unsolvable", "timeout"):
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -129,10 +137,10 @@ def evaluate(folder: DomainFolder, learned: Domain, *, time_limit: float = 30.0,
     def one(task: Task) -> dict:
         context = BuildContext(skeleton=folder.domain.skeleton(), task=task)
         task_planner = build_component("planner", planner_spec, context, registry)
-        learned_outcome = _solve(task_planner, environment_spec, learned, folder.domain, task,
-                                 time_limit, registry)
-        true_outcome = _true_outcome(planner_spec, task_planner, environment_spec, folder, task,
-                                     time_limit, registry)
+        learned_outcome = _cached_outcome(planner_spec, task_planner, environment_spec,
+                                          learned, folder, task, time_limit, registry)
+        true_outcome = _cached_outcome(planner_spec, task_planner, environment_spec,
+                                       folder.domain, folder, task, time_limit, registry)
         log.info("task_evaluated", task=task.name, learned=learned_outcome.status,
                  true=true_outcome.status)
         return {"task": task.name, "learned": attrs.asdict(learned_outcome),

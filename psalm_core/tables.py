@@ -75,9 +75,9 @@ def percent(column: str) -> Callable[[list[dict]], str]:
     return cell
 
 
-def median_range(column: str) -> Callable[[list[dict]], str]:
-    """Median over seeds, with the range when the seeds differ; a star marks seeds that
-    did not reach the goal."""
+def median_range(column: str, stars: bool = True) -> Callable[[list[dict]], str]:
+    """Median over seeds, with the range when the seeds differ; with ``stars``, a star marks
+    each seed that did not reach the goal."""
     def cell(rows: list[dict]) -> str:
         missing = _missing(rows)
         if missing:
@@ -87,7 +87,7 @@ def median_range(column: str) -> Callable[[list[dict]], str]:
         text = f"{statistics.median(values):g}"
         if values[0] != values[-1]:
             text += f" ({values[0]}-{values[-1]})"
-        failed = sum(not row["success"] for row in ok)
+        failed = sum(not row["success"] for row in ok) if stars else 0
         return text + ("*" * failed)
     return cell
 
@@ -114,13 +114,15 @@ def overview(rows: Sequence[dict], anchors: dict | None = None) -> str:
             ok = _ok(cell_rows)
             solved = "-"
             if ok and ok[0].get("tasks_total"):
-                solved = (f"{median_range('solved_learned')(cell_rows)}/"
-                          f"{median_range('solved_true')(cell_rows)}/{ok[0]['tasks_total']}")
+                solved = (f"{median_range('solved_learned', False)(cell_rows)}/"
+                          f"{median_range('solved_true', False)(cell_rows)}/"
+                          f"{ok[0]['tasks_total']}")
             lines.append(
                 f"| {domain} | {label} | {len(cell_rows)} | {goal_reached(cell_rows)} | "
                 f"{median_range('nes')(cell_rows)} | {(anchors or {}).get(domain, '-')} | "
                 f"{median_range('nr')(cell_rows)} | {percent('recall')(cell_rows)} | "
-                f"{percent('precision')(cell_rows)} | {median_range('undecided')(cell_rows)} | "
+                f"{percent('precision')(cell_rows)} | "
+                f"{median_range('undecided', False)(cell_rows)} | "
                 f"{solved} |")
     return "\n".join(lines)
 
@@ -166,7 +168,8 @@ def grid_tables(rows: Sequence[dict], title: str = "", anchors: dict | None = No
                    if rs else "-")] if anchors else ()),
               "## Resets NR", _table(rows, median_range("nr")),
               "## Goal reached on the training task (seeds)", _table(rows, goal_reached),
-              "## Undecided literals when the run ended", _table(rows, median_range("undecided"))]
+              "## Undecided literals when the run ended",
+              _table(rows, median_range("undecided", False))]
     if any(row.get("llm_calls") for row in rows):
         parts += ["## LLM calls", _table(rows, median_range("llm_calls")),
                   "## LLM cost (USD, median)", _table(rows, median_range("llm_cost_usd"))]
