@@ -119,6 +119,7 @@ class Cell:
     run_dir: str
     chained: bool = False
     continue_from: str = ""
+    continues_fingerprint: str = ""  # of the stage continued from: a changed stage reruns this
     fresh: bool = False  # start over even if the run directory holds this cell's run
 
     @property
@@ -131,7 +132,8 @@ class Cell:
     def fingerprint(self) -> str:
         """Changes when anything that decides the cell's result changes."""
         text = json.dumps([self.domain, self.config.describe(), self.task, self.time_limit,
-                           self.evaluate, self.continue_from], sort_keys=True)
+                           self.evaluate, self.continue_from, self.continues_fingerprint],
+                          sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -261,16 +263,23 @@ def plan_cells(grid: Grid, out: Path, domains_root: Path | None,
             for seed in grid.seeds:
                 seeded = config.evolve(seed=seed)
                 tasks = grid.chain or (grid.tasks.get(domain, default_task),)
-                previous = ""
+                previous, previous_fingerprint = "", ""
                 for task in tasks:
                     cell = Cell(domain=domain, domain_path=str(path), entry=entry,
                                 config=seeded, seed=seed, task=str(task),
                                 time_limit=grid.time_limit, evaluate=grid.evaluate,
                                 run_dir="", chained=bool(grid.chain),
-                                continue_from=previous)
+                                continue_from=previous,
+                                continues_fingerprint=previous_fingerprint)
                     cell = attrs.evolve(cell, run_dir=str(out / "runs" / cell.key))
                     cells.append(cell)
                     previous = cell.run_dir if grid.chain else ""
+                    previous_fingerprint = cell.fingerprint if grid.chain else ""
+    keys = [cell.key for cell in cells]
+    clash = sorted({key for key in keys if keys.count(key) > 1})
+    if clash:
+        raise ConfigError(f"grid {grid.name!r}: configuration labels or domains that differ "
+                          f"only in punctuation give the same cell name {clash[0]!r}")
     return cells
 
 

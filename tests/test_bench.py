@@ -210,6 +210,13 @@ def test_shipped_grids_cover_the_paper():
             entry.build()  # every entry names a known configuration and valid fields
 
 
+def test_labels_that_name_the_same_cell_are_refused(tmp_path):
+    grid = Grid(name="clash", domains=("grippers",), seeds=(0,),
+                configs=(ConfigEntry("w/o x", "explore"), ConfigEntry("w-o x", "explore")))
+    with pytest.raises(ConfigError, match="grippers__w-o-x__s0"):
+        run_grid(grid, tmp_path, engine="serial")
+
+
 def test_toml_grid_file(tmp_path):
     path = tmp_path / "grid.toml"
     path.write_text('name = "mine"\ndomains = ["grippers"]\nseeds = [3]\n'
