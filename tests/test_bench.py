@@ -256,3 +256,24 @@ def test_python_grid_file_and_cli(tmp_path, capsys):
     assert read_results(tmp_path / "out")["grippers__explore__s0"]["status"] == "ok"
     assert main(["bench", "--list"]) == 0
     assert "continual-storage" in capsys.readouterr().out
+
+
+def test_cli_gives_the_model_to_the_cells_that_need_one(tmp_path, capsys):
+    from psalm_core.problems import open_domain
+    from psalm_plugins.llm.testing import OracleModel, script_provider
+
+    path = tmp_path / "grid.toml"
+    path.write_text('name = "llm"\ndomains = ["grippers"]\nseeds = [0]\nevaluate = false\n'
+                    '[[configs]]\nlabel = "PSALM"\nbase = "paper-llm"\nneeds_model = true\n')
+    args = ["bench", str(path), "--out", str(tmp_path / "out"), "--engine", "serial",
+            "--quiet", "--no-plots"]
+    assert main(args) == 0
+    assert "1 cells need a language model and were left out" in capsys.readouterr().out
+    folder = open_domain("grippers")
+    oracle = OracleModel(folder.domain, folder.task(1))
+    with script_provider({"oracle": oracle}):
+        assert main(args + ["--llm", "psalm-script/oracle", "--llm-cache", "off",
+                            "--max-llm-calls", "500"]) == 0
+    row = read_results(tmp_path / "out")["grippers__PSALM__s0"]
+    assert row["status"] == "ok" and row["success"]
+    assert row["llm_calls"] == sum(oracle.answered.values()) > 0
