@@ -67,8 +67,23 @@ def bar_plot(rows: Sequence[dict], column: str, label: str, path: Path) -> Path:
     return path
 
 
+PARAMETER_NAMES = {"prospection_steps": "v, prospection steps",
+                   "trajectories_per_iteration": "l, sampled trajectories",
+                   "candidate_trajectories": "k, candidate trajectories",
+                   "failed_trajectories": "g, failed trajectories"}
+
+
+def _varied_parameter(rows: Sequence[dict]) -> str:
+    """The name of the parameter that the rows' ``x`` stands for, when one matches it."""
+    for column, name in PARAMETER_NAMES.items():
+        if all(row.get(column) == row["x"] for row in rows):
+            return name
+    return "x"
+
+
 def ablation_plot(rows: Sequence[dict], column: str, label: str, path: Path) -> Path:
-    """One panel per domain: ``column`` against the entries' ``x``, one line per series."""
+    """One panel per domain: ``column`` against the entries' ``x``, one line per series; a
+    red cross marks a point where a seed did not reach the goal."""
     plt = _pyplot()
     domains = sorted({row["domain"] for row in rows}, key=[r["domain"] for r in rows].index)
     series = sorted({row["series"] for row in rows})
@@ -90,6 +105,11 @@ def ablation_plot(rows: Sequence[dict], column: str, label: str, path: Path) -> 
             panel.plot([x for x, _ in kept], [s[0] for _, s in kept], marker="o", label=name)
             panel.fill_between([x for x, _ in kept], [s[1] for _, s in kept],
                                [s[2] for _, s in kept], alpha=0.2)
+            missed = [(x, s[0]) for x, s in kept
+                      if any(not r["success"] for r in points[x] if r["status"] == "ok")]
+            if missed:
+                panel.plot([x for x, _ in missed], [y for _, y in missed], "x", color="red",
+                           markersize=9)
         panel.set_title(domain, fontsize=9)
         panel.set_yscale("log")
         panel.set_ylim(bottom=0.5)
@@ -98,6 +118,8 @@ def ablation_plot(rows: Sequence[dict], column: str, label: str, path: Path) -> 
         panel.set_visible(False)
     panels.flat[0].legend(fontsize=8)
     figure.supylabel(label)
+    figure.supxlabel(f"{_varied_parameter(rows)} (red cross: a seed did not reach the goal)",
+                     fontsize=9)
     figure.tight_layout()
     figure.savefig(path, dpi=120)
     plt.close(figure)
