@@ -36,6 +36,8 @@ ROWS_JSON = "rows.json"
 TABLES_FILE = "tables.md"
 EVALUATION_FILE = "evaluation.json"
 CELL_FILE = "cell.txt"
+# Runs that stopped for these reasons are continued (resumed) when the grid is restarted.
+UNFINISHED_STOPS = ("budget", "backend_error", "interrupted")
 ENGINES = ("local", "dask", "serial")
 
 # Columns whose values depend on the machine's speed and load; everything else in a row is
@@ -43,7 +45,7 @@ ENGINES = ("local", "dask", "serial")
 TIMING_COLUMNS = ("learn_seconds", "eval_seconds", "wall_seconds")
 
 COLUMNS = (
-    "cell", "domain", "config", "series", "x", "seed", "task", "status", "error",
+    "cell", "domain", "config", "series", "x", "seed", "task", "task_name", "status", "error",
     "success", "stop_reason", "stop_when", "iterations", "nr", "nes", "recall", "precision",
     "f1", "learned_literals", "true_literals", "undecided", "missed", "extra",
     "missed_detail", "extra_detail",
@@ -120,19 +122,21 @@ class Cell:
     chained: bool = False
     continue_from: str = ""
     continues_fingerprint: str = ""  # of the stage continued from: a changed stage reruns this
-    fresh: bool = False  # start over even if the run directory holds this cell's run
+    fresh: bool = False
+    source: str = ""  # digest of the domain and task files  # start over even if the run directory holds this cell's run
 
     @property
     def key(self) -> str:
         stage = f"__t{self.task}" if self.chained else ""
-        label = re.sub(r"[^A-Za-z0-9._=+-]+", "-", self.entry.label).strip("-")
-        return f"{self.domain}__{label}__s{self.seed}{stage}"
+        domain, label = (re.sub(r"[^A-Za-z0-9._=+-]+", "-", text).strip("-.")
+                         for text in (self.domain, self.entry.label))
+        return f"{domain}__{label}__s{self.seed}{stage}"
 
     @property
     def fingerprint(self) -> str:
         """Changes when anything that decides the cell's result changes."""
-        text = json.dumps([self.domain, self.config.describe(), self.task, self.time_limit,
-                           self.evaluate, self.continue_from, self.continues_fingerprint],
+        text = json.dumps([self.domain, self.source, self.config.describe(), self.task,
+                           self.time_limit, self.evaluate, self.continues_fingerprint],
                           sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -199,7 +203,10 @@ def _grid_from_toml(path: Path) -> Grid:
                               f"got {name!r}")
         entries.append(ConfigEntry(**{"base": raw["label"], **raw}))
     data["configs"] = entries
-    grid = Grid(**data)
+    try:
+        grid = Grid(**data)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{path}: a grid key has a value of the wrong type ({exc})") from None
     from psalm_core.config import NAMED_CONFIGS
 
     for entry in grid.configs:
@@ -226,32 +233,45 @@ def _where(path: Path, text: str, needle: str, quoted: bool = False) -> str:
 # ---------------------------------------------------------------------------- planning a grid
 
 
-def resolve_domain(name: str, domains_root: Path | None) -> Path:
+def resolve_domain(name: str, domains_root: Path | None, require_root: bool = False
+                   ) -> tuple[Path, bool]:
+    """The folder of domain ``name`` and whether it is a bundled one: in ``domains_root``, a
+    folder path, or a bundled domain (not when ``require_root``)."""
     from psalm_core.problems import bundled_domains
 
     if domains_root is not None and (domains_root / name / "domain.pddl").exists():
-        return domains_root / name
+        return (domains_root / name).resolve(), False
+    if require_root:
+        raise ConfigError(f"domain {name!r} not found in {domains_root}")
     path = Path(name)
     if (path / "domain.pddl").exists():
-        return path.resolve()
+        return path.resolve(), False
     bundled = bundled_domains()
     if name in bundled:
-        return bundled[name]
+        return Path(bundled[name]), True
     where = f" in {domains_root} or" if domains_root else ""
     raise ConfigError(f"domain {name!r} not found{where} among the bundled domains "
                       f"({', '.join(sorted(bundled))})")
 
 
+def _digest(*paths: Path) -> str:
+    data = hashlib.sha256()
+    for path in paths:
+        data.update(path.read_bytes())
+    return data.hexdigest()[:16]
+
+
 def plan_cells(grid: Grid, out: Path, domains_root: Path | None,
-               model_config: Callable[[LearnConfig], LearnConfig] | None = None) -> list[Cell]:
+               model_config: Callable[[LearnConfig], LearnConfig] | None = None,
+               require_root: bool = False) -> list[Cell]:
     """The grid's cells in order. Entries that need a model are left out without one."""
-    from psalm_core.problems import PAPER_TRAINING_TASK, open_domain
+    from psalm_core.problems import open_domain
 
     cells = []
     for domain in grid.domains:
-        path = resolve_domain(domain, domains_root)
-        folder = open_domain(path)
-        default_task = PAPER_TRAINING_TASK.get(domain, 1) if not folder.bundled else 1
+        path, bundled = resolve_domain(domain, domains_root, require_root)
+        folder = open_domain(domain if bundled else path)
+        label = folder.name
         for entry in grid.configs:
             if entry.needs_model and model_config is None:
                 continue
@@ -262,11 +282,12 @@ def plan_cells(grid: Grid, out: Path, domains_root: Path | None,
                 config = config.evolve(max_iterations=grid.max_iterations)
             for seed in grid.seeds:
                 seeded = config.evolve(seed=seed)
-                tasks = grid.chain or (grid.tasks.get(domain, default_task),)
+                tasks = grid.chain or (grid.tasks.get(domain, folder.training_task),)
                 previous, previous_fingerprint = "", ""
                 for task in tasks:
-                    cell = Cell(domain=domain, domain_path=str(path), entry=entry,
-                                config=seeded, seed=seed, task=str(task),
+                    source = _digest(path / "domain.pddl", folder.task_path(task))
+                    cell = Cell(domain=label, domain_path=str(path), entry=entry,
+                                config=seeded, seed=seed, task=str(task), source=source,
                                 time_limit=grid.time_limit, evaluate=grid.evaluate,
                                 run_dir="", chained=bool(grid.chain),
                                 continue_from=previous,
@@ -356,7 +377,8 @@ def _learn_and_evaluate(cell: Cell) -> dict:
     summary = learner.run()
     learn_seconds = time.perf_counter() - started
     row: dict[str, Any] = {
-        "task": summary.task, "success": summary.success, "stop_reason": summary.stop_reason,
+        "task_name": summary.task, "success": summary.success,
+        "stop_reason": summary.stop_reason,
         "stop_when": summary.stop_when, "iterations": summary.iterations,
         "nr": summary.resets, "nes": summary.executed_steps, "recall": summary.recall,
         "precision": summary.precision, "f1": summary.f1,
@@ -405,10 +427,14 @@ def _serial(cells: Sequence[Cell], jobs: int, scheduler: str | None) -> Iterator
 def _local(cells: Sequence[Cell], jobs: int, scheduler: str | None) -> Iterator[dict]:
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    with ProcessPoolExecutor(max_workers=max(1, jobs)) as pool:
+    pool = ProcessPoolExecutor(max_workers=max(1, jobs))
+    try:
         futures = [pool.submit(run_cell, cell) for cell in cells]
         for future in as_completed(futures):
             yield future.result()
+    finally:
+        # On Ctrl-C the queued cells are dropped, not run; the rows written so far stay.
+        pool.shutdown(wait=False, cancel_futures=True)
 
 
 def _dask(cells: Sequence[Cell], jobs: int, scheduler: str | None) -> Iterator[dict]:
@@ -425,12 +451,14 @@ def _dask(cells: Sequence[Cell], jobs: int, scheduler: str | None) -> Iterator[d
                                dashboard_address=None)
         client = Client(cluster)
     try:
-        # NOTE: retries=0 and pure=False: a cell is run once, and two cells with equal
-        # inputs (there are none) would still both run.
-        futures = [client.submit(run_cell, cell, pure=False, key=f"psalm-{cell.key}")
-                   for cell in cells]
-        for future in as_completed(futures):
-            yield future.result()
+        # NOTE: pure=False gives each submission a key of its own, so two grids on one
+        # scheduler never share a result.
+        futures = [client.submit(run_cell, cell, pure=False) for cell in cells]
+        try:
+            for future in as_completed(futures):
+                yield future.result()
+        finally:
+            client.cancel([f for f in futures if not f.done()])
     finally:
         client.close()
         if cluster is not None:
@@ -475,20 +503,22 @@ def read_results(out: Path) -> dict[str, dict]:
 def run_grid(grid: Grid, out: str | Path, *, jobs: int = 2, engine: str = "local",
              scheduler: str | None = None, domains_root: str | Path | None = None,
              model_config: Callable[[LearnConfig], LearnConfig] | None = None,
-             progress: bool = False, plots: bool = False, rerun: bool = False) -> GridResult:
+             progress: bool = False, plots: bool = False, rerun: bool = False,
+             require_root: bool = False) -> GridResult:
     """Run the cells of ``grid`` not yet finished in ``out`` (all of them with ``rerun``)
     and write rows and tables."""
     if engine not in ENGINES:
         raise ConfigError(f"engine must be one of {', '.join(ENGINES)}; got {engine!r}")
     started = time.perf_counter()
-    out = Path(out)
+    out = Path(out).resolve()
     out.mkdir(parents=True, exist_ok=True)
     root = Path(domains_root) if domains_root is not None else None
-    cells = plan_cells(grid, out, root, model_config)
+    cells = plan_cells(grid, out, root, model_config, require_root)
     (out / "grid.json").write_text(json.dumps(_describe(grid, cells), indent=2))
     done = {} if rerun else read_results(out)
     finished = {cell.key for cell in cells
                 if done.get(cell.key, {}).get("status") == "ok"
+                and done[cell.key].get("stop_reason") not in UNFINISHED_STOPS
                 and done[cell.key].get("fingerprint") == cell.fingerprint}
     pending = [attrs.evolve(cell, fresh=rerun) for cell in cells if cell.key not in finished]
     # A chain's later stages need the earlier ones: they run stage by stage.

@@ -84,13 +84,18 @@ def cmd_learn(args: argparse.Namespace) -> int:
         folder = open_domain(args.domain)
         task_ref = args.task if args.task is not None else folder.training_task
         task = folder.task(task_ref)
+        flags = args
         if args.continue_from and not args.config:
             config = _earlier_config(Path(args.continue_from))
+            # the plugins adjust the earlier configuration, as if it had been named
+            flags = argparse.Namespace(**{**vars(args), "config": config.name})
         else:
             config = named_config(args.config or DEFAULT_CONFIG)
         for impl in reversed(pm.hook.psalm_cli_learn_config.get_hookimpls()):
-            config = impl.function(config=config, args=args) or config
-        changes: dict[str, Any] = {"seed": args.seed}
+            config = impl.function(config=config, args=flags) or config
+        seed = args.seed if args.seed is not None else (
+            config.seed if args.continue_from and not args.config else 0)
+        changes: dict[str, Any] = {"seed": seed}
         if args.max_iterations is not None:
             changes["max_iterations"] = args.max_iterations
         if args.env:
@@ -100,7 +105,7 @@ def cmd_learn(args: argparse.Namespace) -> int:
         if not args.quiet:
             changes["observers"] = (ComponentSpec("progress"),)
         config = config.evolve(**changes)
-        out = Path(args.out) if args.out else _default_out(folder.name, task.name, args.seed)
+        out = Path(args.out) if args.out else _default_out(folder.name, task.name, seed)
         learner = Learner.create(config, folder.domain.skeleton(), task,
                                  true_domain=folder.domain, run_dir=out,
                                  domain_label=folder.name, continue_from=args.continue_from,
@@ -228,7 +233,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("bench") / grid.name
     result = run_grid(grid, out, jobs=args.jobs, engine=args.engine, scheduler=args.scheduler,
                       domains_root=root, model_config=model_config, progress=not args.quiet,
-                      plots=not args.no_plots, rerun=args.rerun)
+                      plots=not args.no_plots, rerun=args.rerun,
+                      require_root=args.domains_root is not None)
     print((out / "tables.md").read_text(), end="")
     print(f"\n{len(result.rows)} cells ({result.ran} run now, {result.reused} from an earlier "
           f"run, {len(result.failed)} failed) in {result.seconds:.0f} s with {args.engine} "
@@ -251,7 +257,8 @@ def build_parser() -> argparse.ArgumentParser:
     learn.add_argument("domain", nargs="?", help="bundled domain name or folder with "
                                                  "domain.pddl and pNN.pddl")
     learn.add_argument("--task", help="task number (1 = first task file) or path")
-    learn.add_argument("--seed", type=int, default=0)
+    learn.add_argument("--seed", type=int,
+                       help="default 0, or the earlier run's with --continue-from")
     learn.add_argument("--out", help="run directory (default: runs/DOMAIN-TASK-sSEED-TIME)")
     learn.add_argument("--max-iterations", type=int)
     learn.add_argument("--env", choices=["val", "simulator"],

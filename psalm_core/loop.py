@@ -366,7 +366,7 @@ class Learner:
         executions: list[ExecutionRecord] = []
         planner_info: dict[str, Any] = {}
         try:
-            if number == 1:
+            if number == 1 and not s.continued_from:
                 self._apply_priors()
             view = self._view(memory.sample(rng))
             proposals = s.components.sampler.propose(view, rng,
@@ -544,6 +544,11 @@ def _carry_over(previous_dir: Path, config: LearnConfig, skeleton: Domain,
             raise ConfigError(f"{previous_dir} used {part} {getattr(previous.config, part)}; "
                               f"continue it with the same {part}, not "
                               f"{getattr(config, part)}")
+    # What was learned comes over; what belongs to a run (an LLM client with its counters,
+    # budget, ledger and cache folder) is the freshly built component's.
+    for carried, fresh in zip(previous.components.generators, components.generators):
+        if hasattr(fresh, "client"):
+            carried.client = fresh.client
     components.memory = previous.components.memory
     components.generators = previous.components.generators
 

@@ -8,7 +8,7 @@ from collections.abc import Callable, Sequence
 
 
 def group_label(row: dict, chained: bool) -> str:
-    return f"{row['config']} ({row['task']})" if chained else row["config"]
+    return f"{row['config']} (task {row['task']})" if chained else row["config"]
 
 
 def _ordered(values) -> list:

@@ -158,7 +158,7 @@ def test_continual_chain_starts_each_stage_from_the_last(tmp_path):
     assert first["recall"] <= second["recall"] <= third["recall"]
     log = (tmp_path / "runs" / second["cell"] / "log.jsonl").read_text().splitlines()
     assert json.loads(log[0])["learned_literals"] >= first["learned_literals"]
-    assert f"| paper-random ({second['task']}) |" in grid_tables(result.rows)
+    assert "| paper-random (task 2) |" in grid_tables(result.rows)
 
 
 def test_llm_cells_run_only_with_a_model(tmp_path):
@@ -208,6 +208,26 @@ def test_shipped_grids_cover_the_paper():
     for grid in SHIPPED_GRIDS.values():
         for entry in grid.configs:
             entry.build()  # every entry names a known configuration and valid fields
+
+
+def test_domains_by_path_and_by_name(tmp_path, llmp):
+    from psalm_core.problems import bundled_domains
+
+    bundled = Grid(name="g", domains=("grippers",), configs=("explore",), seeds=(0,),
+                   evaluate=False)
+    first = run_grid(bundled, tmp_path, engine="serial")
+    assert first.rows[0]["task"] == "1"  # a bundled domain learns from its first task
+    # the same name in another folder is another domain: its cells run again
+    reference = run_grid(bundled, tmp_path, engine="serial", domains_root=llmp)
+    assert reference.ran == 1 and reference.rows[0]["task"] == "2"
+    with pytest.raises(ConfigError, match="not found in"):
+        run_grid(bundled, tmp_path, engine="serial", domains_root=tmp_path,
+                 require_root=True)
+    by_path = Grid(name="g", domains=(str(bundled_domains()["grippers"]),),
+                   configs=("explore",), seeds=(0,), evaluate=False)
+    result = run_grid(by_path, tmp_path / "p", engine="serial")
+    assert result.rows[0]["cell"] == "grippers__explore__s0"
+    assert (tmp_path / "p" / "runs" / "grippers__explore__s0" / "summary.json").exists()
 
 
 def test_labels_that_name_the_same_cell_are_refused(tmp_path):

@@ -68,3 +68,26 @@ def test_a_different_memory_or_domain_is_refused(tmp_path, capsys):
     assert main(["learn", "grippers", "--quiet", "--out", str(tmp_path / "d"),
                  "--continue-from", str(tmp_path / "nothing")]) == 1
     assert "holds no run to continue from" in capsys.readouterr().err
+
+
+def test_a_continuing_llm_run_keeps_its_configuration_and_counts_its_own_calls(tmp_path,
+                                                                                capsys):
+    from psalm_plugins.llm.testing import OracleModel, script_provider
+
+    folder = open_domain("grippers")
+    flags = ["--llm", "psalm-script/oracle", "--llm-cache", "off", "--quiet"]
+    first_oracle = OracleModel(folder.domain, folder.task(1))
+    with script_provider({"oracle": first_oracle}):
+        assert main(["learn", "grippers", "--task", "1", "--config", "llm-no-llm-asg",
+                     "--seed", "3", "--out", str(tmp_path / "a"), *flags]) == 0
+    spent = {p.name: p.read_bytes() for p in (tmp_path / "a").iterdir() if p.is_file()}
+    second_oracle = OracleModel(folder.domain, folder.task(2))
+    with script_provider({"oracle": second_oracle}):
+        assert main(["learn", "grippers", "--task", "2", "--continue-from",
+                     str(tmp_path / "a"), "--out", str(tmp_path / "b"), *flags]) == 0
+    second = _summary(tmp_path / "b")
+    assert second["config"] == "llm-no-llm-asg" and second["seed"] == 3
+    assert second["llm_calls"] == sum(second_oracle.answered.values()) > 0
+    assert {p.name: p.read_bytes() for p in (tmp_path / "a").iterdir() if p.is_file()} \
+        == spent
+    capsys.readouterr()
