@@ -133,11 +133,17 @@ class Cell:
         return f"{domain}__{label}__s{self.seed}{stage}"
 
     @property
-    def fingerprint(self) -> str:
-        """Changes when anything that decides the cell's result changes."""
+    def learn_fingerprint(self) -> str:
+        """Changes when anything that decides the learning run changes."""
         text = json.dumps([self.domain, self.source, self.config.describe(), self.task,
-                           self.time_limit, self.evaluate, self.continues_fingerprint],
-                          sort_keys=True)
+                           self.continues_fingerprint], sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+    @property
+    def fingerprint(self) -> str:
+        """Changes when anything that decides the cell's row changes; when only the
+        evaluation settings change, the finished run is evaluated again, not relearned."""
+        text = json.dumps([self.learn_fingerprint, self.time_limit, self.evaluate])
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -358,7 +364,7 @@ def _learn_and_evaluate(cell: Cell) -> dict:
     started = time.perf_counter()
     marker = run_dir / CELL_FILE
     same_cell = (not cell.fresh and marker.exists()
-                 and marker.read_text().strip() == cell.fingerprint)
+                 and marker.read_text().strip() == cell.learn_fingerprint)
     if same_cell and (run_dir / STATE_FILE).exists():
         # Interrupted, or finished without its row written: the run goes on from its state
         # (a finished one stops at once).
@@ -367,7 +373,7 @@ def _learn_and_evaluate(cell: Cell) -> dict:
         if run_dir.exists():
             _clear_run(run_dir)
         run_dir.mkdir(parents=True, exist_ok=True)
-        marker.write_text(cell.fingerprint + "\n")
+        marker.write_text(cell.learn_fingerprint + "\n")
         task = folder.task(cell.task)
         learner = Learner.create(cell.config, folder.domain.skeleton(), task,
                                  true_domain=folder.domain, run_dir=run_dir,

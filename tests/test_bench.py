@@ -133,6 +133,19 @@ def test_a_changed_configuration_reruns_its_cells(tmp_path):
     assert again.ran == 1 and comparable(again.rows[0]) == comparable(result.rows[0])
 
 
+def test_new_evaluation_settings_evaluate_again_without_relearning(tmp_path):
+    grid = Grid(name="g", domains=("grippers",), configs=("explore",), seeds=(0,),
+                evaluate=False)
+    first = run_grid(grid, tmp_path, engine="serial")
+    log = tmp_path / "runs" / "grippers__explore__s0" / "log.jsonl"
+    learned = log.read_text()
+    evaluated = run_grid(grid.evolve(evaluate=True, time_limit=5.0), tmp_path, engine="serial")
+    assert evaluated.ran == 1 and log.read_text() == learned
+    row = evaluated.rows[0]
+    assert row["solved_learned"] == row["tasks_total"] == 10
+    assert row["nes"] == first.rows[0]["nes"]
+
+
 def test_dask_local_cluster_gives_identical_rows(small_grid, tmp_path):
     pytest.importorskip("dask.distributed")
     _, serial = small_grid
