@@ -91,8 +91,7 @@ def cmd_learn(args: argparse.Namespace) -> int:
             flags = argparse.Namespace(**{**vars(args), "config": config.name})
         else:
             config = named_config(args.config or DEFAULT_CONFIG)
-        for impl in reversed(pm.hook.psalm_cli_learn_config.get_hookimpls()):
-            config = impl.function(config=config, args=flags) or config
+        config = _plugin_config(pm, config, flags)
         seed = args.seed if args.seed is not None else (
             config.seed if args.continue_from and not args.config else 0)
         changes: dict[str, Any] = {"seed": seed}
@@ -126,17 +125,16 @@ def cmd_learn(args: argparse.Namespace) -> int:
 
 def _earlier_config(run_dir: Path) -> Any:
     """The configuration of the run in ``run_dir``, which a continuing run keeps."""
-    import pickle
+    from psalm_core.loop import load_state
 
-    from psalm_core.loop import STATE_FILE
+    return load_state(run_dir, "to continue from").config.evolve(observers=())
 
-    path = run_dir / STATE_FILE
-    if not path.exists():
-        raise PsalmError(f"{run_dir} holds no run to continue from (no {STATE_FILE})")
-    try:
-        return pickle.loads(path.read_bytes()).config.evolve(observers=())
-    except Exception as exc:
-        raise PsalmError(f"cannot read {path}: {exc}") from exc
+
+def _plugin_config(pm: Any, config: Any, args: argparse.Namespace) -> Any:
+    """``config`` as the plugins' ``psalm_cli_learn_config`` hooks adjust it, in turn."""
+    for impl in reversed(pm.hook.psalm_cli_learn_config.get_hookimpls()):
+        config = impl.function(config=config, args=args) or config
+    return config
 
 
 def _progress_observers(learner: Any) -> list[Any]:
@@ -226,10 +224,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
     model_config = None
     if getattr(args, "llm", None):
         def model_config(config: Any) -> Any:
-            flags = argparse.Namespace(**{**vars(args), "config": config.name})
-            for impl in reversed(pm.hook.psalm_cli_learn_config.get_hookimpls()):
-                config = impl.function(config=config, args=flags) or config
-            return config
+            return _plugin_config(pm, config,
+                                  argparse.Namespace(**{**vars(args), "config": config.name}))
     out = Path(args.out) if args.out else Path("bench") / grid.name
     result = run_grid(grid, out, jobs=args.jobs, engine=args.engine, scheduler=args.scheduler,
                       domains_root=root, model_config=model_config, progress=not args.quiet,

@@ -251,13 +251,7 @@ class Learner:
                pm: pluggy.PluginManager | None = None,
                max_iterations: int | None = None) -> Learner:
         path = Path(run_dir)
-        state_path = path / STATE_FILE
-        if not state_path.exists():
-            raise ConfigError(f"{path} holds no run to resume (no {STATE_FILE})")
-        try:
-            state: RunState = pickle.loads(state_path.read_bytes())
-        except Exception as exc:
-            raise ConfigError(f"cannot read {state_path}: {exc}") from exc
+        state = load_state(path, "to resume")
         if max_iterations is not None:
             state.config = state.config.evolve(max_iterations=max_iterations)
         resumable = ["interrupted", "backend_error", "budget"]
@@ -525,16 +519,25 @@ class Learner:
         self._save_state()
 
 
+def load_state(run_dir: str | Path, purpose: str) -> RunState:
+    """The run state saved in ``run_dir``; a ConfigError saying there is no run ``purpose``
+    ("to resume") when it is missing, or why it cannot be read."""
+    path = Path(run_dir) / STATE_FILE
+    if not path.exists():
+        raise ConfigError(f"{run_dir} holds no run {purpose} (no {STATE_FILE})")
+    try:
+        state = pickle.loads(path.read_bytes())
+    except Exception as exc:  # NOTE: unpickling raises anything a missing plugin class causes
+        raise ConfigError(f"cannot read {path}: {exc}") from exc
+    if not isinstance(state, RunState):
+        raise ConfigError(f"{path} holds a {type(state).__name__}, not a psalm run state")
+    return state
+
+
 def _carry_over(previous_dir: Path, config: LearnConfig, skeleton: Domain,
                 components: Components) -> None:
     """Replace the fresh memory and generators by those of the run in ``previous_dir``."""
-    state_path = previous_dir / STATE_FILE
-    if not state_path.exists():
-        raise ConfigError(f"{previous_dir} holds no run to continue from (no {STATE_FILE})")
-    try:
-        previous: RunState = pickle.loads(state_path.read_bytes())
-    except Exception as exc:
-        raise ConfigError(f"cannot read {state_path}: {exc}") from exc
+    previous = load_state(previous_dir, "to continue from")
     if previous.skeleton.name != skeleton.name or [a.name for a in previous.skeleton.actions
                                                     ] != [a.name for a in skeleton.actions]:
         raise ConfigError(f"{previous_dir} learned domain {previous.skeleton.name!r}; it "

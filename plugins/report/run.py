@@ -7,14 +7,13 @@ by plugins that are not installed) becomes one :class:`ConfigError` naming the f
 from __future__ import annotations
 
 import json
-import pickle
 from pathlib import Path
 from typing import Any
 
 import attrs
 
 from psalm_core.errors import ConfigError
-from psalm_core.loop import LOG_FILE, STATE_FILE, SUMMARY_FILE, Learner, RunState
+from psalm_core.loop import LOG_FILE, STATE_FILE, SUMMARY_FILE, Learner, RunState, load_state
 from psalm_core.types import Domain
 
 EVALUATION_FILE = "evaluation.json"
@@ -77,16 +76,6 @@ def _read_log(path: Path) -> tuple[dict, ...]:
     return tuple(records)
 
 
-def _read_state(path: Path) -> RunState:
-    try:
-        state = pickle.loads(path.read_bytes())
-    except Exception as exc:  # NOTE: unpickling raises anything a missing plugin class causes
-        raise ConfigError(f"cannot read {path}: {exc}") from exc
-    if not isinstance(state, RunState):
-        raise ConfigError(f"{path} holds a {type(state).__name__}, not a psalm run state")
-    return state
-
-
 def load_run(run_dir: str | Path) -> RunData:
     """Read ``run_dir``; raise ConfigError when it is not a readable run directory."""
     path = Path(run_dir)
@@ -97,7 +86,7 @@ def load_run(run_dir: str | Path) -> RunData:
             raise ConfigError(f"{path} is not a run directory (no {name}); make one with "
                               "psalm learn DOMAIN --out DIR")
     records = _read_log(path / LOG_FILE)
-    state = _read_state(path / STATE_FILE)
+    state = load_state(path, "to report")
     finished = (path / SUMMARY_FILE).is_file()
     # An unfinished run has no summary.json yet; the state gives the same measures so far.
     summary = (_read_json(path / SUMMARY_FILE) if finished
