@@ -138,6 +138,7 @@ NAMED_CONFIGS: dict[str, LearnConfig] = {
     # settling of candidate literals, plans held back until exploration has nothing to try.
     "explore": LearnConfig(name="explore", sampler="explore", generators=("settling",),
                            memory="settled",
+                           planner=ComponentSpec("fast_downward", {"optimal_seconds": 20}),
                            prospection_steps=0, max_iterations=300, stop_when="settled"),
     # The paper's LLM configuration (section 4) and its ablations (figure 2). The model is a
     # parameter of each "llm" component: psalm_plugins.llm.with_model (--llm MODEL) fills it.

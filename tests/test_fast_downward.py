@@ -10,6 +10,7 @@ from pathlib import Path
 
 import attrs
 import pytest
+from psalm_plugins.fast_downward.planner import OPTIMAL_SEARCH
 from psalm_plugins.fast_downward import (
     PARAMETERS,
     FastDownwardPlanner,
@@ -106,6 +107,30 @@ def test_search_string_instead_of_alias():
     assert result.status == "solved"
     assert "--search" in planner.command("plan", "d", "p", 20)
     assert "--alias" not in planner.command("plan", "d", "p", 20)
+    states, failed_at = simulate(domain, domain.semantics, task, result.plan)
+    assert failed_at is None and task.goal_reached(states[-1])
+
+
+@needs_benchmarks
+def test_optimal_search_first_gives_a_shortest_plan():
+    # lama-first needs 11 steps on grippers task 2; A* with LM-cut finds the shortest, 9.
+    domain, task = load("grippers", "p02")
+    planner = FastDownwardPlanner(optimal_seconds=20)
+    result = planner.plan(domain, task, 30)
+    assert result.status == "solved" and len(result.plan) == 9
+    assert planner.fd_calls == 1
+    assert "astar(lmcut())" in planner.command("plan", "d", "p", 20, search=OPTIMAL_SEARCH)
+    states, failed_at = simulate(domain, domain.semantics, task, result.plan)
+    assert failed_at is None and task.goal_reached(states[-1])
+
+
+@needs_benchmarks
+def test_optimal_search_that_runs_out_of_time_falls_back_to_the_configured_one():
+    domain, task = load("barman", "p01")  # A* with LM-cut needs far more than 2 s here
+    planner = FastDownwardPlanner(optimal_seconds=2)
+    result = planner.plan(domain, task, 30)
+    assert result.status == "solved"
+    assert planner.fd_calls == 2
     states, failed_at = simulate(domain, domain.semantics, task, result.plan)
     assert failed_at is None and task.goal_reached(states[-1])
 
@@ -388,6 +413,8 @@ def test_factory_rejects_bad_values():
         factory(None, time_limit=0)
     with pytest.raises(ConfigError):
         factory(None, max_fd_calls=0)
+    with pytest.raises(ConfigError):
+        factory(None, optimal_seconds=-1)
 
 
 def test_factory_builds_the_planner():
@@ -399,7 +426,8 @@ def test_factory_builds_the_planner():
     assert command[command.index("--overall-memory-limit") + 1] == "2G"
     assert command[command.index("--overall-time-limit") + 1] == "5s"
     assert set(PARAMETERS) == {"alias", "search", "time_limit", "memory_limit", "candidates",
-                               "max_fd_calls", "candidate_time_limit", "memo_size", "driver"}
+                               "max_fd_calls", "candidate_time_limit", "memo_size", "optimal_seconds",
+                               "driver"}
 
 
 @needs_benchmarks

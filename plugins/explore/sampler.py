@@ -306,6 +306,11 @@ class ExploreSampler:
         known yet; after one, the atoms it could change are unknown, and the trajectory goes
         on with steps that do not depend on them.
     :param deep_states: states of the wider search made when the usual one finds nothing.
+    :param lean: a probe that must fail (a confirmed precondition is false) is scored on the
+        positive candidates it decides only. Negative candidates are then decided by probes
+        that may succeed, so those implied by the confirmed preconditions (false wherever
+        the action applies, such as ``(not (holding ?underob))`` for ``stack``) stay open
+        instead of costing a reset each; the summary lists them as undecided.
     """
 
     max_depth: int = 8
@@ -316,6 +321,7 @@ class ExploreSampler:
     terminal_weight: float = 1.0
     speculate: int = 3
     deep_states: int = 20_000
+    lean: bool = False
     _model: _Model | None = attrs.field(default=None, repr=False)
     # The last proposal and the statuses it was made under: the same proposal under the same
     # statuses means its execution taught nothing, and proposing it again would loop.
@@ -521,13 +527,17 @@ class ExploreSampler:
             for g in pool:
                 truth = s.truth(g, state, indices)
                 unsure = s.truth(g, unknown, indices) if unknown else 0
-                unique = s.unique(g) & ~unsure
-                info = ((op & ~truth & unique).bit_count() + (on & truth & unique).bit_count()
-                        + 0.25 * ((op & ~truth & ~unique & ~unsure).bit_count()
-                                  + (on & truth & ~unique & ~unsure).bit_count()))
                 may_succeed = not ((s.cp & ~truth | s.cn & truth) & ~unsure)
                 if unsure & (op | on | s.cp | s.cn) and may_succeed and s.effects is not None:
                     continue  # its outcome, and the state after it, are not known
+                unique = s.unique(g) & ~unsure
+                # A probe that must fail decides the candidates false in its state; lean
+                # counts only the positive ones for it (see the class docstring).
+                negatives = on if may_succeed or not self.lean else 0
+                info = ((op & ~truth & unique).bit_count()
+                        + (negatives & truth & unique).bit_count()
+                        + 0.25 * ((op & ~truth & ~unique & ~unsure).bit_count()
+                                  + (negatives & truth & ~unique & ~unsure).bit_count()))
                 score = float(info)
                 if s.effects is None and may_succeed and s.name not in tried:
                     score += self.effect_bonus
@@ -550,7 +560,7 @@ def build_explore(context, **params: object) -> ExploreSampler:
     from psalm_core.errors import ConfigError
 
     allowed = {"max_depth", "max_states", "probe_samples", "max_length", "effect_bonus",
-               "terminal_weight", "speculate", "deep_states"}
+               "terminal_weight", "speculate", "deep_states", "lean"}
     unknown = set(params) - allowed
     if unknown:
         raise ConfigError(f"unknown parameters for sampler 'explore': {sorted(unknown)}; "

@@ -39,6 +39,7 @@ log = structlog.get_logger(__name__)
 
 PLANNER = "fast_downward"
 DEFAULT_ALIAS = "lama-first"
+OPTIMAL_SEARCH = "astar(lmcut())"
 
 # Fast Downward's exit codes (driver/returncodes.py of the wheel).
 _SOLVED = {0, 1, 2, 3}  # 1-3: an anytime search found a plan, then ran out of memory or time
@@ -136,6 +137,9 @@ class FastDownwardPlanner:
     :param candidate_time_limit: seconds for each subgoal call (never past the call's own
         limit); by default the time limit shared out over ``max_fd_calls``, at least 2 s.
     :param memo_size: entries of the in-process memo of solved and unsolvable results.
+    :param optimal_seconds: when positive, an optimal search (A* with LM-cut) gets this many
+        seconds on the full goal first, and the configured search runs only if it finds
+        nothing in time: on small tasks the plan executed is then a shortest one.
     :param driver: path of ``fast-downward.py``; the wheel's own by default.
     """
 
@@ -147,6 +151,7 @@ class FastDownwardPlanner:
     max_fd_calls: int = 8
     candidate_time_limit: float | None = None
     memo_size: int = 512
+    optimal_seconds: float = 0.0
     driver: str | None = None
     fd_calls: int = field(default=0, init=False)
     memo_hits: int = field(default=0, init=False)
@@ -166,6 +171,9 @@ class FastDownwardPlanner:
         if self.candidate_time_limit is not None and not self.candidate_time_limit > 0:
             raise ConfigError(f"planner fast_downward: candidate_time_limit must be positive, "
                               f"got {self.candidate_time_limit!r}")
+        if not isinstance(self.optimal_seconds, (int, float)) or self.optimal_seconds < 0:
+            raise ConfigError(f"planner fast_downward: optimal_seconds must be a number >= 0, "
+                              f"got {self.optimal_seconds!r}")
         if not isinstance(self.max_fd_calls, int) or self.max_fd_calls < 1:
             raise ConfigError(f"planner fast_downward: max_fd_calls must be an integer >= 1, "
                               f"got {self.max_fd_calls!r}")
@@ -206,8 +214,9 @@ class FastDownwardPlanner:
         return result
 
     def command(self, plan_file: str | Path, domain_file: str | Path, problem_file: str | Path,
-                time_limit: float) -> list[str]:
-        """The Fast Downward command line for one call."""
+                time_limit: float, search: str | None = None) -> list[str]:
+        """The Fast Downward command line for one call (``search`` overrides the configured
+        alias or search)."""
         # NOTE: the driver rounds the time left for each component *down* to whole seconds, so
         # --overall-time-limit 1 leaves the translator 0 s and it dies of SIGXCPU at once.
         # Fast Downward gets at least 2 s; the subprocess timeout enforces the real limit.
@@ -216,14 +225,16 @@ class FastDownwardPlanner:
         if self.memory_limit is not None:
             cmd += ["--overall-memory-limit", str(self.memory_limit)]
         cmd += ["--plan-file", str(plan_file)]
-        if self.search is None:
+        search = search or self.search
+        if search is None:
             cmd += ["--alias", self.alias or DEFAULT_ALIAS]
         cmd += [str(domain_file), str(problem_file)]
-        if self.search is not None:
-            cmd += ["--search", self.search]
+        if search is not None:
+            cmd += ["--search", search]
         return cmd
 
-    def run_fd(self, domain_text: str, task_text: str, time_limit: float) -> FdOutcome:
+    def run_fd(self, domain_text: str, task_text: str, time_limit: float,
+               search: str | None = None) -> FdOutcome:
         """Run Fast Downward once on rendered PDDL.
 
         Fast Downward's own limit is ``time_limit`` CPU seconds (at least 2); the subprocess is
@@ -235,7 +246,7 @@ class FastDownwardPlanner:
             plan_file, out_file, err_file = work / "plan", work / "stdout", work / "stderr"
             domain_file.write_text(domain_text, encoding="utf-8")
             problem_file.write_text(task_text, encoding="utf-8")
-            cmd = self.command(plan_file, domain_file, problem_file, time_limit)
+            cmd = self.command(plan_file, domain_file, problem_file, time_limit, search)
             # NOTE: the translator iterates over sets of strings; a fixed hash seed keeps its
             # output, and so the plan, the same from run to run (the memo relies on that).
             env = {**os.environ, "PYTHONHASHSEED": "0"}
@@ -326,7 +337,7 @@ class FastDownwardPlanner:
 
     def _options(self) -> tuple:
         return (self.driver, self.alias, self.search, self.memory_limit, self.candidates,
-                self.max_fd_calls, self.candidate_time_limit)
+                self.max_fd_calls, self.candidate_time_limit, self.optimal_seconds)
 
     @staticmethod
     def _best_plan(plan_file: Path) -> tuple[tuple[GroundAction, ...], int | None] | None:
@@ -374,8 +385,19 @@ class FastDownwardPlanner:
             status = "unsolvable"
             message = self._unreachable_message(unreachable, "unreachable even without deletes")
         else:
-            outcome = self.run_fd(domain_text, task_text, limit)
-            calls += 1
+            outcome = None
+            if self.optimal_seconds > 0:
+                # A* runs to its end: a shortest plan, or a proof that there is none. Past its
+                # seconds the configured search gets the time that is left.
+                outcome = self.run_fd(domain_text, task_text, min(self.optimal_seconds, limit),
+                                      search=OPTIMAL_SEARCH)
+                calls += 1
+                if outcome.status not in ("solved", "unsolvable"):
+                    outcome = None
+            if outcome is None:
+                remaining = limit if calls == 0 else deadline - time.perf_counter()
+                outcome = self.run_fd(domain_text, task_text, max(remaining, _MIN_CALL_SECONDS))
+                calls += 1
             if outcome.status == "solved":
                 # Exit codes 1-3: an anytime search stopped at a limit, so the plan it had
                 # found by then depends on timing.
@@ -383,7 +405,7 @@ class FastDownwardPlanner:
                         outcome.returncode == 0)
             status, message = outcome.status, outcome.message
         candidates = self._candidates(domain, task, domain_text, reach, deadline, limit, calls,
-                                      full_goal_unsolvable=calls == 1 and status == "unsolvable")
+                                      full_goal_unsolvable=calls > 0 and status == "unsolvable")
         log.debug("plan_candidates", planner=PLANNER, count=len(candidates),
                   lengths=[len(c) for c in candidates])
         return result(status, candidates=candidates, message=message), status == "unsolvable"
