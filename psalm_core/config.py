@@ -140,6 +140,13 @@ NAMED_CONFIGS: dict[str, LearnConfig] = {
                            memory="settled",
                            planner=ComponentSpec("fast_downward", {"optimal_seconds": 20}),
                            prospection_steps=0, max_iterations=300, stop_when="settled"),
+    # The same, but negative candidates implied by the confirmed preconditions (false only
+    # where the action fails anyway) are left open instead of costing a reset each.
+    "explore-lean": LearnConfig(name="explore-lean",
+                                sampler=ComponentSpec("explore", {"lean": True}),
+                                generators=("settling",), memory="settled",
+                                planner=ComponentSpec("fast_downward", {"optimal_seconds": 20}),
+                                prospection_steps=0, max_iterations=300, stop_when="settled"),
     # The paper's LLM configuration (section 4) and its ablations (figure 2). The model is a
     # parameter of each "llm" component: psalm_plugins.llm.with_model (--llm MODEL) fills it.
     "paper-llm": LearnConfig(name="paper-llm", sampler="llm", generators=("rules", "llm"),

@@ -41,10 +41,11 @@ SHIPPED_GRIDS: dict[str, Grid] = {
              anchors=BEST_PUBLISHED_NES,
              description=f"the default configuration of psalm learn ({DEFAULT_CONFIG}) on "
                          "the seven reference domains"),
-        Grid(name="explore", domains=PAPER_DOMAINS, configs=("explore",),
+        Grid(name="explore", domains=PAPER_DOMAINS, configs=("explore", "explore-lean"),
              anchors=BEST_PUBLISHED_NES,
              description="active exploration (issue 4) on the seven reference domains"),
-        Grid(name="nollm", domains=PAPER_DOMAINS, configs=("explore", "paper-random"),
+        Grid(name="nollm", domains=PAPER_DOMAINS,
+             configs=("explore", "explore-lean", "paper-random"),
              anchors=BEST_PUBLISHED_NES,
              description="exploration beside the paper's random baseline"),
         Grid(name="table2", domains=PAPER_DOMAINS,

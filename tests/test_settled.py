@@ -7,6 +7,7 @@ import random
 
 import pytest
 from psalm_plugins.settled import (
+    IMPLIED,
     NEVER_FALSIFIABLE,
     NOT_TRIED,
     SettledMemory,
@@ -249,3 +250,28 @@ def test_a_literal_no_reachable_state_falsifies_is_proven_undecidable():
     assert undecided["stack"]["pre (not (heavy ?y))"] == NEVER_FALSIFIABLE
     # (holding b) is reachable (pick b), and (stack a b) can be tried there.
     assert undecided["stack"]["pre (not (holding ?y))"] == NOT_TRIED
+
+
+def test_a_literal_the_confirmed_preconditions_imply_is_proven_irrelevant():
+    skeleton, task, view, generator, memory = setup()
+    stack = Transition(GroundAction("stack", ("a", "b")),
+                       added={atom("(on a b)"), atom("(clear a)"), atom("(empty)")},
+                       deleted={atom("(holding a)"), atom("(clear b)")})
+    # (stack a b) again once a is on b: (holding a) and (clear b) false and reported.
+    failure = ActionFailure(2, stack.action, (lit("(holding a)"), lit("(clear b)")))
+    generator.generate(Feedback(plan=(pick("a").action, stack.action, stack.action),
+                                transitions=(pick("a"), stack), failure=failure,
+                                effects_complete=True), view)
+    # Wherever (holding ?x) and (clear ?y) hold, ?y is not held: whatever pick needs.
+    assert generator.undecided()["stack"]["pre (not (holding ?y))"] == IMPLIED
+    # Before pick's preconditions are known, a can be picked from under b (pick b, stack b a,
+    # pick a): then (table ?y) is false where stack's confirmed preconditions hold.
+    assert generator.undecided()["stack"]["pre (table ?y)"] == NOT_TRIED
+    # (pick a) while holding a: (clear a), (table a) and (empty) are false and reported.
+    failure = ActionFailure(1, GroundAction("pick", ("a",)),
+                            (lit("(clear a)"), lit("(table a)"), lit("(empty)")))
+    generator.generate(Feedback(plan=(pick("a").action, failure.action),
+                                transitions=(pick("a"),), failure=failure,
+                                effects_complete=True), view)
+    # With two blocks, b is off the table only on a, and then a cannot be picked.
+    assert generator.undecided()["stack"]["pre (table ?y)"] == IMPLIED

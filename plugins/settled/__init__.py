@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from psalm_plugins.settled.candidates import candidate_atoms, candidate_literals, parse_literal
 from psalm_plugins.settled.generator import (
+    IMPLIED,
     NEVER_FALSIFIABLE,
     NOT_TRIED,
     SettlingGenerator,
@@ -19,7 +20,7 @@ from psalm_plugins.settled.status import statuses_of, view_statuses
 
 from psalm_core.hookspecs import Register, hookimpl
 
-__all__ = ["NEVER_FALSIFIABLE", "NOT_TRIED", "SettledMemory", "SettlingGenerator",
+__all__ = ["IMPLIED", "NEVER_FALSIFIABLE", "NOT_TRIED", "SettledMemory", "SettlingGenerator",
            "build_settled", "build_settling", "candidate_atoms", "candidate_literals",
            "parse_literal", "statuses_of", "view_statuses"]
 

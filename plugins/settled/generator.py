@@ -46,6 +46,7 @@ log = structlog.get_logger(__name__)
 SOURCE = "settling"
 NEVER_FALSIFIABLE = "never falsifiable from reachable states"
 NOT_TRIED = "not yet tried"
+IMPLIED = "implied by the confirmed preconditions in every reachable state"
 
 
 @attrs.frozen
@@ -260,17 +261,23 @@ class SettlingGenerator:
 
     def undecided(self) -> dict[str, dict[str, str]]:
         """Open literals per action with the reason they are open, for the run summary."""
-        from psalm_plugins.settled.reach import never_falsifiable
+        from psalm_plugins.settled.reach import implied_by_confirmed, never_falsifiable
 
         proven: dict[str, set[Literal]] = {}
-        if self.task is not None:
+        implied: dict[str, set[Literal]] = {}
+        if self.task is not None and any(book.pre_open() for book in self.books.values()):
             proven = never_falsifiable(self.skeleton, self.task, self.books)
+            implied = implied_by_confirmed(self.skeleton, self.task, self.books)
         found: dict[str, dict[str, str]] = {}
         for name, book in sorted(self.books.items()):
             items: dict[str, str] = {}
             for literal in sorted(book.pre_open()):
-                items[f"pre {literal}"] = (NEVER_FALSIFIABLE if literal in proven.get(name, ())
-                                           else NOT_TRIED)
+                if literal in proven.get(name, ()):
+                    items[f"pre {literal}"] = NEVER_FALSIFIABLE
+                elif literal in implied.get(name, ()):
+                    items[f"pre {literal}"] = IMPLIED
+                else:
+                    items[f"pre {literal}"] = NOT_TRIED
             if not book.succeeded:
                 items["eff *"] = "never executed successfully"
             else:

@@ -54,6 +54,81 @@ def never_falsifiable(domain: Domain, task: Task, books: Mapping[str, object],
     return proven
 
 
+def implied_by_confirmed(domain: Domain, task: Task, books: Mapping[str, object],
+                         max_states: int = MAX_STATES, max_seconds: float = MAX_SECONDS
+                         ) -> dict[str, set[Literal]]:
+    """Per action, the open precondition candidates that hold wherever its confirmed
+    preconditions hold, in every state reachable from the task's initial state.
+
+    Such a literal can be decided only by an execution that fails on a confirmed precondition
+    anyway; with or without it the action applies in exactly the same reachable states. The
+    proof needs every action's effects settled exactly and the states enumerated within the
+    budget; otherwise nothing is proven.
+    """
+    exact = {name: _effects(book) for name, book in books.items()}
+    if not all(effects is not None for effects in exact.values()):
+        return {}
+    grounded: dict[str, list[GroundAction]] = {}
+    for action in enumerate_ground_actions(domain, task):
+        grounded.setdefault(action.name, []).append(action)
+    compiled = _compile(books, grounded, lambda name, book: exact[name])
+    states = _states(task, compiled, max_states, max_seconds)
+    if states is None:
+        return {}
+    proven: dict[str, set[Literal]] = {}
+    for name, book in books.items():
+        open_literals = sorted(book.pre_open())
+        if not open_literals:
+            continue
+        required = [lit.atom for lit in book.pre_confirmed if lit.positive]
+        forbidden = [lit.atom for lit in book.pre_confirmed if not lit.positive]
+        falsified: set[Literal] = set()
+        for action in grounded.get(name, ()):
+            bind = dict(zip(book.schema.variables, action.args))
+            need = [_ground(a, bind) for a in required]
+            avoid = [_ground(a, bind) for a in forbidden]
+            ground = [(lit, _ground(lit.atom, bind)) for lit in open_literals
+                      if lit not in falsified]
+            if not ground:
+                break
+            for state in states:
+                if all(a in state for a in need) and not any(a in state for a in avoid):
+                    for lit, atom in ground:
+                        if (atom in state) != lit.positive:
+                            falsified.add(lit)
+        implied = set(open_literals) - falsified
+        if implied:
+            proven[name] = implied
+    return proven
+
+
+def _states(task: Task, compiled, max_states: int, max_seconds: float
+            ) -> list[frozenset[Atom]] | None:
+    """Every state reachable with the compiled actions, or None past the budget."""
+    by_trigger: dict[Atom | None, list] = {}
+    for item in compiled:
+        trigger = min(item[0]) if item[0] else None
+        by_trigger.setdefault(trigger, []).append(item)
+    start = frozenset(task.init)
+    seen = {start}
+    queue = deque([start])
+    deadline = time.perf_counter() + max_seconds
+    while queue:
+        if len(seen) > max_states or time.perf_counter() > deadline:
+            return None
+        state = queue.popleft()
+        pool = list(by_trigger.get(None, ()))
+        for atom in state:
+            pool.extend(by_trigger.get(atom, ()))
+        for required, forbidden, adds, deletes in pool:
+            if required <= state and state.isdisjoint(forbidden):
+                nxt = (state - deletes) | adds
+                if nxt not in seen:
+                    seen.add(nxt)
+                    queue.append(nxt)
+    return list(seen)
+
+
 def _effects(book) -> tuple[list[Atom], list[Atom]] | None:
     """(adds, deletes) of an action whose effects are settled exactly, else None."""
     if not book.succeeded or book.eff_open():
@@ -94,31 +169,11 @@ def _compile(books, grounded, effects_of):
 
 def _enumerate(task: Task, books, grounded, exact, max_states: int, max_seconds: float):
     compiled = _compile(books, grounded, lambda name, book: exact[name])
-    by_trigger: dict[Atom | None, list] = {}
-    for item in compiled:
-        trigger = min(item[0]) if item[0] else None
-        by_trigger.setdefault(trigger, []).append(item)
-    start = frozenset(task.init)
-    seen = {start}
-    queue = deque([start])
-    deadline = time.perf_counter() + max_seconds
-    union: set[Atom] = set(start)
-    always: set[Atom] = set(start)
-    while queue:
-        if len(seen) > max_states or time.perf_counter() > deadline:
-            return None
-        state = queue.popleft()
-        union |= state
-        always &= state
-        pool = list(by_trigger.get(None, ()))
-        for atom in state:
-            pool.extend(by_trigger.get(atom, ()))
-        for required, forbidden, adds, deletes in pool:
-            if required <= state and state.isdisjoint(forbidden):
-                nxt = (state - deletes) | adds
-                if nxt not in seen:
-                    seen.add(nxt)
-                    queue.append(nxt)
+    states = _states(task, compiled, max_states, max_seconds)
+    if states is None:
+        return None
+    union: set[Atom] = set().union(*states)
+    always: set[Atom] = set(states[0]).intersection(*states)
     return union, always
 
 
