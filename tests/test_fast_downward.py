@@ -10,7 +10,6 @@ from pathlib import Path
 
 import attrs
 import pytest
-from psalm_plugins.fast_downward.planner import OPTIMAL_SEARCH
 from psalm_plugins.fast_downward import (
     PARAMETERS,
     FastDownwardPlanner,
@@ -18,6 +17,7 @@ from psalm_plugins.fast_downward import (
     find_driver,
     parse_plan,
 )
+from psalm_plugins.fast_downward.planner import OPTIMAL_SEARCH
 from psalm_plugins.fast_downward.relaxed import RelaxedAnalyser
 
 from psalm_core.components import BuildContext, Planner
