@@ -9,6 +9,7 @@ import attrs
 import pytest
 from psalm_plugins.explore import ExploreSampler
 from psalm_plugins.settled import (
+    IMPLIED,
     NEVER_FALSIFIABLE,
     SettledMemory,
     SettlingGenerator,
@@ -22,21 +23,25 @@ from psalm_core.loop import Learner
 from psalm_core.problems import PAPER_TRAINING_TASK
 from psalm_core.types import Feedback, GroundAction, Transition
 
-# NES is deterministic per seed: 31, 21 and 38 on seeds 0-2 (`psalm bench explore`), with one
-# step of room. The anchors (blocksworld 20, grippers 11, storage 14) are printed by
-# the benchmark beside them; the final plan alone is 6, 11 and 3 steps.
-NES_LIMIT = {"blocksworld": 32, "grippers": 22, "storage": 39}
+# NES is deterministic per seed: 31, 19 and 38 on seeds 0-2 (`psalm bench explore`), with one
+# step of room; explore-lean: 24, 17 and 30. The anchors (blocksworld 20, grippers 11,
+# storage 14) are printed by the benchmark beside them; the final plan alone is 6, 9 and 3.
+NES_LIMIT = {"blocksworld": 32, "grippers": 20, "storage": 39}
+LEAN_NES_LIMIT = {"blocksworld": 25, "grippers": 18, "storage": 31}
+
+
+def learn(folder, domain, config):
+    learner = Learner.create(config, folder.domain.skeleton(),
+                             folder.task(PAPER_TRAINING_TASK[domain]),
+                             true_domain=folder.domain, domain_label=domain)
+    return learner.run()
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("domain", sorted(NES_LIMIT))
 @pytest.mark.parametrize("seed", [0, 1])
 def test_explore_learns_the_domain_exactly(reference, domain, seed):
-    folder = reference(domain)
-    learner = Learner.create(named_config("explore").evolve(seed=seed),
-                             folder.domain.skeleton(), folder.task(PAPER_TRAINING_TASK[domain]),
-                             true_domain=folder.domain, domain_label=domain)
-    summary = learner.run()
+    summary = learn(reference(domain), domain, named_config("explore").evolve(seed=seed))
     assert summary.success and summary.stop_reason == "goal_reached"
     assert summary.llm_calls == 0
     # Exact over what executions can decide: whatever is open must be proven undecidable.
@@ -47,6 +52,19 @@ def test_explore_learns_the_domain_exactly(reference, domain, seed):
         summary.missed_literals, summary.extra_literals)
     assert summary.executed_steps <= NES_LIMIT[domain]
     assert summary.wall_seconds < 20
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("domain", sorted(LEAN_NES_LIMIT))
+def test_explore_lean_leaves_open_only_what_cannot_matter(reference, domain):
+    summary = learn(reference(domain), domain, named_config("explore-lean"))
+    assert summary.success and summary.llm_calls == 0
+    assert summary.recall == 1.0 and summary.precision == 1.0, (
+        summary.missed_literals, summary.extra_literals)
+    reasons = {reason for items in summary.undecided.values() for reason in items.values()}
+    assert IMPLIED in reasons  # it did leave some open
+    assert reasons <= {IMPLIED, NEVER_FALSIFIABLE}
+    assert summary.executed_steps <= LEAN_NES_LIMIT[domain]
 
 
 def test_an_interrupted_explore_run_resumes_to_the_same_result(reference, tmp_path):
