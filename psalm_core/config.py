@@ -147,6 +147,19 @@ NAMED_CONFIGS: dict[str, LearnConfig] = {
                                 generators=("settling",), memory="settled",
                                 planner=ComponentSpec("fast_downward", {"optimal_seconds": 20}),
                                 prospection_steps=0, max_iterations=300, stop_when="settled"),
+    # Exploration guided by a model's predicted preconditions and effects (one prompt per
+    # action and part, before the first iteration): predictions choose probes, only feedback
+    # settles literals.
+    "explore-llm-prior": LearnConfig(
+        name="explore-llm-prior", sampler="explore",
+        generators=("settling", ComponentSpec("llm", {"prior": True, "after_feedback": False})),
+        memory="settled", planner=ComponentSpec("fast_downward", {"optimal_seconds": 20}),
+        prospection_steps=0, max_iterations=300, stop_when="settled"),
+    # The model's plans first, then exploration for what they left open (issue 4).
+    "explore-llm": LearnConfig(name="explore-llm", sampler="llm-explore",
+                               generators=("settling",), memory="settled",
+                               planner=ComponentSpec("fast_downward", {"optimal_seconds": 20}),
+                               prospection_steps=0, max_iterations=300, stop_when="settled"),
     # The paper's LLM configuration (section 4) and its ablations (figure 2). The model is a
     # parameter of each "llm" component: psalm_plugins.llm.with_model (--llm MODEL) fills it.
     "paper-llm": LearnConfig(name="paper-llm", sampler="llm", generators=("rules", "llm"),

@@ -41,7 +41,9 @@ SHIPPED_GRIDS: dict[str, Grid] = {
              anchors=BEST_PUBLISHED_NES,
              description=f"the default configuration of psalm learn ({DEFAULT_CONFIG}) on "
                          "the seven reference domains"),
-        Grid(name="explore", domains=PAPER_DOMAINS, configs=("explore", "explore-lean"),
+        Grid(name="explore", domains=PAPER_DOMAINS,
+             configs=("explore", "explore-lean", _llm("explore-llm", "explore-llm"),
+                      _llm("explore-llm-prior", "explore-llm-prior")),
              anchors=BEST_PUBLISHED_NES,
              description="active exploration (issue 4) on the seven reference domains"),
         Grid(name="nollm", domains=PAPER_DOMAINS,

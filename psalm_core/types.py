@@ -334,11 +334,17 @@ class ActionStatuses:
 
     ``effects`` is None while the action has never executed successfully: nothing is known
     about its effects then, not even which candidates are open.
+
+    ``predicted_preconditions`` and ``predicted_effects`` are guesses that no feedback has
+    settled (a language model's, say): a sampler may use them to choose what to try, never to
+    conclude anything.
     """
 
     preconditions: Mapping[str, LiteralStatus] = field(factory=dict, converter=dict)
     effects: Mapping[str, LiteralStatus] | None = field(
         default=None, converter=attrs.converters.optional(dict))
+    predicted_preconditions: frozenset[str] = field(default=frozenset(), converter=frozenset)
+    predicted_effects: frozenset[str] = field(default=frozenset(), converter=frozenset)
 
     @property
     def effects_known(self) -> bool:

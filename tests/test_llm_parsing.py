@@ -59,10 +59,10 @@ def test_importing_the_plugin_and_building_the_manager_do_not_import_litellm():
     assert result.returncode == 0, result.stderr
 
 
-def test_the_plugin_registers_a_sampler_and_a_generator():
+def test_the_plugin_registers_two_samplers_and_a_generator():
     pm = get_plugin_manager(load_entry_points=False, plugins={"llm": llm})
     registry = Registry.from_plugin_manager(pm)
-    assert registry.names("trajectory_sampler") == ["llm"]
+    assert registry.names("trajectory_sampler") == ["llm", "llm-explore"]
     assert registry.names("semantics_generator") == ["llm"]
 
 

@@ -82,6 +82,10 @@ class _Schema:
         # Filled from the statuses on every proposal.
         self.cp = self.cn = self.op = self.on = 0
         self.effects: tuple[list, list] | None = None
+        # Effects settled by an execution; else ``effects`` may hold a model's prediction,
+        # with the preconditions it predicts (``hp``, ``hn``) telling where it should apply.
+        self.known = False
+        self.hp = self.hn = 0
 
     def add_literal(self, text: str) -> tuple[int, bool]:
         """A literal outside the candidate set (it can come from a widened lifting)."""
@@ -269,17 +273,32 @@ class _Model:
                     op, on = (op | bit, on) if positive else (op, on | bit)
             schema.cp, schema.cn, schema.op, schema.on = cp, cn, op, on
             effects = None
+            schema.known = status.effects_known
+            schema.hp = schema.hn = 0
             if status.effects_known:
-                adds, deletes = [], []
-                for text, literal_status in status.effects.items():
-                    if literal_status is LiteralStatus.CONFIRMED:
-                        lit = parse_literal(text)
-                        item = (lit.atom.predicate, _recipe(lit.atom.args, schema.variables))
-                        (adds if lit.positive else deletes).append(item)
-                effects = (sorted(adds), sorted(deletes))
+                effects = _effect_lists(schema, (text for text, literal_status
+                                                 in status.effects.items()
+                                                 if literal_status is LiteralStatus.CONFIRMED))
+            elif status.effects is None and status.predicted_effects:
+                effects = _effect_lists(schema, status.predicted_effects)
+                for text in status.predicted_preconditions:
+                    i, positive = schema.literal_bit.get(text) or schema.add_literal(text)
+                    if positive:
+                        schema.hp |= 1 << i
+                    else:
+                        schema.hn |= 1 << i
             if effects != schema.effects:
                 schema._effects.clear()
             schema.effects = effects
+
+
+def _effect_lists(schema: _Schema, texts) -> tuple[list, list]:
+    adds, deletes = [], []
+    for text in texts:
+        lit = parse_literal(text)
+        item = (lit.atom.predicate, _recipe(lit.atom.args, schema.variables))
+        (adds if lit.positive else deletes).append(item)
+    return sorted(adds), sorted(deletes)
 
 
 @attrs.frozen
@@ -386,6 +405,8 @@ class ExploreSampler:
             known = ~probe.unknown
             masks[schema.name] = (op & (probe.truth | probe.unknown),
                                   on & ~(probe.truth & known))
+            if not schema.known:
+                tried.add(schema.name)
             if schema.effects is None:
                 # Its effects are unknown, but they can only touch atoms over its arguments
                 # and the constants: the rest of the state is still known.
@@ -443,7 +464,7 @@ class ExploreSampler:
         for s in model.order:
             op, on = masks[s.name]
             score = (op.bit_count() + on.bit_count())
-            if s.effects is None and s.name not in tried:
+            if not s.known and s.name not in tried:
                 score += self.effect_bonus
             top = max(top, score)
         return top
@@ -454,7 +475,10 @@ class ExploreSampler:
             if s.effects is None:
                 continue
             op, on = masks[s.name]
-            required, forbidden = s.cp | op, s.cn | on
+            if s.known:
+                required, forbidden = s.cp | op, s.cn | on
+            else:  # predicted: where the confirmed and the predicted preconditions hold
+                required, forbidden = s.cp | s.hp, s.cn | s.hn
             indices = _indices(required | forbidden)
             for g in s.with_required(required, state):
                 truth = s.truth(g, state, indices)
@@ -472,7 +496,7 @@ class ExploreSampler:
         action whose effects are unknown may succeed there)."""
         for s in model.order:
             op, on = masks[s.name]
-            if s.effects is None and s.cp and s.with_required(s.cp, state):
+            if not s.known and s.cp and s.with_required(s.cp, state):
                 return True
             if on:
                 negatives = s.negative_index(on)
@@ -520,7 +544,7 @@ class ExploreSampler:
         best_key = 0.0
         for s in model.order:
             op, on = masks[s.name]
-            if not (op or on) and s.effects is not None:
+            if not (op or on) and s.known:
                 continue
             pool = self._probe_pool(s, op, on, state, rng)
             indices = _indices(op | on | s.cp | s.cn)
@@ -539,12 +563,17 @@ class ExploreSampler:
                         + 0.25 * ((op & ~truth & ~unique & ~unsure).bit_count()
                                   + (negatives & truth & ~unique & ~unsure).bit_count()))
                 score = float(info)
-                if s.effects is None and may_succeed and s.name not in tried:
+                if not s.known and may_succeed and s.name not in tried:
                     score += self.effect_bonus
                 if score <= 0:
                     continue
-                terminal = not may_succeed or (s.effects is None and (
-                    s.name in tried or self.speculate <= 0))
+                if s.effects is not None and not s.known:
+                    # Predicted effects: go on only where the predicted preconditions hold.
+                    terminal = not may_succeed or bool((s.hp & ~truth | s.hn & truth)
+                                                       | unsure & (s.hp | s.hn))
+                else:
+                    terminal = not may_succeed or (s.effects is None and (
+                        s.name in tried or self.speculate <= 0))
                 # Prefer probes after which the trajectory can go on: a terminal one ends it,
                 # and the next trajectory pays its prefix again.
                 if terminal:

@@ -27,7 +27,10 @@ __all__ = ["LLMClient", "LLMSemanticsGenerator", "LLMTrajectorySampler", "ParseR
 
 @hookimpl
 def psalm_register_trajectory_samplers(register: Register) -> None:
+    from psalm_plugins.llm.explore import build_llm_explore
+
     register("llm", build_llm_sampler)
+    register("llm-explore", build_llm_explore)
 
 
 @hookimpl

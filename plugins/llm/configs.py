@@ -15,10 +15,12 @@ from psalm_core.config import ComponentSpec, LearnConfig
 from psalm_core.errors import ConfigError
 
 LLM_COMPONENT = "llm"
+# Components that hold a model client and take the client's parameters.
+LLM_COMPONENTS = frozenset({LLM_COMPONENT, "llm-explore"})
 
 
 def _inject(value: Any, params: dict[str, Any]) -> tuple[Any, bool]:
-    if isinstance(value, ComponentSpec) and value.name == LLM_COMPONENT:
+    if isinstance(value, ComponentSpec) and value.name in LLM_COMPONENTS:
         return ComponentSpec(value.name, {**value.params, **params}), True
     return value, False
 

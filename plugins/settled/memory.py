@@ -95,13 +95,17 @@ class ActionStatus:
 class SettledMemory:
     """Settled and open literals per action (see the module docstring).
 
-    :param sources: prediction sources folded in; others are ignored, since a guess settles
-        nothing.
+    :param sources: prediction sources folded in; a guess settles nothing.
+    :param hint_sources: prediction sources kept apart as guesses: the latest prediction of
+        each action is passed on in its statuses (``predicted_preconditions``,
+        ``predicted_effects``) until the action has executed successfully.
     """
 
     skeleton: Domain
     sources: frozenset[str] = EXACT_SOURCES
+    hint_sources: frozenset[str] = frozenset({"llm", "llm-prior"})
     table: dict[str, ActionStatus] = attrs.field(factory=dict)
+    hints: dict[str, tuple[frozenset[str], frozenset[str]]] = attrs.field(factory=dict)
     samples_since_update: int = 0
     _status_cache: dict[str, ActionStatuses] | None = attrs.field(default=None, repr=False)
 
@@ -114,6 +118,9 @@ class SettledMemory:
         self.samples_since_update = 0
         self._status_cache = None
         for p in predictions:
+            if p.source in self.hint_sources:
+                self.hints[p.action] = (frozenset(literal_text(x) for x in p.preconditions),
+                                        frozenset(literal_text(x) for x in p.effects))
             if p.source not in self.sources:
                 continue
             status = self.table.setdefault(p.action, ActionStatus(set()))
@@ -155,7 +162,8 @@ class SettledMemory:
                 name: ActionStatuses(
                     _statuses(status.pre_confirmed, status.pre_open(), status.pre_ruled_out),
                     _statuses(status.eff_confirmed, status.eff_open(), status.eff_ruled_out)
-                    if status.succeeded else None)
+                    if status.succeeded else None,
+                    *(self.hints.get(name, ((), ())) if not status.succeeded else ((), ())))
                 for name, status in sorted(self.table.items())}
         return self._status_cache
 
@@ -182,7 +190,8 @@ def _belief_values(statuses: dict[str, ActionStatuses]) -> dict[str, dict[str, d
 
 
 def build_settled(context: BuildContext, **params: object) -> SettledMemory:
-    check_parameters("memory 'settled'", params, ["sources"])
-    if "sources" in params:
-        params["sources"] = frozenset(params["sources"])
+    check_parameters("memory 'settled'", params, ["sources", "hint_sources"])
+    for key in ("sources", "hint_sources"):
+        if key in params:
+            params[key] = frozenset(params[key])
     return SettledMemory(context.skeleton, **params)

@@ -1,0 +1,101 @@
+"""Exploration with a language model on top, through litellm with models that answer from a
+script: the model proposes plans (``explore-llm``) or predicts semantics (``explore-llm-prior``);
+only feedback settles literals, so a wrong model costs steps and never a wrong literal."""
+
+from __future__ import annotations
+
+import pytest
+
+pytest.importorskip("litellm", reason="the llm extra is not installed (pip install -e '.[llm]')")
+
+from psalm_plugins.llm import with_model  # noqa: E402
+from psalm_plugins.llm.explore import LLMThenExplore
+from psalm_plugins.llm.testing import OracleModel, OracleNoise, script_provider
+from psalm_plugins.settled import IMPLIED, NEVER_FALSIFIABLE, SettledMemory
+from psalm_plugins.settled.candidates import parse_literal
+
+from psalm_core.config import ComponentSpec, named_config
+from psalm_core.loop import Learner
+from psalm_core.problems import PAPER_TRAINING_TASK
+from psalm_core.types import LiteralStatus, SemanticsPrediction
+
+MODEL = "psalm-script/oracle"
+
+
+def learn(folder, name, config, tmp_path, noise=OracleNoise(), seed=0):
+    task = folder.task(PAPER_TRAINING_TASK[name])
+    oracle = OracleModel(folder.domain, task, noise, seed=seed)
+    config = with_model(config, MODEL, cache=str(tmp_path / "cache"), backoff=0)
+    with script_provider({"oracle": oracle}):
+        learner = Learner.create(config.evolve(seed=seed), folder.domain.skeleton(), task,
+                                 true_domain=folder.domain, run_dir=tmp_path / "run")
+        summary = learner.run()
+    return learner, summary, oracle
+
+
+def exact(summary) -> bool:
+    reasons = {r for items in summary.undecided.values() for r in items.values()}
+    return (summary.recall == summary.precision == 1.0
+            and reasons <= {NEVER_FALSIFIABLE, IMPLIED})
+
+
+def test_the_model_proposes_and_exploration_fills_the_rest(reference, tmp_path):
+    folder = reference("blocksworld")
+    learner, summary, oracle = learn(folder, "blocksworld", named_config("explore-llm"),
+                                     tmp_path)
+    sampler = learner.state.components.sampler
+    assert isinstance(sampler, LLMThenExplore) and sampler.handed_over
+    # The model's plan is executed once; asked again it repeats itself, and exploration
+    # takes over without executing the repeat.
+    assert oracle.answered["plan"] == 2 and summary.llm_calls == 2
+    lines = (tmp_path / "run" / "log.jsonl").read_text().splitlines()
+    assert '"source": "llm"' in lines[0] and '"goal_reached": true' in lines[0]
+    assert all('"source": "llm"' not in line for line in lines[1:])
+    assert summary.success and exact(summary)
+    # With the noise-free model's plan first, blocksworld takes 27 steps (explore alone: 31).
+    assert summary.executed_steps <= 28
+
+
+def test_predicted_semantics_guide_exploration_but_settle_nothing(reference, tmp_path):
+    folder = reference("grippers")
+    alone = Learner.create(named_config("explore"), folder.domain.skeleton(),
+                           folder.task(PAPER_TRAINING_TASK["grippers"]),
+                           true_domain=folder.domain).run()
+    _, guided, oracle = learn(folder, "grippers", named_config("explore-llm-prior"), tmp_path)
+    assert oracle.answered["preconditions"] == oracle.answered["effects"] == 3
+    assert guided.llm_calls == 6
+    assert exact(alone) and exact(guided)
+    # Noise-free predictions: 17 steps against 19.
+    assert guided.executed_steps < alone.executed_steps
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_wrong_predictions_cost_steps_not_literals(reference, tmp_path, seed):
+    folder = reference("storage")
+    noisy = ComponentSpec("llm", {"prior": True, "after_feedback": False})
+    config = named_config("explore-llm-prior").evolve(generators=("settling", noisy))
+    _, summary, oracle = learn(folder, "storage", config, tmp_path,
+                               noise=OracleNoise(drop=0.3, add=0.3), seed=seed)
+    assert oracle.answered["preconditions"] == 5
+    assert summary.success and exact(summary)
+
+
+def test_the_settled_memory_passes_predictions_on_until_the_action_succeeds(reference):
+    folder = reference("grippers")
+    memory = SettledMemory(folder.domain.skeleton())
+    guess = SemanticsPrediction("move", frozenset({parse_literal("(at-robby ?r ?from)")}),
+                                frozenset({parse_literal("(at-robby ?r ?to)")}),
+                                source="llm-prior")
+    memory.update([guess])
+    status = memory.statuses()["move"]
+    assert status.predicted_preconditions == {"(at-robby ?r ?from)"}
+    assert status.predicted_effects == {"(at-robby ?r ?to)"}
+    # A guess settles nothing.
+    assert status.preconditions["(at-robby ?r ?from)"] is LiteralStatus.OPEN
+    assert status.effects is None
+    settled = SemanticsPrediction("move", frozenset(), frozenset({
+        parse_literal("(at-robby ?r ?to)"), parse_literal("(not (at-robby ?r ?from))")}),
+        source="settling")
+    memory.update([settled])
+    status = memory.statuses()["move"]
+    assert status.effects is not None and not status.predicted_effects
