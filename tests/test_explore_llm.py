@@ -8,7 +8,7 @@ import pytest
 
 pytest.importorskip("litellm", reason="the llm extra is not installed (pip install -e '.[llm]')")
 
-from psalm_plugins.llm import with_model  # noqa: E402
+from psalm_plugins.llm import with_model
 from psalm_plugins.llm.explore import LLMThenExplore
 from psalm_plugins.llm.testing import OracleModel, OracleNoise, script_provider
 from psalm_plugins.settled import IMPLIED, NEVER_FALSIFIABLE, SettledMemory
@@ -22,9 +22,9 @@ from psalm_core.types import LiteralStatus, SemanticsPrediction
 MODEL = "psalm-script/oracle"
 
 
-def learn(folder, name, config, tmp_path, noise=OracleNoise(), seed=0):
+def learn(folder, name, config, tmp_path, noise=None, seed=0):
     task = folder.task(PAPER_TRAINING_TASK[name])
-    oracle = OracleModel(folder.domain, task, noise, seed=seed)
+    oracle = OracleModel(folder.domain, task, noise or OracleNoise(), seed=seed)
     config = with_model(config, MODEL, cache=str(tmp_path / "cache"), backoff=0)
     with script_provider({"oracle": oracle}):
         learner = Learner.create(config.evolve(seed=seed), folder.domain.skeleton(), task,
