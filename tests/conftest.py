@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
 
 from psalm_core.problems import find_reference_set, load_domain_folder
+
+# Test modules import litellm (pytest.importorskip) before psalm's client can say this: without
+# it, litellm fetches its price map from the network in a background thread.
+os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
 DOMAINS = ("barman", "blocksworld", "floortile", "grippers", "storage", "termes", "tyreworld")
 TRAINING_TASK = {"barman": 1, "blocksworld": 2, "floortile": 1, "grippers": 2, "storage": 3,
