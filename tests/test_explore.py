@@ -124,3 +124,30 @@ def test_the_sampler_reads_typed_statuses_and_plain_beliefs_alike(reference):
                                                       statuses=statuses),
                                          random.Random(0), 1))
     assert proposals[0] and proposals[0] == proposals[1]
+
+
+def _lower_bound_module():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "lower_bound.py"
+    spec = importlib.util.spec_from_file_location("lower_bound", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize(("domain", "expected"), [("blocksworld", 12), ("storage", 10)])
+def test_lower_bound_on_executed_steps(reference, domain, expected):
+    found = _lower_bound_module().bound(reference(domain), max_states=10_000)
+    # blocksworld: a 6-step plan; pickup and unstack can only miss (arm-empty) after a step.
+    # storage: a 3-step plan; lift misses (available ?h) only while the hoist lifts a crate.
+    assert found["bound"] == expected
+    assert found["shortest_plan"] == {"blocksworld": 6, "storage": 3}[domain]
+    assert found["failures"]["lift" if domain == "storage" else "pickup"] == \
+        {"blocksworld": 2, "storage": 3}[domain]
+    # What explore spends lies above the bound.
+    summary = Learner.create(named_config("explore"), reference(domain).domain.skeleton(),
+                             reference(domain).task(PAPER_TRAINING_TASK[domain]),
+                             true_domain=reference(domain).domain).run()
+    assert summary.executed_steps >= found["bound"]
