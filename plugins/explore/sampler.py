@@ -500,8 +500,16 @@ class ExploreSampler:
                 return True
             if on:
                 negatives = s.negative_index(on)
-                if any(atom in negatives for atom in state):
-                    return True
+                if not self.lean:
+                    if any(atom in negatives for atom in state):
+                        return True
+                else:  # lean: a negative counts only where the action may succeed
+                    indices = _indices(s.cp | s.cn)
+                    for atom in state:
+                        for g in negatives.get(atom, ()):
+                            truth = s.truth(g, state, indices)
+                            if not (s.cp & ~truth or s.cn & truth):
+                                return True
             count = len(s.groundings)
             for i in _indices(op):
                 bucket = s.bucket(i)
