@@ -22,6 +22,12 @@ memory's belief values by the rule stated there. It builds one trajectory open l
    looks for the nearest state where anything can be settled (barman needs a filled shaker
    before ``shake`` can be tried at all).
 
+Where the memory passes on a model's predicted semantics for an action that has not succeeded
+yet (``ActionStatuses.predicted_effects``), the predicted effects stand in for the unknown ones:
+the action can be a step on the way to a probe where its predicted preconditions hold, and a
+probe of it lets the trajectory go on from the predicted state. A wrong prediction makes a
+trajectory stop earlier than planned; it never settles anything.
+
 Ground actions are compiled once into the atom ids of their candidate literals, and a state is
 a frozenset of ids; safe steps are found through an index on one required atom, so the search
 stays fast with tens of thousands of ground actions (termes). Probes that must fail are drawn
