@@ -124,10 +124,11 @@ class LearnConfig:
         }
 
 
-# What ``psalm learn`` runs without --config (and ``psalm bench default``). ``explore`` takes
-# its place once it uses fewer executed steps than the random sampler on every reference
-# domain; on blocksworld it does not yet (31 against a median of 30 over seeds 0-9).
-DEFAULT_CONFIG = "paper-random"
+# What ``psalm learn`` runs without --config (and ``psalm bench default``): exploration, which
+# uses fewer executed steps than the paper's random sampler on all seven reference domains
+# (`psalm bench nollm`, seeds 0-2), reaches every goal and solves every task the true domain
+# solves. The exact ``explore`` uses one step more than the random median on blocksworld.
+DEFAULT_CONFIG = "explore-lean"
 
 # Named configurations users can start from (``psalm learn --config NAME``).
 NAMED_CONFIGS: dict[str, LearnConfig] = {
