@@ -78,6 +78,7 @@ SHIPPED_GRIDS: dict[str, Grid] = {
                          "(the random sampler ignores g)"),
         Grid(name="continual-storage", domains=("storage",),
              configs=(ConfigEntry("random", "paper-random"), ConfigEntry("explore", "explore"),
+                      ConfigEntry("explore-lean", "explore-lean"),
                       _llm("PSALM", "paper-llm")),
              chain=(1, 2, 3),
              description="appendix A.1: storage learned from task 1, then 2, then 3"),
