@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import collections
 import json
 import logging
 import os
@@ -57,6 +58,12 @@ def _summary_lines(summary: Any, out: Path | None) -> list[str]:
         lines.append(f"literals: recall {summary.recall:.3f}  precision {summary.precision:.3f}  "
                      f"f1 {summary.f1:.3f}  ({summary.learned_literals} learned, "
                      f"{summary.true_literals} true)")
+    reasons = collections.Counter(reason for items in (summary.undecided or {}).values()
+                                  for reason in items.values())
+    if reasons:
+        lines.append(f"undecided: {sum(reasons.values())} literals ("
+                     + "; ".join(f"{n} {reason}" for reason, n in reasons.most_common())
+                     + "); see summary.json")
     if summary.llm_calls:
         lines.append(f"LLM: {summary.llm_calls} calls ({summary.cached_calls} cached), "
                      f"{summary.prompt_tokens}+{summary.completion_tokens} tokens, "
