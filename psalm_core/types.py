@@ -14,6 +14,21 @@ import attrs
 from attrs import field, frozen
 
 
+def restore_state(obj: object, state: Mapping[str, object]) -> None:
+    """``__setstate__`` for attrs classes whose run state is pickled: the saved fields, and the
+    defaults of fields added since the state was saved, so that older runs still resume."""
+    for a in attrs.fields(type(obj)):
+        if a.name in state:
+            value = state[a.name]
+        elif isinstance(a.default, attrs.Factory):
+            value = a.default.factory(obj) if a.default.takes_self else a.default.factory()
+        elif a.default is not attrs.NOTHING:
+            value = a.default
+        else:
+            continue
+        object.__setattr__(obj, a.name, value)
+
+
 def _tuple(items: Iterable) -> tuple:
     return tuple(items)
 

@@ -67,10 +67,11 @@ def test_explore_lean_leaves_open_only_what_cannot_matter(reference, domain):
     assert summary.executed_steps <= LEAN_NES_LIMIT[domain]
 
 
-def test_an_interrupted_explore_run_resumes_to_the_same_result(reference, tmp_path):
+@pytest.mark.parametrize("name", ["explore", "explore-lean"])
+def test_an_interrupted_explore_run_resumes_to_the_same_result(reference, tmp_path, name):
     folder = reference("blocksworld")
     task = folder.task(PAPER_TRAINING_TASK["blocksworld"])
-    config = named_config("explore")
+    config = named_config(name)
     whole = Learner.create(config, folder.domain.skeleton(), task,
                            true_domain=folder.domain).run()
     first = Learner.create(config.evolve(max_iterations=6), folder.domain.skeleton(), task,
@@ -151,3 +152,29 @@ def test_lower_bound_on_executed_steps(reference, domain, expected):
                              reference(domain).task(PAPER_TRAINING_TASK[domain]),
                              true_domain=reference(domain).domain).run()
     assert summary.executed_steps >= found["bound"]
+
+
+def test_states_saved_before_a_field_existed_still_load(reference):
+    # The run state is pickled after every iteration; a field added since (lean, the memory's
+    # predictions) takes its default when an older state is loaded.
+    from psalm_plugins.fast_downward import FastDownwardPlanner
+
+    folder = reference("grippers")
+    sampler = ExploreSampler(lean=True)
+    state = sampler.__getstate__()
+    del state["lean"]
+    old = ExploreSampler.__new__(ExploreSampler)
+    old.__setstate__(state)
+    assert old.lean is False and old._model is None
+    memory = SettledMemory(folder.domain.skeleton())
+    state = memory.__getstate__()
+    del state["hints"], state["hint_sources"]
+    loaded = SettledMemory.__new__(SettledMemory)
+    loaded.__setstate__(state)
+    assert loaded.hints == {} and loaded.statuses().keys() == memory.statuses().keys()
+    planner = FastDownwardPlanner()
+    state = planner.__getstate__()
+    del state["optimal_seconds"]
+    restored = FastDownwardPlanner.__new__(FastDownwardPlanner)
+    restored.__setstate__(state)
+    assert restored.optimal_seconds == 0.0 and restored._options()[-1] == 0.0

@@ -99,3 +99,16 @@ def test_the_settled_memory_passes_predictions_on_until_the_action_succeeds(refe
     memory.update([settled])
     status = memory.statuses()["move"]
     assert status.effects is not None and not status.predicted_effects
+
+
+def test_an_interrupted_run_with_predictions_resumes_to_the_same_result(reference, tmp_path):
+    folder = reference("grippers")
+    _, whole, _ = learn(folder, "grippers", named_config("explore-llm-prior"), tmp_path / "a")
+    config = named_config("explore-llm-prior").evolve(max_iterations=3)
+    learner, first, _ = learn(folder, "grippers", config, tmp_path / "b")
+    assert not first.success
+    with script_provider({"oracle": OracleModel(folder.domain, folder.task(2))}):
+        resumed = Learner.resume(tmp_path / "b" / "run", max_iterations=300).run()
+    assert resumed.success
+    assert (resumed.executed_steps, resumed.resets, resumed.recall) == (
+        whole.executed_steps, whole.resets, whole.recall)

@@ -118,8 +118,9 @@ def test_optimal_search_first_gives_a_shortest_plan():
     planner = FastDownwardPlanner(optimal_seconds=20)
     result = planner.plan(domain, task, 30)
     assert result.status == "solved" and len(result.plan) == 9
-    assert planner.fd_calls == 1
-    assert "astar(lmcut())" in planner.command("plan", "d", "p", 20, search=OPTIMAL_SEARCH)
+    assert planner.fd_calls == 1  # A* answered; lama-first never ran
+    command = planner.command("plan", "d", "p", 20, search=OPTIMAL_SEARCH)
+    assert command[-2:] == ["--search", OPTIMAL_SEARCH] and "--alias" not in command
     states, failed_at = simulate(domain, domain.semantics, task, result.plan)
     assert failed_at is None and task.goal_reached(states[-1])
 
@@ -133,6 +134,8 @@ def test_optimal_search_that_runs_out_of_time_falls_back_to_the_configured_one()
     assert planner.fd_calls == 2
     states, failed_at = simulate(domain, domain.semantics, task, result.plan)
     assert failed_at is None and task.goal_reached(states[-1])
+    # Which search answered depended on timing: the answer is not memoised.
+    assert len(planner._memo) == 0
 
 
 @needs_benchmarks

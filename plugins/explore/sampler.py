@@ -52,7 +52,13 @@ from psalm_plugins.settled.status import view_statuses
 
 from psalm_core.components import LearnerView
 from psalm_core.grounding import GroundingIndex
-from psalm_core.types import ActionStatuses, GroundAction, LiteralStatus, Trajectory
+from psalm_core.types import (
+    ActionStatuses,
+    GroundAction,
+    LiteralStatus,
+    Trajectory,
+    restore_state,
+)
 
 log = structlog.get_logger(__name__)
 
@@ -287,7 +293,7 @@ class _Model:
                                                  if literal_status is LiteralStatus.CONFIRMED))
             elif status.effects is None and status.predicted_effects:
                 effects = _effect_lists(schema, status.predicted_effects)
-                for text in status.predicted_preconditions:
+                for text in sorted(status.predicted_preconditions):
                     i, positive = schema.literal_bit.get(text) or schema.add_literal(text)
                     if positive:
                         schema.hp |= 1 << i
@@ -359,8 +365,7 @@ class ExploreSampler:
                 if a.name != "_model"}
 
     def __setstate__(self, state: dict) -> None:
-        for name, value in state.items():
-            object.__setattr__(self, name, value)
+        restore_state(self, state)
         object.__setattr__(self, "_model", None)
 
     def propose(self, view: LearnerView, rng: random.Random, count: int) -> list[Trajectory]:
@@ -561,7 +566,7 @@ class ExploreSampler:
             if not (op or on) and s.known:
                 continue
             pool = self._probe_pool(s, op, on, state, rng)
-            indices = _indices(op | on | s.cp | s.cn)
+            indices = _indices(op | on | s.cp | s.cn | s.hp | s.hn)
             for g in pool:
                 truth = s.truth(g, state, indices)
                 unsure = s.truth(g, unknown, indices) if unknown else 0

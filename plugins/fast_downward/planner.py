@@ -33,7 +33,16 @@ from psalm_plugins.fast_downward.relaxed import (
 from psalm_core.errors import BackendError, BackendUnavailableError, ConfigError
 from psalm_core.grounding import simulate
 from psalm_core.pddl_io import render_domain, render_task
-from psalm_core.types import Atom, Domain, GroundAction, Literal, PlanResult, Task, Trajectory
+from psalm_core.types import (
+    Atom,
+    Domain,
+    GroundAction,
+    Literal,
+    PlanResult,
+    Task,
+    Trajectory,
+    restore_state,
+)
 
 log = structlog.get_logger(__name__)
 
@@ -138,8 +147,9 @@ class FastDownwardPlanner:
         limit); by default the time limit shared out over ``max_fd_calls``, at least 2 s.
     :param memo_size: entries of the in-process memo of solved and unsolvable results.
     :param optimal_seconds: when positive, an optimal search (A* with LM-cut) gets this many
-        seconds on the full goal first, and the configured search runs only if it finds
-        nothing in time: on small tasks the plan executed is then a shortest one.
+        seconds on the full goal first, and the configured search runs, with the whole time
+        limit, only if it finds nothing in time: on small tasks the plan executed is then a
+        shortest one. These seconds come on top of the limit.
     :param driver: path of ``fast-downward.py``; the wheel's own by default.
     """
 
@@ -320,8 +330,7 @@ class FastDownwardPlanner:
         return state
 
     def __setstate__(self, state: dict) -> None:
-        for name, value in state.items():
-            object.__setattr__(self, name, value)
+        restore_state(self, state)
 
     # ------------------------------------------------------------------ internals
 
@@ -386,23 +395,25 @@ class FastDownwardPlanner:
             message = self._unreachable_message(unreachable, "unreachable even without deletes")
         else:
             outcome = None
+            timing_free = True
             if self.optimal_seconds > 0:
-                # A* runs to its end: a shortest plan, or a proof that there is none. Past its
-                # seconds the configured search gets the time that is left.
-                outcome = self.run_fd(domain_text, task_text, min(self.optimal_seconds, limit),
+                # A* runs to its end: a shortest plan, or a proof that there is none. If it
+                # runs out of its seconds, the configured search still gets the whole limit,
+                # and which search answered depends on timing.
+                outcome = self.run_fd(domain_text, task_text, self.optimal_seconds,
                                       search=OPTIMAL_SEARCH)
                 calls += 1
                 if outcome.status not in ("solved", "unsolvable"):
-                    outcome = None
+                    outcome, timing_free = None, False
+                    deadline = time.perf_counter() + limit
             if outcome is None:
-                remaining = limit if calls == 0 else deadline - time.perf_counter()
-                outcome = self.run_fd(domain_text, task_text, max(remaining, _MIN_CALL_SECONDS))
+                outcome = self.run_fd(domain_text, task_text, limit)
                 calls += 1
             if outcome.status == "solved":
                 # Exit codes 1-3: an anytime search stopped at a limit, so the plan it had
                 # found by then depends on timing.
                 return (result("solved", plan=outcome.plan, message=outcome.message),
-                        outcome.returncode == 0)
+                        timing_free and outcome.returncode == 0)
             status, message = outcome.status, outcome.message
         candidates = self._candidates(domain, task, domain_text, reach, deadline, limit, calls,
                                       full_goal_unsolvable=calls > 0 and status == "unsolvable")

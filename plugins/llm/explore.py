@@ -22,16 +22,17 @@ from psalm_plugins.settled.status import view_statuses
 
 from psalm_core.components import BuildContext, LearnerView
 from psalm_core.errors import ConfigError
-from psalm_core.types import ActionStatuses, LiteralStatus, Trajectory
+from psalm_core.types import ActionStatuses, Trajectory
 
 log = structlog.get_logger(__name__)
 
 
-def knowledge(statuses: Mapping[str, ActionStatuses]) -> tuple[int, int]:
-    """(literals settled, actions whose effects are known): what a trajectory can raise."""
-    settled = sum(status is not LiteralStatus.OPEN
-                  for s in statuses.values() for status in s.preconditions.values())
-    return settled, sum(s.effects is not None for s in statuses.values())
+def knowledge(statuses: Mapping[str, ActionStatuses]) -> tuple:
+    """Every precondition and effect status, to tell whether a trajectory changed any."""
+    return tuple((name, tuple(sorted(s.preconditions.items(), key=lambda kv: kv[0])),
+                  None if s.effects is None
+                  else tuple(sorted(s.effects.items(), key=lambda kv: kv[0])))
+                 for name, s in sorted(statuses.items()))
 
 
 @attrs.define
@@ -47,7 +48,7 @@ class LLMThenExplore:
     rounds: int = 0
     handed_over: bool = False
     proposed: set = attrs.field(factory=set)
-    _before: tuple[int, int] | None = None
+    _before: tuple | None = None
 
     def propose(self, view: LearnerView, rng: random.Random, count: int) -> list[Trajectory]:
         if not self.handed_over:

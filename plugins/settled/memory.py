@@ -42,6 +42,7 @@ from psalm_core.types import (
     LiteralStatus,
     Semantics,
     SemanticsPrediction,
+    restore_state,
 )
 
 EXACT_SOURCES = frozenset({"settling", "rules"})
@@ -91,7 +92,7 @@ class ActionStatus:
         return self.eff_universe - self.eff_confirmed - self.eff_ruled_out
 
 
-@attrs.define
+@attrs.define(getstate_setstate=False)
 class SettledMemory:
     """Settled and open literals per action (see the module docstring).
 
@@ -108,6 +109,14 @@ class SettledMemory:
     hints: dict[str, tuple[frozenset[str], frozenset[str]]] = attrs.field(factory=dict)
     samples_since_update: int = 0
     _status_cache: dict[str, ActionStatuses] | None = attrs.field(default=None, repr=False)
+
+    def __getstate__(self) -> dict:
+        return {a.name: getattr(self, a.name) for a in attrs.fields(type(self))
+                if a.name != "_status_cache"}
+
+    def __setstate__(self, state: dict) -> None:
+        restore_state(self, state)
+        object.__setattr__(self, "_status_cache", None)
 
     def __attrs_post_init__(self) -> None:
         for schema in self.skeleton.actions:

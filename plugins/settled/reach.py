@@ -75,6 +75,7 @@ def implied_by_confirmed(domain: Domain, task: Task, books: Mapping[str, object]
     states = _states(task, compiled, max_states, max_seconds)
     if states is None:
         return {}
+    deadline = time.perf_counter() + max_seconds
     proven: dict[str, set[Literal]] = {}
     for name, book in books.items():
         open_literals = sorted(book.pre_open())
@@ -84,15 +85,17 @@ def implied_by_confirmed(domain: Domain, task: Task, books: Mapping[str, object]
         forbidden = [lit.atom for lit in book.pre_confirmed if not lit.positive]
         falsified: set[Literal] = set()
         for action in grounded.get(name, ()):
+            if time.perf_counter() > deadline:
+                return {}
             bind = dict(zip(book.schema.variables, action.args))
-            need = [_ground(a, bind) for a in required]
-            avoid = [_ground(a, bind) for a in forbidden]
+            need = frozenset(_ground(a, bind) for a in required)
+            avoid = frozenset(_ground(a, bind) for a in forbidden)
             ground = [(lit, _ground(lit.atom, bind)) for lit in open_literals
                       if lit not in falsified]
             if not ground:
                 break
             for state in states:
-                if all(a in state for a in need) and not any(a in state for a in avoid):
+                if need <= state and avoid.isdisjoint(state):
                     for lit, atom in ground:
                         if (atom in state) != lit.positive:
                             falsified.add(lit)
