@@ -91,6 +91,7 @@ class _Schema:
         self._negatives: dict[int, dict[int, list[int]]] = {}
         self._buckets: dict[int, dict[int, list[int]]] = {}
         self._effects: dict[int, tuple[frozenset[int], frozenset[int]]] = {}
+        self._conditions: dict[tuple[int, int], dict] = {}
         # Filled from the statuses on every proposal.
         self.cp = self.cn = self.op = self.on = 0
         self.effects: tuple[list, list] | None = None
@@ -114,6 +115,7 @@ class _Schema:
             self._triggers.clear()
             self._negatives.clear()
             self._buckets.clear()
+            self._conditions.clear()
         return self.literal_bit[text] if text in self.literal_bit else (
             self.literal_bit[f"{atom}"][0], literal.positive)
 
@@ -152,6 +154,23 @@ class _Schema:
                 if atoms[i] in state:
                     bits |= 1 << i
         return bits
+
+    def condition(self, g: int, required: int, forbidden: int
+                  ) -> tuple[frozenset[int], frozenset[int]]:
+        """The atoms grounding ``g`` needs true and false under these masks, as sets: a subset
+        test on a state is much faster than testing the candidates one by one."""
+        key = (required, forbidden)
+        table = self._conditions.get(key)
+        if table is None:
+            if len(self._conditions) > 32:
+                self._conditions.clear()
+            table = self._conditions[key] = {}
+        found = table.get(g)
+        if found is None:
+            atoms = self.ground_atoms(g)
+            found = table[g] = (frozenset(atoms[i] for i in _indices(required)),
+                                frozenset(atoms[i] for i in _indices(forbidden)))
+        return found
 
     def bucket(self, i: int) -> dict[int, list[int]]:
         found = self._buckets.get(i)
@@ -490,12 +509,11 @@ class ExploreSampler:
                 required, forbidden = s.cp | op, s.cn | on
             else:  # predicted: where the confirmed and the predicted preconditions hold
                 required, forbidden = s.cp | s.hp, s.cn | s.hn
-            indices = _indices(required | forbidden)
             for g in s.with_required(required, state):
-                truth = s.truth(g, state, indices)
-                if required & ~truth or forbidden & truth:
+                need, avoid = s.condition(g, required, forbidden)
+                if not need <= state or not avoid.isdisjoint(state):
                     continue
-                if unknown and s.truth(g, unknown, indices):
+                if unknown and not (unknown.isdisjoint(need) and unknown.isdisjoint(avoid)):
                     continue  # it depends on an atom whose value is not known
                 adds, deletes = s.ground_effects(g)
                 nxt = (state - deletes) | adds
@@ -515,11 +533,10 @@ class ExploreSampler:
                     if any(atom in negatives for atom in state):
                         return True
                 else:  # lean: a negative counts only where the action may succeed
-                    indices = _indices(s.cp | s.cn)
                     for atom in state:
                         for g in negatives.get(atom, ()):
-                            truth = s.truth(g, state, indices)
-                            if not (s.cp & ~truth or s.cn & truth):
+                            need, avoid = s.condition(g, s.cp, s.cn)
+                            if need <= state and avoid.isdisjoint(state):
                                 return True
             count = len(s.groundings)
             for i in _indices(op):
