@@ -29,9 +29,8 @@ log = structlog.get_logger(__name__)
 
 def knowledge(statuses: Mapping[str, ActionStatuses]) -> tuple:
     """Every precondition and effect status, to tell whether a trajectory changed any."""
-    return tuple((name, tuple(sorted(s.preconditions.items(), key=lambda kv: kv[0])),
-                  None if s.effects is None
-                  else tuple(sorted(s.effects.items(), key=lambda kv: kv[0])))
+    return tuple((name, tuple(sorted(s.preconditions.items())),
+                  None if s.effects is None else tuple(sorted(s.effects.items())))
                  for name, s in sorted(statuses.items()))
 
 
