@@ -178,3 +178,16 @@ def test_states_saved_before_a_field_existed_still_load(reference):
     restored = FastDownwardPlanner.__new__(FastDownwardPlanner)
     restored.__setstate__(state)
     assert restored.optimal_seconds == 0.0 and restored._options()[-1] == 0.0
+
+
+def test_lean_settles_what_it_cannot_prove_implied(reference, monkeypatch):
+    import psalm_plugins.settled.reach as reach
+
+    folder = reference("blocksworld")
+    lean = learn(folder, "blocksworld", named_config("explore-lean"))
+    # A proof that never succeeds (as past its budget on a large task): lean then settles the
+    # literals it had left open, and ends as exact as explore.
+    monkeypatch.setattr(reach, "implied_by_confirmed", lambda *args, **kwargs: {})
+    unproven = learn(folder, "blocksworld", named_config("explore-lean"))
+    assert unproven.recall == 1.0 and not any(unproven.undecided.values())
+    assert lean.executed_steps < unproven.executed_steps

@@ -99,6 +99,8 @@ class _Schema:
         # with the preconditions it predicts (``hp``, ``hn``) telling where it should apply.
         self.known = False
         self.hp = self.hn = 0
+        # Open candidates left out of the search (proven implied: see ExploreSampler.lean).
+        self.xp = self.xn = 0
 
     def add_literal(self, text: str) -> tuple[int, bool]:
         """A literal outside the candidate set (it can come from a widened lifting)."""
@@ -323,6 +325,17 @@ class _Model:
             schema.effects = effects
 
 
+    def exclude(self, implied: Mapping[str, list[str]] | None) -> None:
+        for schema in self.order:
+            schema.xp = schema.xn = 0
+            for text in (implied or {}).get(schema.name, ()):
+                i, positive = schema.literal_bit.get(text) or schema.add_literal(text)
+                if positive:
+                    schema.xp |= 1 << i
+                else:
+                    schema.xn |= 1 << i
+
+
 def _effect_lists(schema: _Schema, texts) -> tuple[list, list]:
     adds, deletes = [], []
     for text in texts:
@@ -359,8 +372,11 @@ class ExploreSampler:
     :param lean: a probe that must fail (a confirmed precondition is false) is scored on the
         positive candidates it decides only. Negative candidates are then decided by probes
         that may succeed, so those implied by the confirmed preconditions (false wherever
-        the action applies, such as ``(not (holding ?underob))`` for ``stack``) stay open
-        instead of costing a reset each; the summary lists them as undecided.
+        the action applies, such as ``(not (holding ?underob))`` for ``stack``) are not
+        probed one reset each. Once nothing is left to try that way, the open candidates are
+        put to the proof of :func:`~psalm_plugins.settled.reach.implied_by_confirmed`: those
+        proven implied stay open (the summary lists them, with that reason), and the rest
+        are settled as without ``lean``.
     """
 
     max_depth: int = 8
@@ -373,6 +389,8 @@ class ExploreSampler:
     deep_states: int = 20_000
     lean: bool = False
     _model: _Model | None = attrs.field(default=None, repr=False)
+    # Lean's last phase: the open literals proven implied (per action), None before it.
+    _implied: dict[str, list[str]] | None = attrs.field(default=None, repr=False)
     # The last proposal and the statuses it was made under: the same proposal under the same
     # statuses means its execution taught nothing, and proposing it again would loop.
     _last: tuple | None = attrs.field(default=None, repr=False)
@@ -387,13 +405,30 @@ class ExploreSampler:
         restore_state(self, state)
         object.__setattr__(self, "_model", None)
 
+    @property
+    def _leaning(self) -> bool:
+        return self.lean and self._implied is None
+
     def propose(self, view: LearnerView, rng: random.Random, count: int) -> list[Trajectory]:
         if self._model is None:
             self._model = _Model(view.index)
         model = self._model
         statuses = view_statuses(view)
         model.load(statuses)
+        model.exclude(self._implied)
         actions = tuple(self._trajectory(model, rng))
+        if not actions and self.lean and self._implied is None:
+            # Lean has nothing left to try. What is still open is either proven implied, and
+            # stays open, or it is settled now as explore would have settled it.
+            from psalm_plugins.settled.reach import books_of, implied_by_confirmed
+
+            self._implied = {name: sorted(str(lit) for lit in found) for name, found in
+                             implied_by_confirmed(view.skeleton, view.task,
+                                                  books_of(view.skeleton, statuses)).items()}
+            log.info("explore_lean_cleanup",
+                     implied=sum(len(v) for v in self._implied.values()))
+            model.exclude(self._implied)
+            actions = tuple(self._trajectory(model, rng))
         if not actions:
             return []
         if self._last == (actions, statuses):
@@ -405,7 +440,7 @@ class ExploreSampler:
     # ------------------------------------------------------------------ search
 
     def _trajectory(self, model: _Model, rng: random.Random) -> list[GroundAction]:
-        masks = {s.name: (s.op, s.on) for s in model.order}
+        masks = {s.name: (s.op & ~s.xp, s.on & ~s.xn) for s in model.order}
         state, unknown = model.init, frozenset()
         plan: list[GroundAction] = []
         tried: set[str] = set()  # actions whose effects this trajectory will reveal
@@ -529,7 +564,7 @@ class ExploreSampler:
                 return True
             if on:
                 negatives = s.negative_index(on)
-                if not self.lean:
+                if not self._leaning:
                     if any(atom in negatives for atom in state):
                         return True
                 else:  # lean: a negative counts only where the action may succeed
@@ -593,7 +628,7 @@ class ExploreSampler:
                 unique = s.unique(g) & ~unsure
                 # A probe that must fail decides the candidates false in its state; lean
                 # counts only the positive ones for it (see the class docstring).
-                negatives = on if may_succeed or not self.lean else 0
+                negatives = on if may_succeed or not self._leaning else 0
                 info = ((op & ~truth & unique).bit_count()
                         + (negatives & truth & unique).bit_count()
                         + 0.25 * ((op & ~truth & ~unique & ~unsure).bit_count()

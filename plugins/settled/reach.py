@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import time
 from collections import deque
+
+import attrs
 from collections.abc import Mapping
 
 from psalm_core.grounding import enumerate_ground_actions
@@ -130,6 +132,43 @@ def _states(task: Task, compiled, max_states: int, max_seconds: float
                     seen.add(nxt)
                     queue.append(nxt)
     return list(seen)
+
+
+@attrs.frozen
+class StatusBook:
+    """What the proofs read of an action, built from the statuses a memory gives samplers."""
+
+    schema: object
+    pre_confirmed: frozenset[Literal]
+    open_preconditions: frozenset[Literal]
+    eff_confirmed: frozenset[Literal]
+    open_effects: frozenset[Literal]
+    succeeded: bool
+
+    def pre_open(self) -> frozenset[Literal]:
+        return self.open_preconditions
+
+    def eff_open(self) -> frozenset[Literal]:
+        return self.open_effects
+
+
+def books_of(domain: Domain, statuses: Mapping[str, object]) -> dict[str, StatusBook]:
+    """Proof input from ``ActionStatuses`` (``LearnerView.statuses``)."""
+    from psalm_plugins.settled.candidates import parse_literal
+
+    from psalm_core.types import LiteralStatus
+
+    def having(items, wanted):
+        return frozenset(parse_literal(t) for t, st in (items or {}).items() if st is wanted)
+
+    return {schema.name: StatusBook(
+        schema,
+        having(statuses[schema.name].preconditions, LiteralStatus.CONFIRMED),
+        having(statuses[schema.name].preconditions, LiteralStatus.OPEN),
+        having(statuses[schema.name].effects, LiteralStatus.CONFIRMED),
+        having(statuses[schema.name].effects, LiteralStatus.OPEN),
+        statuses[schema.name].effects is not None)
+        for schema in domain.actions if schema.name in statuses}
 
 
 def _effects(book) -> tuple[list[Atom], list[Atom]] | None:
