@@ -141,8 +141,8 @@ NAMED_CONFIGS: dict[str, LearnConfig] = {
                            memory="settled",
                            planner=ComponentSpec("fast_downward", {"optimal_seconds": 20}),
                            prospection_steps=0, max_iterations=300, stop_when="settled"),
-    # The same, but negative candidates implied by the confirmed preconditions (false only
-    # where the action fails anyway) are left open instead of costing a reset each.
+    # The same, but negative candidates proven implied by the confirmed preconditions (false
+    # only where the action fails anyway) are left open instead of costing a reset each.
     "explore-lean": LearnConfig(name="explore-lean",
                                 sampler=ComponentSpec("explore", {"lean": True}),
                                 generators=("settling",), memory="settled",
