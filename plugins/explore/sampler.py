@@ -422,9 +422,12 @@ class ExploreSampler:
             # stays open, or it is settled now as explore would have settled it.
             from psalm_plugins.settled.reach import books_of, implied_by_confirmed
 
-            self._implied = {name: sorted(str(lit) for lit in found) for name, found in
-                             implied_by_confirmed(view.skeleton, view.task,
-                                                  books_of(view.skeleton, statuses)).items()}
+            # Positive candidates are settled whatever the proof says: one implied on this
+            # task can be needed on another (storage's (available ?h) with one crate).
+            self._implied = {name: sorted(str(lit) for lit in found if not lit.positive)
+                             for name, found in implied_by_confirmed(
+                                 view.skeleton, view.task,
+                                 books_of(view.skeleton, statuses)).items()}
             log.info("explore_lean_cleanup",
                      implied=sum(len(v) for v in self._implied.values()))
             model.exclude(self._implied)
