@@ -14,9 +14,17 @@ import attrs
 from attrs import field, frozen
 
 
+def saved_state(obj: object, leave_out: Iterable[str] = ()) -> dict[str, object]:
+    """``__getstate__`` for attrs classes whose run state is pickled: every field but the
+    caches named in ``leave_out``, which :func:`restore_state` rebuilds from their defaults."""
+    skipped = set(leave_out)
+    return {a.name: getattr(obj, a.name) for a in attrs.fields(type(obj)) if a.name not in skipped}
+
+
 def restore_state(obj: object, state: Mapping[str, object]) -> None:
     """``__setstate__`` for attrs classes whose run state is pickled: the saved fields, and the
-    defaults of fields added since the state was saved, so that older runs still resume."""
+    defaults of fields left out or added since the state was saved (older runs still
+    resume)."""
     for a in attrs.fields(type(obj)):
         if a.name in state:
             value = state[a.name]

@@ -58,6 +58,7 @@ from psalm_core.types import (
     LiteralStatus,
     Trajectory,
     restore_state,
+    saved_state,
 )
 
 log = structlog.get_logger(__name__)
@@ -398,12 +399,10 @@ class ExploreSampler:
     # NOTE: the compiled model is a cache; the run state is pickled after every iteration, so
     # it is left out and rebuilt on the first proposal after a resume.
     def __getstate__(self) -> dict:
-        return {a.name: getattr(self, a.name) for a in attrs.fields(type(self))
-                if a.name != "_model"}
+        return saved_state(self, leave_out=("_model",))
 
     def __setstate__(self, state: dict) -> None:
         restore_state(self, state)
-        object.__setattr__(self, "_model", None)
 
     @property
     def _leaning(self) -> bool:

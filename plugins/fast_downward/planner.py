@@ -42,6 +42,7 @@ from psalm_core.types import (
     Task,
     Trajectory,
     restore_state,
+    saved_state,
 )
 
 log = structlog.get_logger(__name__)
@@ -324,10 +325,7 @@ class FastDownwardPlanner:
         # NOTE: the run state is pickled after every iteration; the memo and the grounding
         # cache are large and can be rebuilt (Fast Downward is deterministic here), so they
         # are left out.
-        state = {a.name: getattr(self, a.name) for a in attrs.fields(type(self))}
-        state["_memo"] = OrderedDict()
-        state["_relaxed"] = RelaxedAnalyser()
-        return state
+        return saved_state(self, leave_out=("_memo", "_relaxed"))
 
     def __setstate__(self, state: dict) -> None:
         restore_state(self, state)

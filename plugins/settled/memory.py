@@ -43,6 +43,7 @@ from psalm_core.types import (
     Semantics,
     SemanticsPrediction,
     restore_state,
+    saved_state,
 )
 
 EXACT_SOURCES = frozenset({"settling", "rules"})
@@ -111,12 +112,10 @@ class SettledMemory:
     _status_cache: dict[str, ActionStatuses] | None = attrs.field(default=None, repr=False)
 
     def __getstate__(self) -> dict:
-        return {a.name: getattr(self, a.name) for a in attrs.fields(type(self))
-                if a.name != "_status_cache"}
+        return saved_state(self, leave_out=("_status_cache",))
 
     def __setstate__(self, state: dict) -> None:
         restore_state(self, state)
-        object.__setattr__(self, "_status_cache", None)
 
     def __attrs_post_init__(self) -> None:
         for schema in self.skeleton.actions:
