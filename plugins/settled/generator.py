@@ -39,6 +39,7 @@ from psalm_core.types import (
     Literal,
     SemanticsPrediction,
     Task,
+    saved_state,
 )
 
 log = structlog.get_logger(__name__)
@@ -90,8 +91,7 @@ class ActionBook:
     # NOTE: the run state is pickled after every iteration; literals pickle much faster as
     # their text than as attrs objects.
     def __getstate__(self) -> dict:
-        state = {a.name: getattr(self, a.name) for a in attrs.fields(type(self))
-                 if a.name != "_texts"}
+        state = saved_state(self, leave_out=("_texts",))
         for name in self._LITERAL_SETS:
             # The sets only grow: their size tells whether the text made last time is good.
             cached = self._texts.get(name)
@@ -261,13 +261,14 @@ class SettlingGenerator:
 
     def undecided(self) -> dict[str, dict[str, str]]:
         """Open literals per action with the reason they are open, for the run summary."""
-        from psalm_plugins.settled.reach import implied_by_confirmed, never_falsifiable
+        from psalm_plugins.settled import reach
 
         proven: dict[str, set[Literal]] = {}
         implied: dict[str, set[Literal]] = {}
         if self.task is not None and any(book.pre_open() for book in self.books.values()):
-            proven = never_falsifiable(self.skeleton, self.task, self.books)
-            implied = implied_by_confirmed(self.skeleton, self.task, self.books)
+            states = reach.reachable(self.skeleton, self.task, self.books)
+            proven = reach.never_falsifiable(self.skeleton, self.task, self.books, states)
+            implied = reach.implied_by_confirmed(self.skeleton, self.task, self.books, states)
         found: dict[str, dict[str, str]] = {}
         for name, book in sorted(self.books.items()):
             items: dict[str, str] = {}

@@ -15,9 +15,9 @@ from __future__ import annotations
 
 import time
 from collections import deque
+from collections.abc import Mapping
 
 import attrs
-from collections.abc import Mapping
 
 from psalm_core.grounding import enumerate_ground_actions
 from psalm_core.types import Atom, Domain, GroundAction, Literal, Task
@@ -30,17 +30,42 @@ def _ground(atom: Atom, bind: Mapping[str, str]) -> Atom:
     return atom.substitute(bind)
 
 
-def never_falsifiable(domain: Domain, task: Task, books: Mapping[str, object],
-                      max_states: int = MAX_STATES, max_seconds: float = MAX_SECONDS
-                      ) -> dict[str, set[Literal]]:
-    """Per action, the open precondition candidates proven never false in a reachable state.
+@attrs.frozen
+class Reachable:
+    """What both proofs start from: the ground actions by name, and every reachable state
+    (None when some effects are not settled exactly, or past the budget)."""
 
-    ``books`` maps action names to :class:`~psalm_plugins.settled.generator.ActionBook`.
-    """
+    grounded: dict[str, list[GroundAction]]
+    states: list[frozenset[Atom]] | None
+
+
+def reachable(domain: Domain, task: Task, books: Mapping[str, object],
+              max_states: int = MAX_STATES, max_seconds: float = MAX_SECONDS) -> Reachable:
     grounded: dict[str, list[GroundAction]] = {}
     for action in enumerate_ground_actions(domain, task):
         grounded.setdefault(action.name, []).append(action)
-    union, always = _bounds(domain, task, books, grounded, max_states, max_seconds)
+    exact = {name: _effects(book) for name, book in books.items()}
+    states = None
+    if all(effects is not None for effects in exact.values()):
+        compiled = _compile(books, grounded, lambda name, book: exact[name])
+        states = _states(task, compiled, max_states, max_seconds)
+    return Reachable(grounded, states)
+
+
+def never_falsifiable(domain: Domain, task: Task, books: Mapping[str, object],
+                      reach: Reachable | None = None) -> dict[str, set[Literal]]:
+    """Per action, the open precondition candidates proven never false in a reachable state.
+
+    ``books`` maps action names to :class:`~psalm_plugins.settled.generator.ActionBook`;
+    ``reach`` is :func:`reachable` of the same books, computed here when not given.
+    """
+    reach = reach or reachable(domain, task, books)
+    grounded = reach.grounded
+    if reach.states is not None:
+        union: set[Atom] | None = set().union(*reach.states)
+        always: set[Atom] | None = set(reach.states[0]).intersection(*reach.states)
+    else:
+        union, always = _relaxed(task, books, grounded)
     proven: dict[str, set[Literal]] = {}
     for name, book in books.items():
         schema = book.schema
@@ -57,7 +82,7 @@ def never_falsifiable(domain: Domain, task: Task, books: Mapping[str, object],
 
 
 def implied_by_confirmed(domain: Domain, task: Task, books: Mapping[str, object],
-                         max_states: int = MAX_STATES, max_seconds: float = MAX_SECONDS
+                         reach: Reachable | None = None, max_seconds: float = MAX_SECONDS
                          ) -> dict[str, set[Literal]]:
     """Per action, the open precondition candidates that hold wherever its confirmed
     preconditions hold, in every state reachable from the task's initial state.
@@ -65,16 +90,10 @@ def implied_by_confirmed(domain: Domain, task: Task, books: Mapping[str, object]
     Such a literal can be decided only by an execution that fails on a confirmed precondition
     anyway; with or without it the action applies in exactly the same reachable states. The
     proof needs every action's effects settled exactly and the states enumerated within the
-    budget; otherwise nothing is proven.
+    budget; otherwise nothing is proven. ``reach`` is :func:`reachable` of the same books.
     """
-    exact = {name: _effects(book) for name, book in books.items()}
-    if not all(effects is not None for effects in exact.values()):
-        return {}
-    grounded: dict[str, list[GroundAction]] = {}
-    for action in enumerate_ground_actions(domain, task):
-        grounded.setdefault(action.name, []).append(action)
-    compiled = _compile(books, grounded, lambda name, book: exact[name])
-    states = _states(task, compiled, max_states, max_seconds)
+    reach = reach or reachable(domain, task, books)
+    grounded, states = reach.grounded, reach.states
     if states is None:
         return {}
     deadline = time.perf_counter() + max_seconds
@@ -180,17 +199,6 @@ def _effects(book) -> tuple[list[Atom], list[Atom]] | None:
     return adds, deletes
 
 
-def _bounds(domain: Domain, task: Task, books, grounded, max_states: int, max_seconds: float
-            ) -> tuple[set[Atom] | None, set[Atom] | None]:
-    """(atoms that may hold in some reachable state, atoms that hold in all), None if unknown."""
-    exact = {name: _effects(book) for name, book in books.items()}
-    if all(effects is not None for effects in exact.values()):
-        enumerated = _enumerate(task, books, grounded, exact, max_states, max_seconds)
-        if enumerated is not None:
-            return enumerated
-    return _relaxed(task, books, grounded)
-
-
 def _compile(books, grounded, effects_of):
     compiled = []
     for name, book in books.items():
@@ -207,16 +215,6 @@ def _compile(books, grounded, effects_of):
                              frozenset(_ground(a, bind) for a in adds),
                              frozenset(_ground(a, bind) for a in deletes)))
     return compiled
-
-
-def _enumerate(task: Task, books, grounded, exact, max_states: int, max_seconds: float):
-    compiled = _compile(books, grounded, lambda name, book: exact[name])
-    states = _states(task, compiled, max_states, max_seconds)
-    if states is None:
-        return None
-    union: set[Atom] = set().union(*states)
-    always: set[Atom] = set(states[0]).intersection(*states)
-    return union, always
 
 
 def _relaxed(task: Task, books, grounded):
