@@ -122,6 +122,17 @@ class _Schema:
         return self.literal_bit[text] if text in self.literal_bit else (
             self.literal_bit[f"{atom}"][0], literal.positive)
 
+    def masks(self, texts) -> tuple[int, int]:
+        """The bits of these literals: (positive ones, negative ones)."""
+        positives = negatives = 0
+        for text in texts:
+            i, positive = self.literal_bit.get(text) or self.add_literal(text)
+            if positive:
+                positives |= 1 << i
+            else:
+                negatives |= 1 << i
+        return positives, negatives
+
     def ground_atoms(self, g: int) -> tuple[int, ...]:
         found = self._ground_atoms.get(g)
         if found is None:
@@ -315,12 +326,7 @@ class _Model:
                                                  if literal_status is LiteralStatus.CONFIRMED))
             elif status.effects is None and status.predicted_effects:
                 effects = _effect_lists(schema, status.predicted_effects)
-                for text in sorted(status.predicted_preconditions):
-                    i, positive = schema.literal_bit.get(text) or schema.add_literal(text)
-                    if positive:
-                        schema.hp |= 1 << i
-                    else:
-                        schema.hn |= 1 << i
+                schema.hp, schema.hn = schema.masks(sorted(status.predicted_preconditions))
             if effects != schema.effects:
                 schema._effects.clear()
             schema.effects = effects
@@ -328,13 +334,7 @@ class _Model:
 
     def exclude(self, implied: Mapping[str, list[str]] | None) -> None:
         for schema in self.order:
-            schema.xp = schema.xn = 0
-            for text in (implied or {}).get(schema.name, ()):
-                i, positive = schema.literal_bit.get(text) or schema.add_literal(text)
-                if positive:
-                    schema.xp |= 1 << i
-                else:
-                    schema.xn |= 1 << i
+            schema.xp, schema.xn = schema.masks((implied or {}).get(schema.name, ()))
 
 
 def _effect_lists(schema: _Schema, texts) -> tuple[list, list]:

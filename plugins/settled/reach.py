@@ -18,9 +18,10 @@ from collections import deque
 from collections.abc import Mapping
 
 import attrs
+from psalm_plugins.settled.candidates import parse_literal
 
 from psalm_core.grounding import enumerate_ground_actions
-from psalm_core.types import Atom, Domain, GroundAction, Literal, Task
+from psalm_core.types import Atom, Domain, GroundAction, Literal, LiteralStatus, Task
 
 MAX_STATES = 20_000
 MAX_SECONDS = 5.0
@@ -173,9 +174,6 @@ class StatusBook:
 
 def books_of(domain: Domain, statuses: Mapping[str, object]) -> dict[str, StatusBook]:
     """Proof input from ``ActionStatuses`` (``LearnerView.statuses``)."""
-    from psalm_plugins.settled.candidates import parse_literal
-
-    from psalm_core.types import LiteralStatus
 
     def having(items, wanted):
         return frozenset(parse_literal(t) for t, st in (items or {}).items() if st is wanted)
