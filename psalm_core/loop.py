@@ -59,6 +59,8 @@ from psalm_core.types import (
     Semantics,
     Task,
     Trajectory,
+    restore_state,
+    saved_state,
 )
 
 log = structlog.get_logger(__name__)
@@ -94,6 +96,8 @@ class ExecutionRecord:
     failure: dict | None
     unsatisfied_goals: tuple[str, ...]
     learned: dict
+    # The fewest steps after which the state met the goal in this execution; None if none did.
+    goal_seen_after: int | None = None
 
 
 @attrs.frozen
@@ -123,7 +127,7 @@ class Components:
     memory: Any
 
 
-@attrs.define
+@attrs.define(getstate_setstate=False)
 class RunState:
     """Everything needed to continue a run, pickled after every iteration."""
 
@@ -150,6 +154,25 @@ class RunState:
     # The folder the domain and task came from, when they came from one (psalm report
     # evaluates on its tasks).
     domain_folder: str = ""
+    # (iteration, steps into its execution) where an executed state first met the goal.
+    goal_seen_at: tuple[int, int] | None = None
+
+    def __getstate__(self) -> dict:
+        return saved_state(self)
+
+    def __setstate__(self, state: dict) -> None:
+        restore_state(self, state)
+
+
+def goal_seen_after(feedback: Feedback, task: Task) -> int | None:
+    """The fewest executed steps after which the state met the goal, replayed from the
+    reported transitions; None if no state of this execution met it."""
+    if feedback.goal_reached:
+        return len(feedback.transitions)
+    for steps, state in enumerate(feedback.states(task.init)):
+        if task.goal_reached(state):
+            return steps
+    return None
 
 
 def build_component(kind: str, value: Any, context: BuildContext, registry: Registry) -> Any:
@@ -315,6 +338,9 @@ class Learner:
         s.executed_steps += feedback.executed_steps
         if not feedback.goal_reached:
             s.resets += 1
+        seen_after = goal_seen_after(feedback, s.task)
+        if seen_after is not None and s.goal_seen_at is None:
+            s.goal_seen_at = (s.iteration + 1, seen_after)
         if feedback.failure is not None:
             failing = tuple(trajectory.actions[:feedback.failure.step + 1])
             s.failing_prefixes.add(failing)
@@ -337,7 +363,7 @@ class Learner:
             source=trajectory.source, plan=tuple(str(a) for a in trajectory.actions),
             executed_steps=feedback.executed_steps, goal_reached=feedback.goal_reached,
             failure=failure, unsatisfied_goals=tuple(str(g) for g in feedback.unsatisfied_goals),
-            learned=learned)
+            learned=learned, goal_seen_after=seen_after)
         return feedback, record
 
     # ------------------------------------------------------------------ the loop
@@ -375,6 +401,13 @@ class Learner:
                 # the sampler can try.
                 planner_info = {"status": "skipped", "reason": "exploring"}
                 result = None
+            elif s.config.stop_when == "settled" and s.goal_seen_at is not None:
+                # Nothing left to try, and an execution has already passed through the goal:
+                # executing a plan to it again would teach nothing.
+                planner_info = {"status": "skipped", "reason": "goal already reached"}
+                result = None
+                s.success = True
+                s.stop_reason = "goal_reached"
             else:
                 hypothesis = memory.sample(rng)
                 domain = s.skeleton.with_semantics(hypothesis)
@@ -497,7 +530,8 @@ class Learner:
             if s.true_domain is not None else {},
             extra_literals=extra_literals(learned, s.true_domain.semantics)
             if s.true_domain is not None else {},
-            undecided=undecided, continued_from=getattr(s, "continued_from", ""))
+            undecided=undecided, continued_from=s.continued_from,
+            goal_seen_at=list(s.goal_seen_at) if s.goal_seen_at else None)
 
     def _save_state(self) -> None:
         try:

@@ -103,6 +103,8 @@ class RunSummary:
     extra_literals: dict
     undecided: dict
     continued_from: str = ""
+    # [iteration, steps into its execution] where an executed state first met the goal.
+    goal_seen_at: list[int] | None = None
 
     def to_json(self) -> dict:
         return asdict(self)

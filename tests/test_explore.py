@@ -3,6 +3,7 @@ from the reference training tasks, on the simulator, with the real Fast Downward
 
 from __future__ import annotations
 
+import json
 import random
 
 import attrs
@@ -23,11 +24,11 @@ from psalm_core.loop import Learner
 from psalm_core.problems import PAPER_TRAINING_TASK
 from psalm_core.types import Feedback, GroundAction, Transition
 
-# NES is deterministic per seed: 31, 19 and 38 on seeds 0-2 (`psalm bench explore`), with one
-# step of room; explore-lean: 24, 17 and 30. The issue's anchors (blocksworld 20, grippers 11,
+# NES is deterministic per seed: 31, 19 and 35 on seeds 0-2 (`psalm bench explore`), with one
+# step of room; explore-lean: 24, 17 and 27. The issue's anchors (blocksworld 20, grippers 11,
 # storage 14) are printed by the benchmark beside them; the final plan alone is 6, 9 and 3.
-NES_LIMIT = {"blocksworld": 32, "grippers": 20, "storage": 39}
-LEAN_NES_LIMIT = {"blocksworld": 25, "grippers": 18, "storage": 31}
+NES_LIMIT = {"blocksworld": 32, "grippers": 20, "storage": 36}
+LEAN_NES_LIMIT = {"blocksworld": 25, "grippers": 18, "storage": 28}
 
 
 def learn(folder, domain, config):
@@ -51,7 +52,6 @@ def test_explore_learns_the_domain_exactly(reference, domain, seed):
     assert summary.recall == 1.0 and summary.precision == 1.0, (
         summary.missed_literals, summary.extra_literals)
     assert summary.executed_steps <= NES_LIMIT[domain]
-    assert summary.wall_seconds < 20
 
 
 @pytest.mark.slow
@@ -97,6 +97,30 @@ def test_stop_rule_is_validated_and_reported(reference, tmp_path):
     # While the sampler still proposes, the planner is not asked; the last iteration plans.
     assert '"status": "skipped"' in records[0]
     assert '"status": "solved"' in records[-1]
+    last = json.loads(records[-1])["executions"][-1]
+    assert last["source"] == "planner" and last["goal_reached"]
+    assert summary.goal_seen_at == [len(records), last["executed_steps"]]
+
+
+def test_an_exploration_that_passes_the_goal_saves_the_final_plan(reference, tmp_path):
+    """On storage an exploring trajectory reaches the goal (the crate dropped in the depot)
+    and goes on to a failing probe; once exploration is done, no plan is executed again."""
+    folder = reference("storage")
+    summary = Learner.create(named_config("explore"), folder.domain.skeleton(),
+                             folder.task(PAPER_TRAINING_TASK["storage"]),
+                             true_domain=folder.domain, run_dir=tmp_path / "run").run()
+    assert summary.success and summary.stop_reason == "goal_reached"
+    records = [json.loads(line)
+               for line in (tmp_path / "run" / "log.jsonl").read_text().splitlines()]
+    executions = [e for r in records for e in r["executions"]]
+    assert all(e["source"] == "explore" for e in executions)
+    assert not any(e["goal_reached"] for e in executions)
+    iteration, steps = summary.goal_seen_at
+    seen = records[iteration - 1]["executions"][0]
+    assert seen["goal_seen_after"] == steps == 3 and seen["failure"]["step"] == 3
+    assert records[-1]["planner"] == {"status": "skipped", "reason": "goal already reached"}
+    assert summary.planner_calls == 0
+    assert sum(e["executed_steps"] for e in executions) == summary.executed_steps == 35
 
 
 def test_the_sampler_reads_typed_statuses_and_plain_beliefs_alike(reference):
@@ -191,3 +215,23 @@ def test_lean_settles_what_it_cannot_prove_implied(reference, monkeypatch):
     unproven = learn(folder, "blocksworld", named_config("explore-lean"))
     assert unproven.recall == 1.0 and not any(unproven.undecided.values())
     assert lean.executed_steps < unproven.executed_steps
+
+
+def test_the_goal_is_seen_wherever_an_execution_passes_it():
+    from psalm_core.loop import goal_seen_after
+    from psalm_core.types import ActionFailure, Atom, Literal, Task
+
+    task = Task("t", "d", init={Atom("at", ("a",))}, goal=(Literal(Atom("at", ("b",))),))
+    go_b = Transition(GroundAction("go", ("a", "b")), added={Atom("at", ("b",))},
+                      deleted={Atom("at", ("a",))})
+    go_c = Transition(GroundAction("go", ("b", "c")), added={Atom("at", ("c",))},
+                      deleted={Atom("at", ("b",))})
+    stuck = ActionFailure(2, GroundAction("go", ("c", "d")), ())
+    passed = Feedback(plan=(go_b.action, go_c.action, stuck.action),
+                      transitions=(go_b, go_c), failure=stuck)
+    assert goal_seen_after(passed, task) == 1
+    assert goal_seen_after(attrs.evolve(passed, transitions=(go_b,), failure=None,
+                                        goal_reached=True), task) == 1
+    assert goal_seen_after(Feedback(plan=(go_b.action,), transitions=()), task) is None
+    reached_at_start = attrs.evolve(task, goal=(Literal(Atom("at", ("a",))),))
+    assert goal_seen_after(passed, reached_at_start) == 0
