@@ -3,15 +3,16 @@ error reports it, computed from the true domain of each reference training task.
 
     python benchmarks/lower_bound.py [--domains blocksworld grippers storage] [--max-states N]
 
-A run needs (a) one execution that reaches the goal, at least as long as a shortest plan, and
-(b) for every action, executions that fail on it and between them report each of its true
+A run needs (a) one execution whose states reach the goal, at least as long as a shortest plan,
+and (b) for every action, executions that fail on it and between them report each of its true
 preconditions. A failure ends its execution, so failures of different actions are different
 executions, and an error reporting precondition ``p`` of action ``a`` happens in a state where
-some grounding of ``a`` has ``p`` false: at least ``depth(a, p)`` steps from the initial state,
-plus the failing step. Hence
+some grounding of ``a`` has ``p`` false: at least ``d(a) = max over p of depth(a, p)`` steps
+from the initial state, plus the failing step. The execution that reaches the goal may go on
+to fail on one action ``a`` and serve as its failure; that execution is at least
+``max(shortest plan, d(a)) + 1`` steps long. Hence
 
-    NES >= shortest plan + sum over actions a of (1 + max over true preconditions p of
-                                                  depth(a, p))
+    NES >= sum over actions a of (1 + d(a)) + max(0, shortest plan - max over actions a of d(a))
 
 The bound ignores everything else a learner has to find out (effects, ruling out the other
 candidates), so real runs lie above it. States are enumerated breadth first on the true domain.
@@ -79,8 +80,11 @@ def bound(folder, max_states: int) -> dict | None:
                   if (schema.name, p) in first_false]
         if depths:
             per_action[schema.name] = 1 + max(depths)
+    # The execution through the goal can end with the deepest failure.
+    deepest = max(per_action.values(), default=1) - 1
     return {"shortest_plan": shortest, "failures": per_action,
-            "bound": (shortest or 0) + sum(per_action.values()), "states": len(depth)}
+            "bound": sum(per_action.values()) + max(0, (shortest or 0) - deepest),
+            "states": len(depth)}
 
 
 def main() -> int:

@@ -54,6 +54,10 @@ def _summary_lines(summary: Any, out: Path | None) -> list[str]:
     lines = [f"{summary.domain} {summary.task}: {outcome} after {summary.iterations} "
              f"iterations, {summary.resets} resets, {summary.executed_steps} executed steps, "
              f"{summary.wall_seconds:.1f} s"]
+    if summary.goal_seen_at:
+        iteration, steps = summary.goal_seen_at
+        lines.append(f"goal first reached in iteration {iteration}, after {steps} steps of its "
+                     "execution")
     if summary.recall is not None:
         lines.append(f"literals: recall {summary.recall:.3f}  precision {summary.precision:.3f}  "
                      f"f1 {summary.f1:.3f}  ({summary.learned_literals} learned, "

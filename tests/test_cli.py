@@ -25,6 +25,9 @@ def test_learn_then_evaluate_blocksworld(reference, tmp_path, capsys):
     assert "iteration" in printed.err and "resets" in printed.err  # progress lines
     summary = json.loads((out / "summary.json").read_text())
     assert summary["task"] == "bw-rand-3" and summary["success"] is True
+    iteration, steps = summary["goal_seen_at"]
+    assert (f"goal first reached in iteration {iteration}, after {steps} steps"
+            in printed.out)
     code = main(["evaluate", str(reference("blocksworld").path), "--learned",
                  str(out / "learned-domain.pddl"), "--time-limit", "20"])
     assert code == 0

@@ -24,11 +24,11 @@ from psalm_core.loop import Learner
 from psalm_core.problems import PAPER_TRAINING_TASK
 from psalm_core.types import Feedback, GroundAction, Transition
 
-# NES is deterministic per seed: 31, 19 and 35 on seeds 0-2 (`psalm bench explore`), with one
-# step of room; explore-lean: 24, 17 and 27. The anchors (blocksworld 20, grippers 11,
+# NES is deterministic per seed: 29, 19 and 33 on seeds 0-2 (`psalm bench explore`), with one
+# step of room; explore-lean: 20, 17 and 25. The anchors (blocksworld 20, grippers 11,
 # storage 14) are printed by the benchmark beside them; the final plan alone is 6, 9 and 3.
-NES_LIMIT = {"blocksworld": 32, "grippers": 20, "storage": 36}
-LEAN_NES_LIMIT = {"blocksworld": 25, "grippers": 18, "storage": 28}
+NES_LIMIT = {"blocksworld": 30, "grippers": 20, "storage": 34}
+LEAN_NES_LIMIT = {"blocksworld": 21, "grippers": 18, "storage": 26}
 
 
 def learn(folder, domain, config):
@@ -117,10 +117,10 @@ def test_an_exploration_that_passes_the_goal_saves_the_final_plan(reference, tmp
     assert not any(e["goal_reached"] for e in executions)
     iteration, steps = summary.goal_seen_at
     seen = records[iteration - 1]["executions"][0]
-    assert seen["goal_seen_after"] == steps == 3 and seen["failure"]["step"] == 3
+    assert seen["goal_seen_after"] == steps == 3 and seen["failure"]["step"] > 3
     assert records[-1]["planner"] == {"status": "skipped", "reason": "goal already reached"}
     assert summary.planner_calls == 0
-    assert sum(e["executed_steps"] for e in executions) == summary.executed_steps == 35
+    assert sum(e["executed_steps"] for e in executions) == summary.executed_steps == 33
 
 
 def test_the_sampler_reads_typed_statuses_and_plain_beliefs_alike(reference):
@@ -162,7 +162,7 @@ def _lower_bound_module():
     return module
 
 
-@pytest.mark.parametrize(("domain", "expected"), [("blocksworld", 12), ("storage", 10)])
+@pytest.mark.parametrize(("domain", "expected"), [("blocksworld", 11), ("storage", 8)])
 def test_lower_bound_on_executed_steps(reference, domain, expected):
     found = _lower_bound_module().bound(reference(domain), max_states=10_000)
     # blocksworld: a 6-step plan; pickup and unstack can only miss (arm-empty) after a step.

@@ -583,12 +583,13 @@ class ExploreSampler:
         return False
 
     def _probe_pool(self, s: _Schema, op: int, on: int, state: frozenset[int],
-                    rng: random.Random) -> set[int]:
+                    unknown: frozenset[int], rng: random.Random) -> set[int]:
         """Groundings worth scoring in ``state``: those that may succeed (their trigger atom
-        holds), those that make an open negative candidate false (its atom holds: found through
-        the index), and a random sample when an open positive candidate can be false."""
+        holds, or its value is unknown), those that make an open negative candidate false (its
+        atom holds: found through the index), and a random sample when an open positive
+        candidate can be false."""
         count = len(s.groundings)
-        pool: set[int] = set(s.with_required(s.cp, state)) if s.cp else set()
+        pool: set[int] = set(s.with_required(s.cp, state | unknown)) if s.cp else set()
         if on:
             negatives = s.negative_index(on)
             for atom in state:
@@ -619,7 +620,7 @@ class ExploreSampler:
             op, on = masks[s.name]
             if not (op or on) and s.known:
                 continue
-            pool = self._probe_pool(s, op, on, state, rng)
+            pool = self._probe_pool(s, op, on, state, unknown, rng)
             indices = _indices(op | on | s.cp | s.cn | s.hp | s.hn)
             for g in pool:
                 truth = s.truth(g, state, indices)
