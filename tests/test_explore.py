@@ -235,3 +235,40 @@ def test_the_goal_is_seen_wherever_an_execution_passes_it():
     assert goal_seen_after(Feedback(plan=(go_b.action,), transitions=()), task) is None
     reached_at_start = attrs.evolve(task, goal=(Literal(Atom("at", ("a",))),))
     assert goal_seen_after(passed, reached_at_start) == 0
+
+
+def test_an_ambiguous_effect_is_probed_only_where_a_grounding_tells_it_apart(reference):
+    """tyreworld's ``fetch jack boot`` adds ``(have jack)``: ``(have ?x)`` or the constant
+    ``(have jack)``? Fetching jack again cannot tell; fetching another object can, and only
+    such a probe earns the bonus for learning effects."""
+    from psalm_plugins.explore.sampler import _Model
+    from psalm_plugins.simulator.environment import SimulatorEnvironment
+
+    from psalm_core.testing import actions
+
+    folder = reference("tyreworld")
+    skeleton, task = folder.domain.skeleton(), folder.task(1)
+    index = GroundingIndex.build(skeleton, task)
+    memory, generator = SettledMemory(skeleton), SettlingGenerator(skeleton, task)
+    environment = SimulatorEnvironment(folder.domain, task)
+    view = LearnerView(skeleton=skeleton, task=task, index=index, hypothesis=memory.final(),
+                       beliefs={})
+    memory.update(generator.generate(
+        environment.execute(actions("(open boot)", "(fetch jack boot)")), view))
+    model = _Model(index)
+    model.load(memory.statuses())
+    fetch = model.schemas["fetch"]
+    assert not fetch.known and fetch.ambiguous
+    telling = {args: bool(fetch.ambiguous & fetch.unique(g))
+               for g, args in enumerate(fetch.groundings) if args[1] == "boot"}
+    assert not telling[("jack", "boot")] and telling[("r1", "boot")]
+
+    sampler = ExploreSampler(lean=True)
+    for number in range(30):
+        proposals = sampler.propose(attrs.evolve(view, statuses=memory.statuses(),
+                                                 beliefs=memory.beliefs()),
+                                    random.Random(number), 1)
+        if not proposals or memory.statuses()["fetch"].effects_known:
+            break
+        memory.update(generator.generate(environment.execute(proposals[0].actions), view))
+    assert memory.statuses()["fetch"].effects_known

@@ -99,6 +99,9 @@ class _Schema:
         # Effects settled by an execution; else ``effects`` may hold a model's prediction,
         # with the preconditions it predicts (``hp``, ``hn``) telling where it should apply.
         self.known = False
+        # Atoms of the effect candidates still open after a success (ambiguous lifting): only
+        # a grounding that tells them apart teaches more about the effects.
+        self.ambiguous = 0
         self.hp = self.hn = 0
         # Open candidates left out of the search (proven implied: see ExploreSampler.lean).
         self.xp = self.xn = 0
@@ -319,6 +322,12 @@ class _Model:
             schema.cp, schema.cn, schema.op, schema.on = cp, cn, op, on
             effects = None
             schema.known = status.effects_known
+            schema.ambiguous = 0
+            if status.effects is not None and not schema.known:
+                open_effects = [text for text, literal_status in status.effects.items()
+                                if literal_status is LiteralStatus.OPEN]
+                positives, negatives = schema.masks(open_effects)
+                schema.ambiguous = positives | negatives
             schema.hp = schema.hn = 0
             if status.effects_known:
                 effects = _effect_lists(schema, (text for text, literal_status
@@ -637,7 +646,8 @@ class ExploreSampler:
                         + 0.25 * ((op & ~truth & ~unique & ~unsure).bit_count()
                                   + (negatives & truth & ~unique & ~unsure).bit_count()))
                 score = float(info)
-                if not s.known and may_succeed and s.name not in tried:
+                if not s.known and may_succeed and s.name not in tried and (
+                        not s.ambiguous or s.ambiguous & unique):
                     score += self.effect_bonus
                 if score <= 0:
                     continue
