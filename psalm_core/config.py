@@ -152,12 +152,13 @@ NAMED_CONFIGS: dict[str, LearnConfig] = {
     # action and part, before the first iteration): predictions choose probes, only feedback
     # settles literals.
     "explore-llm-prior": LearnConfig(
-        name="explore-llm-prior", sampler="explore",
+        name="explore-llm-prior", sampler=ComponentSpec("explore", {"lean": True}),
         generators=("settling", ComponentSpec("llm", {"prior": True, "after_feedback": False})),
         memory="settled", planner=ComponentSpec("fast_downward", {"optimal_seconds": 20}),
         prospection_steps=0, max_iterations=300, stop_when="settled"),
     # The model's plans first, then exploration for what they left open (issue 4).
-    "explore-llm": LearnConfig(name="explore-llm", sampler="llm-explore",
+    "explore-llm": LearnConfig(name="explore-llm",
+                               sampler=ComponentSpec("llm-explore", {"explore": {"lean": True}}),
                                generators=("settling",), memory="settled",
                                planner=ComponentSpec("fast_downward", {"optimal_seconds": 20}),
                                prospection_steps=0, max_iterations=300, stop_when="settled"),

@@ -10,14 +10,17 @@ memory's belief values by the rule stated there. It builds one trajectory open l
    for a *probe*: a ground action whose execution settles literals, scored by the number of
    open precondition candidates its grounding makes false (executing it decides each of them:
    an error reports the true preconditions among them, and every unreported one is ruled out),
-   plus a bonus when its effects are not known yet and it may succeed. A probe is worth its
-   score divided by the steps it costs (the path to it and itself).
+   plus a bonus when its effects are not known yet and it may succeed (after a success that
+   left an effect's lifting ambiguous, only where the grounding tells the open candidates
+   apart). A probe is worth its score divided by the steps it costs (the path to it and
+   itself).
 2. The path and the probe are appended. If the probe may succeed, the trajectory goes on from
    the state its success would give (if it fails, the environment stops there, and nothing
    after it costs a step). When the probe's effects are not known yet, they can still only
    touch atoms over its arguments and the domain's constants: those become unknown, and the
-   trajectory goes on with steps that do not depend on them (at most ``speculate`` times).
-   A probe that must fail ends the trajectory.
+   trajectory goes on with steps that do not depend on them (at most ``speculate`` times),
+   or with another action whose effects are not known yet and that may succeed there (putdown
+   then pickup of the same block). A probe that must fail ends the trajectory.
 3. When nothing within the search bounds is worth a probe, a wider search (``deep_states``)
    looks for the nearest state where anything can be settled (barman needs a filled shaker
    before ``shake`` can be tried at all).
