@@ -628,6 +628,7 @@ class ExploreSampler:
                     rng: random.Random) -> _Probe | None:
         best: _Probe | None = None
         best_key = 0.0
+        leaning = self._leaning
         for s in model.order:
             op, on = masks[s.name]
             if not (op or on) and s.known:
@@ -643,7 +644,7 @@ class ExploreSampler:
                 unique = s.unique(g) & ~unsure
                 # A probe that must fail decides the candidates false in its state; lean
                 # counts only the positive ones for it (see the class docstring).
-                negatives = on if may_succeed or not self._leaning else 0
+                negatives = on if may_succeed or not leaning else 0
                 info = ((op & ~truth & unique).bit_count()
                         + (negatives & truth & unique).bit_count()
                         + 0.25 * ((op & ~truth & ~unique & ~unsure).bit_count()
