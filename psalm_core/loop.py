@@ -167,8 +167,6 @@ class RunState:
 def goal_seen_after(feedback: Feedback, task: Task) -> int | None:
     """The fewest executed steps after which the state met the goal, replayed from the
     reported transitions; None if no state of this execution met it."""
-    if feedback.goal_reached:
-        return len(feedback.transitions)
     for steps, state in enumerate(feedback.states(task.init)):
         if task.goal_reached(state):
             return steps

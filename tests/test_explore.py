@@ -232,6 +232,11 @@ def test_the_goal_is_seen_wherever_an_execution_passes_it():
     assert goal_seen_after(passed, task) == 1
     assert goal_seen_after(attrs.evolve(passed, transitions=(go_b,), failure=None,
                                         goal_reached=True), task) == 1
+    # Met after step 1, left after step 2 and met again at the end: the first time counts.
+    back = Transition(GroundAction("go", ("c", "b")), added={Atom("at", ("b",))},
+                      deleted={Atom("at", ("c",))})
+    assert goal_seen_after(attrs.evolve(passed, transitions=(go_b, go_c, back), failure=None,
+                                        goal_reached=True), task) == 1
     assert goal_seen_after(Feedback(plan=(go_b.action,), transitions=()), task) is None
     reached_at_start = attrs.evolve(task, goal=(Literal(Atom("at", ("a",))),))
     assert goal_seen_after(passed, reached_at_start) == 0
