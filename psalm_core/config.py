@@ -127,41 +127,36 @@ class LearnConfig:
 # What ``psalm learn`` runs without --config (and ``psalm bench default``): exploration, which
 # uses fewer executed steps than the paper's random sampler on all seven reference domains
 # (`psalm bench nollm`, seeds 0-2), reaches every goal and solves every task the true domain
-# solves. The exact ``explore`` uses one step more than the random median on blocksworld.
+# solves; it leaves open only literals proven implied, where the exact ``explore`` settles
+# them with more steps.
 DEFAULT_CONFIG = "explore-lean"
+
+# Active exploration without an LLM (issue 4): probes chosen for what they settle, exact
+# settling of candidate literals, plans held back until exploration has nothing to try.
+_EXPLORE = LearnConfig(name="explore", sampler="explore", generators=("settling",),
+                       memory="settled",
+                       planner=ComponentSpec("fast_downward", {"optimal_seconds": 20}),
+                       prospection_steps=0, max_iterations=300, stop_when="settled")
 
 # Named configurations users can start from (``psalm learn --config NAME``).
 NAMED_CONFIGS: dict[str, LearnConfig] = {
     "paper-random": LearnConfig(),
     "paper-random-no-prospection": LearnConfig(name="paper-random-no-prospection",
                                                prospection_steps=0),
-    # Active exploration without an LLM (issue 4): probes chosen for what they settle, exact
-    # settling of candidate literals, plans held back until exploration has nothing to try.
-    "explore": LearnConfig(name="explore", sampler="explore", generators=("settling",),
-                           memory="settled",
-                           planner=ComponentSpec("fast_downward", {"optimal_seconds": 20}),
-                           prospection_steps=0, max_iterations=300, stop_when="settled"),
+    "explore": _EXPLORE,
     # The same, but negative candidates proven implied by the confirmed preconditions (false
     # only where the action fails anyway) are left open instead of costing a reset each.
-    "explore-lean": LearnConfig(name="explore-lean",
-                                sampler=ComponentSpec("explore", {"lean": True}),
-                                generators=("settling",), memory="settled",
-                                planner=ComponentSpec("fast_downward", {"optimal_seconds": 20}),
-                                prospection_steps=0, max_iterations=300, stop_when="settled"),
+    "explore-lean": _EXPLORE.evolve(name="explore-lean",
+                                    sampler=ComponentSpec("explore", {"lean": True})),
     # Exploration guided by a model's predicted preconditions and effects (one prompt per
     # action and part, before the first iteration): predictions choose probes, only feedback
     # settles literals.
-    "explore-llm-prior": LearnConfig(
+    "explore-llm-prior": _EXPLORE.evolve(
         name="explore-llm-prior", sampler=ComponentSpec("explore", {"lean": True}),
-        generators=("settling", ComponentSpec("llm", {"prior": True, "after_feedback": False})),
-        memory="settled", planner=ComponentSpec("fast_downward", {"optimal_seconds": 20}),
-        prospection_steps=0, max_iterations=300, stop_when="settled"),
+        generators=("settling", ComponentSpec("llm", {"prior": True, "after_feedback": False}))),
     # The model's plans first, then exploration for what they left open (issue 4).
-    "explore-llm": LearnConfig(name="explore-llm",
-                               sampler=ComponentSpec("llm-explore", {"explore": {"lean": True}}),
-                               generators=("settling",), memory="settled",
-                               planner=ComponentSpec("fast_downward", {"optimal_seconds": 20}),
-                               prospection_steps=0, max_iterations=300, stop_when="settled"),
+    "explore-llm": _EXPLORE.evolve(
+        name="explore-llm", sampler=ComponentSpec("llm-explore", {"explore": {"lean": True}})),
     # The paper's LLM configuration (section 4) and its ablations (figure 2). The model is a
     # parameter of each "llm" component: psalm_plugins.llm.with_model (--llm MODEL) fills it.
     "paper-llm": LearnConfig(name="paper-llm", sampler="llm", generators=("rules", "llm"),

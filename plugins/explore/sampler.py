@@ -343,7 +343,6 @@ class _Model:
                 schema._effects.clear()
             schema.effects = effects
 
-
     def exclude(self, implied: Mapping[str, list[str]] | None) -> None:
         for schema in self.order:
             schema.xp, schema.xn = schema.masks((implied or {}).get(schema.name, ()))
