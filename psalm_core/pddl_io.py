@@ -181,6 +181,7 @@ class _Normaliser:
     declared_constants: set[str] = attrs.field(factory=set)
     undeclared_constants: list[str] = attrs.field(factory=list)
     quirks: list[str] = attrs.field(factory=list)
+    requirements: list[str] = attrs.field(factory=list)
 
     def note(self, quirk: str, **data: object) -> None:
         if quirk not in self.quirks:
@@ -366,6 +367,7 @@ class _Normaliser:
         if _has_negative_precondition(body) and ":negative-preconditions" not in req_names:
             self.note("negative_preconditions_not_declared")
             req_names.append(":negative-preconditions")
+        self.requirements = list(req_names)
         if req_names:
             out.append(SList([":requirements", *req_names]))
         out.extend(body)
@@ -531,7 +533,8 @@ def parse_domain(text: str, file: str | None = None, description: str = "",
     return Domain(name=str(parsed.name).lower(), types=types, constants=constants,
                   predicates=predicates, actions=tuple(actions), description=description,
                   renamed_types=renames,
-                  inferred_constants=tuple(normaliser.undeclared_constants))
+                  inferred_constants=tuple(normaliser.undeclared_constants),
+                  requirements=tuple(r.lower() for r in normaliser.requirements))
 
 
 def _declares_object_type(tree: SList) -> bool:

@@ -162,6 +162,10 @@ class Semantics:
         return sum(len(sem) for sem in self.by_action.values())
 
 
+NEGATION_REQUIREMENTS = frozenset({":negative-preconditions", ":disjunctive-preconditions",
+                                   ":adl"})
+
+
 @frozen
 class Domain:
     """A typed STRIPS domain (negative preconditions allowed).
@@ -179,6 +183,17 @@ class Domain:
     # How the source file was normalised (see pddl_io); tasks of the domain follow the same.
     renamed_types: Mapping[str, str] = field(factory=dict, converter=dict, eq=False)
     inferred_constants: tuple[str, ...] = field(default=(), converter=_tuple, eq=False)
+    # As the file declares them (None: not known, as for a domain built in code).
+    requirements: tuple[str, ...] | None = field(default=None, eq=False)
+
+    @property
+    def allows_negative_preconditions(self) -> bool:
+        """False only where the declared requirements rule them out: PDDL allows ``(not ...)``
+        in a precondition under ``:negative-preconditions``, ``:disjunctive-preconditions`` or
+        ``:adl``, and a file without ``:requirements`` declares ``:strips`` alone."""
+        if self.requirements is None:
+            return True
+        return bool(NEGATION_REQUIREMENTS & set(self.requirements))
 
     def action(self, name: str) -> ActionSchema:
         for schema in self.actions:
@@ -341,6 +356,9 @@ class SemanticsPrediction:
     source: str = "rules"
     non_preconditions: frozenset[Literal] = field(default=frozenset(), converter=_frozenset)
     non_effects: frozenset[Literal] = field(default=frozenset(), converter=_frozenset)
+    # The action has executed successfully: its effects were observed, even where they settle
+    # no literal (``move`` from a room to itself changes nothing).
+    succeeded: bool = False
 
 
 class LiteralStatus(enum.Enum):

@@ -24,15 +24,25 @@ from psalm_core.loop import Learner
 from psalm_core.problems import PAPER_TRAINING_TASK
 from psalm_core.types import Feedback, GroundAction, Transition
 
-# NES is deterministic per seed: 29, 19 and 33 on seeds 0-2 (`psalm bench explore`), with one
-# step of room; explore-lean: 20, 17 and 25. The issue's anchors (blocksworld 20, grippers 11,
-# storage 14) are printed by the benchmark beside them; the final plan alone is 6, 9 and 3.
-NES_LIMIT = {"blocksworld": 30, "grippers": 20, "storage": 34}
+# NES is deterministic per seed: 19, 17 and 26 on seeds 0-2 (`psalm bench explore`), with one
+# step of room. None of these domains declares :negative-preconditions, so explore-lean (which
+# only changes how negative candidates are probed) gives the same; with negatives allowed
+# (``allowing_negatives``), explore-lean needs 20, 17 and 25. The issue's anchors
+# (blocksworld 20, grippers 11, storage 14) are printed by the benchmark beside them; the
+# final plan alone is 6, 9 and 3.
+NES_LIMIT = {"blocksworld": 20, "grippers": 18, "storage": 27}
 LEAN_NES_LIMIT = {"blocksworld": 21, "grippers": 18, "storage": 26}
 
 
-def learn(folder, domain, config):
-    learner = Learner.create(config, folder.domain.skeleton(),
+def allowing_negatives(skeleton):
+    """The skeleton as if its file declared :negative-preconditions."""
+    return attrs.evolve(skeleton, requirements=(*skeleton.requirements,
+                                                ":negative-preconditions"))
+
+
+def learn(folder, domain, config, negatives=False):
+    skeleton = folder.domain.skeleton()
+    learner = Learner.create(config, allowing_negatives(skeleton) if negatives else skeleton,
                              folder.task(PAPER_TRAINING_TASK[domain]),
                              true_domain=folder.domain, domain_label=domain)
     return learner.run()
@@ -57,7 +67,7 @@ def test_explore_learns_the_domain_exactly(reference, domain, seed):
 @pytest.mark.slow
 @pytest.mark.parametrize("domain", sorted(LEAN_NES_LIMIT))
 def test_explore_lean_leaves_open_only_what_cannot_matter(reference, domain):
-    summary = learn(reference(domain), domain, named_config("explore-lean"))
+    summary = learn(reference(domain), domain, named_config("explore-lean"), negatives=True)
     assert summary.success and summary.llm_calls == 0
     assert summary.recall == 1.0 and summary.precision == 1.0, (
         summary.missed_literals, summary.extra_literals)
@@ -103,8 +113,8 @@ def test_stop_rule_is_validated_and_reported(reference, tmp_path):
 
 
 def test_an_exploration_that_passes_the_goal_saves_the_final_plan(reference, tmp_path):
-    """On storage an exploring trajectory reaches the goal (the crate dropped in the depot)
-    and goes on to a failing probe; once exploration is done, no plan is executed again."""
+    """On storage an exploring trajectory reaches the goal (it learns what ``drop`` does by
+    dropping the crate in the depot); once exploration is done, no plan is executed again."""
     folder = reference("storage")
     summary = Learner.create(named_config("explore"), folder.domain.skeleton(),
                              folder.task(PAPER_TRAINING_TASK["storage"]),
@@ -114,13 +124,15 @@ def test_an_exploration_that_passes_the_goal_saves_the_final_plan(reference, tmp
                for line in (tmp_path / "run" / "log.jsonl").read_text().splitlines()]
     executions = [e for r in records for e in r["executions"]]
     assert all(e["source"] == "explore" for e in executions)
-    assert not any(e["goal_reached"] for e in executions)
     iteration, steps = summary.goal_seen_at
+    assert iteration < len(records) - 1  # exploration went on after it
     seen = records[iteration - 1]["executions"][0]
-    assert seen["goal_seen_after"] == steps == 3 and seen["failure"]["step"] > 3
+    assert seen["goal_seen_after"] == steps == 3
+    assert [r["iteration"] for r in records if r["executions"][:1]
+            and r["executions"][0]["goal_seen_after"] is not None] == [iteration]
     assert records[-1]["planner"] == {"status": "skipped", "reason": "goal already reached"}
     assert summary.planner_calls == 0
-    assert sum(e["executed_steps"] for e in executions) == summary.executed_steps == 33
+    assert sum(e["executed_steps"] for e in executions) == summary.executed_steps == 26
 
 
 def test_the_sampler_reads_typed_statuses_and_plain_beliefs_alike(reference):
@@ -208,11 +220,11 @@ def test_lean_settles_what_it_cannot_prove_implied(reference, monkeypatch):
     import psalm_plugins.settled.reach as reach
 
     folder = reference("blocksworld")
-    lean = learn(folder, "blocksworld", named_config("explore-lean"))
+    lean = learn(folder, "blocksworld", named_config("explore-lean"), negatives=True)
     # A proof that never succeeds (as past its budget on a large task): lean then settles the
     # literals it had left open, and ends as exact as explore.
     monkeypatch.setattr(reach, "implied_by_confirmed", lambda *args, **kwargs: {})
-    unproven = learn(folder, "blocksworld", named_config("explore-lean"))
+    unproven = learn(folder, "blocksworld", named_config("explore-lean"), negatives=True)
     assert unproven.recall == 1.0 and not any(unproven.undecided.values())
     assert lean.executed_steps < unproven.executed_steps
 
@@ -277,3 +289,55 @@ def test_an_ambiguous_effect_is_probed_only_where_a_grounding_tells_it_apart(ref
             break
         memory.update(generator.generate(environment.execute(proposals[0].actions), view))
     assert memory.statuses()["fetch"].effects_known
+
+
+def test_a_first_success_is_tried_where_its_effects_can_be_told_apart():
+    """``(go r1 r1)`` would succeed but show nothing of ``(at ?from)`` against ``(at ?to)``;
+    ``(go r1 r2)`` tells them apart."""
+    from psalm_core.pddl_io import parse_domain, parse_task
+    from psalm_core.types import ActionFailure, Atom, Literal
+
+    domain = parse_domain("""
+    (define (domain rooms) (:requirements :strips)
+      (:predicates (at ?r))
+      (:action go :parameters (?from ?to)
+        :precondition (at ?from) :effect (and (not (at ?from)) (at ?to))))""")
+    task = parse_task("(define (problem p) (:domain rooms) (:objects r1 r2 r3)"
+                      " (:init (at r1)) (:goal (at r1)))", domain)
+    skeleton = domain.skeleton()
+    view = LearnerView(skeleton=skeleton, task=task, index=GroundingIndex.build(skeleton, task),
+                       hypothesis=skeleton.semantics, beliefs={})
+    memory, generator = SettledMemory(skeleton), SettlingGenerator(skeleton, task)
+    failure = ActionFailure(0, GroundAction("go", ("r2", "r3")),
+                            (Literal(Atom("at", ("r2",))),))
+    memory.update(generator.generate(Feedback(plan=(failure.action,), failure=failure,
+                                              effects_complete=True), view))
+    assert not memory.table["go"].pre_open()
+    proposals = ExploreSampler().propose(
+        attrs.evolve(view, statuses=memory.statuses(), beliefs=memory.beliefs()),
+        random.Random(0), 1)
+    assert proposals[0].actions[0].args[:1] == ("r1",)
+    assert proposals[0].actions[0].args[1] != "r1"
+
+
+def test_between_equal_probes_the_one_that_meets_the_goal_is_taken(reference):
+    """storage: dropping the crate in the depot or back where it came from teaches as much;
+    the first meets the goal, and so spares the run its final plan."""
+    from psalm_plugins.explore.sampler import ExploreSampler as Sampler
+    from psalm_plugins.explore.sampler import _effect_lists, _Model
+
+    folder = reference("storage")
+    skeleton, task = folder.domain.skeleton(), folder.task(PAPER_TRAINING_TASK["storage"])
+    model = _Model(GroundingIndex.build(skeleton, task))
+    drop = model.schemas["drop"]
+    to_depot = drop.groundings.index(("hoist0", "crate0", "depot48-1-2", "loadarea", "depot48"))
+    back = drop.groundings.index(("hoist0", "crate0", "container-0-0", "loadarea",
+                                  "container0"))
+    state = model.init
+    # Effects not known yet: it may meet the goal only where it can touch (in crate0 depot48).
+    assert Sampler._completes_goal(model, drop, to_depot, state) == 0.5
+    assert Sampler._completes_goal(model, drop, back, state) == 0.0
+    drop.effects = _effect_lists(drop, (str(x) for x in folder.domain.action("drop")
+                                        .semantics.effects))
+    assert Sampler._completes_goal(model, drop, to_depot, state) == 1.0
+    assert Sampler._completes_goal(model, drop, back, state) == 0.0

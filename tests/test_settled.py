@@ -3,8 +3,10 @@ feedback."""
 
 from __future__ import annotations
 
+import pickle
 import random
 
+import attrs
 import pytest
 from psalm_plugins.settled import (
     IMPLIED,
@@ -15,6 +17,7 @@ from psalm_plugins.settled import (
     build_settled,
     candidate_literals,
     parse_literal,
+    precondition_candidates,
     statuses_of,
 )
 
@@ -34,7 +37,7 @@ from psalm_core.types import (
 
 DOMAIN = """
 (define (domain arm)
-  (:requirements :strips)
+  (:requirements :strips :negative-preconditions)
   (:predicates (clear ?x) (table ?x) (empty) (holding ?x) (on ?x ?y) (heavy ?x))
   (:action pick :parameters (?x)
     :precondition (and (clear ?x) (table ?x) (empty))
@@ -275,3 +278,89 @@ def test_a_literal_the_confirmed_preconditions_imply_is_proven_irrelevant():
                                 effects_complete=True), view)
     # With two blocks, b is off the table only on a, and then a cannot be picked.
     assert generator.undecided()["stack"]["pre (table ?y)"] == IMPLIED
+
+
+STRIPS_DOMAIN = DOMAIN.replace("(:requirements :strips :negative-preconditions)",
+                               "(:requirements :strips)")
+
+
+def strips_setup():
+    domain = parse_domain(STRIPS_DOMAIN)
+    task = parse_task(TASK, domain)
+    skeleton = domain.skeleton()
+    view = LearnerView(skeleton=skeleton, task=task, index=GroundingIndex.build(skeleton, task),
+                       hypothesis=skeleton.semantics, beliefs={})
+    return skeleton, task, view, SettlingGenerator(skeleton, task), SettledMemory(skeleton)
+
+
+@pytest.mark.parametrize(("requirements", "allowed"), [
+    ("(:requirements :strips)", False),
+    ("", False),  # no :requirements declares :strips alone
+    ("(:requirements :strips :negative-preconditions)", True),
+    ("(:requirements :adl)", True),
+    ("(:requirements :typing :disjunctive-preconditions)", True),
+])
+def test_the_declared_requirements_say_whether_negative_preconditions_are_candidates(
+        requirements, allowed):
+    text = DOMAIN.replace("(:requirements :strips :negative-preconditions)", requirements)
+    skeleton = parse_domain(text).skeleton()
+    assert skeleton.allows_negative_preconditions is allowed
+    stack = skeleton.action("stack")
+    negatives = {str(x) for x in precondition_candidates(skeleton, stack) if not x.positive}
+    assert bool(negatives) is allowed
+    # Effects keep both polarities: a negative effect is a delete.
+    assert "(not (holding ?x))" in {str(x) for x in candidate_literals(skeleton, stack)}
+    memory = SettledMemory(skeleton)
+    pre = memory.statuses()["stack"].preconditions
+    assert len(pre) == (22 if allowed else 11)
+    # A domain built in code says nothing: negatives stay candidates.
+    assert attrs.evolve(skeleton, requirements=None).allows_negative_preconditions
+
+
+def test_a_reported_negative_precondition_joins_a_strips_skeleton():
+    """The declaration is a bias, not a blindfold: an error that reports ``(not (on a b))``
+    unsatisfied confirms it even where no negative candidate was made."""
+    _, _, view, generator, memory = strips_setup()
+    assert lit("(not (on ?x ?y))") not in memory.table["stack"].universe
+    failure = ActionFailure(0, GroundAction("stack", ("a", "b")),
+                            (lit("(holding a)"), lit("(not (table b))")))
+    memory.update(generator.generate(Feedback(plan=(failure.action,), failure=failure,
+                                              effects_complete=True), view))
+    assert memory.table["stack"].pre_confirmed == {lit("(holding ?x)"),
+                                                   lit("(not (table ?y))")}
+    assert memory.statuses()["stack"].preconditions["(not (table ?y))"] is \
+        LiteralStatus.CONFIRMED
+
+
+ROOMS = """
+(define (domain rooms) (:requirements :strips)
+  (:predicates (at ?r))
+  (:action go :parameters (?from ?to)
+    :precondition (at ?from) :effect (and (not (at ?from)) (at ?to))))
+"""
+
+
+def test_a_success_that_settles_no_effect_still_counts_as_executed():
+    """``(go r1 r1)`` lifts each change to both ``?from`` and ``?to``: no effect is settled,
+    yet the action has run, so its effects are open (not unknown) and exploration looks for a
+    grounding that tells them apart."""
+    domain = parse_domain(ROOMS)
+    task = parse_task("(define (problem p) (:domain rooms) (:objects r1 r2) (:init (at r1))"
+                      " (:goal (at r2)))", domain)
+    skeleton = domain.skeleton()
+    view = LearnerView(skeleton=skeleton, task=task, index=GroundingIndex.build(skeleton, task),
+                       hypothesis=skeleton.semantics, beliefs={})
+    generator, memory = SettlingGenerator(skeleton, task), SettledMemory(skeleton)
+    same = Transition(GroundAction("go", ("r1", "r1")), added={atom("(at r1)")},
+                      deleted={atom("(at r1)")})
+    memory.update(generator.generate(Feedback(plan=(same.action,), transitions=(same,),
+                                              effects_complete=True), view))
+    status = memory.table["go"]
+    assert not status.eff_confirmed and not status.eff_ruled_out
+    effects = memory.statuses()["go"].effects
+    assert effects == {text: LiteralStatus.OPEN for text in (
+        "(at ?from)", "(at ?to)", "(not (at ?from))", "(not (at ?to))")}
+    assert not memory.statuses()["go"].effects_known
+    # Pickled with the run state and back, it still knows.
+    restored = pickle.loads(pickle.dumps(memory))
+    assert restored.table["go"].executed and restored.statuses()["go"].effects is not None

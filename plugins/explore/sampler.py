@@ -286,6 +286,8 @@ class _Model:
         # Sorted: atom ids follow the order they are first met in, which must not depend on
         # string hashing, or ties between probes would break differently in every process.
         self.init = frozenset(self.atom_id(a.predicate, a.args) for a in sorted(index.task.init))
+        self.goal = frozenset(self.atom_id(lit.atom.predicate, lit.atom.args)
+                              for lit in index.task.goal if lit.positive)
 
     def atom_id(self, predicate: str, args: tuple[str, ...]) -> int:
         key = (predicate, *args)
@@ -355,6 +357,12 @@ def _effect_lists(schema: _Schema, texts) -> tuple[list, list]:
         item = (lit.atom.predicate, _recipe(lit.atom.args, schema.variables))
         (adds if lit.positive else deletes).append(item)
     return sorted(adds), sorted(deletes)
+
+
+# Between probes that settle as much, one whose success would meet the goal: an execution
+# that passes through the goal spares the run its final plan (storage drops the crate in the
+# depot instead of where it was lifted from).
+_GOAL_TIE = 0.01
 
 
 @attrs.frozen
@@ -649,9 +657,15 @@ class ExploreSampler:
                         + 0.25 * ((op & ~truth & ~unique & ~unsure).bit_count()
                                   + (negatives & truth & ~unique & ~unsure).bit_count()))
                 score = float(info)
-                if not s.known and may_succeed and s.name not in tried and (
-                        not s.ambiguous or s.ambiguous & unique):
-                    score += self.effect_bonus
+                if not s.known and may_succeed and s.name not in tried:
+                    if s.ambiguous:
+                        if s.ambiguous & unique:
+                            score += self.effect_bonus
+                    else:
+                        # A first success shows most where no two candidates share a ground
+                        # atom (``move`` from a room to itself shows nothing of ``at-robby``).
+                        distinct = s.unique(g).bit_count() / max(1, len(s.atoms))
+                        score += self.effect_bonus * (1 + distinct) / 2
                 if score <= 0:
                     continue
                 if s.effects is not None and not s.known:
@@ -666,10 +680,24 @@ class ExploreSampler:
                 if terminal:
                     score *= self.terminal_weight
                 key = score + (0.0 if terminal else 0.25)
+                if not terminal and not unsure & (s.cp | s.cn):
+                    key += _GOAL_TIE * self._completes_goal(model, s, g, state)
                 if best is None or key > best_key:
                     best_key = key
                     best = _Probe(score, s.name, g, terminal, truth, unsure)
         return best
+
+
+    @staticmethod
+    def _completes_goal(model: _Model, s: _Schema, g: int, state: frozenset[int]) -> float:
+        """1 if the probe's success meets the goal, 0.5 if it may (its effects are not known
+        but can touch every goal atom still missing), else 0."""
+        missing = model.goal - state
+        if not missing:
+            return 0.0
+        if s.effects is not None:
+            return float(missing <= s.ground_effects(g)[0])
+        return 0.5 * (missing <= model.touchable(s.groundings[g]))
 
 
 def build_explore(context, **params: object) -> ExploreSampler:

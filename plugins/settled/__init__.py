@@ -7,7 +7,12 @@ status (:mod:`.status`). See :mod:`.generator` and :mod:`.memory`.
 
 from __future__ import annotations
 
-from psalm_plugins.settled.candidates import candidate_atoms, candidate_literals, parse_literal
+from psalm_plugins.settled.candidates import (
+    candidate_atoms,
+    candidate_literals,
+    parse_literal,
+    precondition_candidates,
+)
 from psalm_plugins.settled.generator import (
     IMPLIED,
     NEVER_FALSIFIABLE,
@@ -22,7 +27,7 @@ from psalm_core.hookspecs import Register, hookimpl
 
 __all__ = ["IMPLIED", "NEVER_FALSIFIABLE", "NOT_TRIED", "SettledMemory", "SettlingGenerator",
            "build_settled", "build_settling", "candidate_atoms", "candidate_literals",
-           "parse_literal", "statuses_of", "view_statuses"]
+           "parse_literal", "precondition_candidates", "statuses_of", "view_statuses"]
 
 
 @hookimpl

@@ -2,8 +2,10 @@
 
 A candidate is a predicate applied to distinct terms of the action: its parameters and the
 domain's constants, each placed only where its type fits the predicate's argument type (a
-subtype of it). Both polarities are candidates: negative preconditions are legal (termes needs
-them), and a negative effect is a delete. Literals that repeat a term, such as ``(on ?x ?x)``,
+subtype of it). Both polarities are effect candidates (a negative effect is a delete), and
+precondition candidates where the domain's requirements allow negative preconditions (termes
+declares ``:negative-preconditions``; a domain declaring only ``:strips`` and ``:typing`` has
+positive ones alone). Literals that repeat a term, such as ``(on ?x ?x)``,
 are left out: none of the benchmark domains uses one, and with them every action would carry a
 set of literals that no execution can ever decide.
 """
@@ -35,6 +37,14 @@ def candidate_literals(domain: Domain, schema: ActionSchema) -> tuple[Literal, .
     """Both polarities of every candidate atom."""
     return tuple(Literal(atom, positive) for atom in candidate_atoms(domain, schema)
                  for positive in (True, False))
+
+
+def precondition_candidates(domain: Domain, schema: ActionSchema) -> tuple[Literal, ...]:
+    """The candidate literals a precondition may hold: negative ones only where the domain's
+    requirements allow them. An error that reports a negative one anyway widens the set."""
+    if domain.allows_negative_preconditions:
+        return candidate_literals(domain, schema)
+    return tuple(Literal(atom, True) for atom in candidate_atoms(domain, schema))
 
 
 @functools.lru_cache(maxsize=262144)

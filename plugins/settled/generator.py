@@ -25,7 +25,12 @@ from collections.abc import Iterable
 
 import attrs
 import structlog
-from psalm_plugins.settled.candidates import candidate_literals, literal_text, parse_literal
+from psalm_plugins.settled.candidates import (
+    candidate_literals,
+    literal_text,
+    parse_literal,
+    precondition_candidates,
+)
 
 from psalm_core.components import BuildContext, LearnerView
 from psalm_core.errors import ConfigError
@@ -208,7 +213,8 @@ class ActionBook:
         return SemanticsPrediction(
             action=self.schema.name, preconditions=self.pre_confirmed,
             effects=self.eff_confirmed, non_preconditions=self.pre_ruled_out,
-            non_effects=self.eff_ruled_out if self.succeeded else frozenset(), source=SOURCE)
+            non_effects=self.eff_ruled_out if self.succeeded else frozenset(), source=SOURCE,
+            succeeded=self.succeeded)
 
 
 @attrs.define
@@ -230,7 +236,7 @@ class SettlingGenerator:
         for schema in self.skeleton.actions:
             self.books[schema.name] = ActionBook(
                 schema, constants, self.complete_failures,
-                pre_universe=set(candidate_literals(self.skeleton, schema)),
+                pre_universe=set(precondition_candidates(self.skeleton, schema)),
                 eff_universe=set(candidate_literals(self.skeleton, schema)))
 
     def generate(self, feedback: Feedback, view: LearnerView | None = None

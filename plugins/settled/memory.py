@@ -30,7 +30,12 @@ import random
 from collections.abc import Sequence
 
 import attrs
-from psalm_plugins.settled.candidates import candidate_literals, literal_text, parse_literal
+from psalm_plugins.settled.candidates import (
+    candidate_literals,
+    literal_text,
+    parse_literal,
+    precondition_candidates,
+)
 
 from psalm_core.components import BuildContext
 from psalm_core.config import check_parameters
@@ -58,11 +63,12 @@ class ActionStatus:
     pre_ruled_out: set[Literal] = attrs.field(factory=set)
     eff_confirmed: set[Literal] = attrs.field(factory=set)
     eff_ruled_out: set[Literal] = attrs.field(factory=set)
+    executed: bool = False  # a success was reported, whether or not it settled an effect
     _texts: dict = attrs.field(factory=dict, repr=False, eq=False)
 
     @property
     def succeeded(self) -> bool:
-        return bool(self.eff_confirmed or self.eff_ruled_out)
+        return self.executed or bool(self.eff_confirmed or self.eff_ruled_out)
 
     # NOTE: the run state is pickled after every iteration; literals pickle much faster as
     # their text than as attrs objects.
@@ -72,6 +78,9 @@ class ActionStatus:
         for a in attrs.fields(type(self)):
             if a.name == "_texts":
                 continue
+            if a.name == "executed":
+                state[a.name] = self.executed
+                continue
             items = getattr(self, a.name)
             cached = self._texts.get(a.name)
             if cached is None or cached[0] != len(items):
@@ -80,6 +89,7 @@ class ActionStatus:
         return state
 
     def __setstate__(self, state: dict) -> None:
+        object.__setattr__(self, "executed", bool(state.pop("executed", False)))
         for name, texts in state.items():
             object.__setattr__(self, name, {parse_literal(t) for t in texts})
         object.__setattr__(self, "_texts", {})
@@ -119,8 +129,9 @@ class SettledMemory:
 
     def __attrs_post_init__(self) -> None:
         for schema in self.skeleton.actions:
-            literals = candidate_literals(self.skeleton, schema)
-            self.table.setdefault(schema.name, ActionStatus(set(literals), set(literals)))
+            self.table.setdefault(schema.name, ActionStatus(
+                set(precondition_candidates(self.skeleton, schema)),
+                set(candidate_literals(self.skeleton, schema))))
 
     def update(self, predictions: Sequence[SemanticsPrediction]) -> None:
         self.samples_since_update = 0
@@ -138,6 +149,7 @@ class SettledMemory:
             status.pre_ruled_out |= p.non_preconditions - status.pre_confirmed
             status.eff_confirmed |= p.effects
             status.eff_ruled_out |= p.non_effects - status.eff_confirmed
+            status.executed = status.executed or p.succeeded
 
     def cautious(self) -> Semantics:
         return Semantics({
