@@ -127,9 +127,9 @@ class LearnConfig:
 # What ``psalm learn`` runs without --config (and ``psalm bench default``): exploration, which
 # uses fewer executed steps than the paper's random sampler on all seven reference domains
 # (`psalm bench nollm`, seeds 0-2), reaches every goal and solves every task the true domain
-# solves; it leaves open only literals proven implied, where the exact ``explore`` settles
-# them with more steps.
-DEFAULT_CONFIG = "explore-lean"
+# solves. ``explore-lean`` is the same where a skeleton has no negative precondition
+# candidates (six of the seven), and uses more steps on termes.
+DEFAULT_CONFIG = "explore"
 
 # Active exploration without an LLM (issue 4): probes chosen for what they settle, exact
 # settling of candidate literals, plans held back until exploration has nothing to try.
@@ -145,7 +145,8 @@ NAMED_CONFIGS: dict[str, LearnConfig] = {
                                                prospection_steps=0),
     "explore": _EXPLORE,
     # The same, but negative candidates proven implied by the confirmed preconditions (false
-    # only where the action fails anyway) are left open instead of costing a reset each.
+    # only where the action fails anyway) are left open instead of costing a reset each: for
+    # skeletons that allow negative preconditions they do not need.
     "explore-lean": _EXPLORE.evolve(name="explore-lean",
                                     sampler=ComponentSpec("explore", {"lean": True})),
     # Exploration guided by a model's predicted preconditions and effects (one prompt per

@@ -211,7 +211,7 @@ def test_ablation_rows_get_a_curve(tmp_path):
 
 
 def test_shipped_grids_cover_the_paper():
-    assert SHIPPED_GRIDS["default"].configs[0].base == "explore-lean"
+    assert SHIPPED_GRIDS["default"].configs[0].base == "explore"
     assert {"default", "explore", "table2", "figure4", "ablation-v", "ablation-l", "ablation-k",
             "ablation-g", "continual-storage"} <= set(SHIPPED_GRIDS)
     figure4 = SHIPPED_GRIDS["figure4"]

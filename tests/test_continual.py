@@ -34,7 +34,7 @@ def test_storage_one_two_three_through_the_cli(tmp_path, capsys):
     log = (stages[1] / "log.jsonl").read_text().splitlines()
     assert json.loads(log[0])["learned_literals"] >= first["learned_literals"]
     # the continuing run keeps the earlier run's configuration
-    assert second["config"] == first["config"] == "explore-lean"  # the default
+    assert second["config"] == first["config"] == "explore"  # the default
     capsys.readouterr()
 
 

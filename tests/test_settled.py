@@ -12,6 +12,7 @@ from psalm_plugins.settled import (
     IMPLIED,
     NEVER_FALSIFIABLE,
     NOT_TRIED,
+    REPORTED_TOGETHER,
     SettledMemory,
     SettlingGenerator,
     build_settled,
@@ -129,6 +130,9 @@ def test_an_ambiguous_report_is_resolved_by_a_second_observation():
     status = memory.table["stack"]
     assert lit("(clear ?x)") in status.pre_open() and lit("(clear ?y)") in status.pre_open()
     assert not status.pre_confirmed
+    reasons = generator.undecided()["stack"]
+    assert reasons["pre (clear ?x)"] == reasons["pre (clear ?y)"] == REPORTED_TOGETHER
+    assert reasons["pre (holding ?x)"] == NOT_TRIED
     # (stack a b) after (pick a) succeeds: (clear a) was false, so (clear ?x) is no
     # precondition, and the report of (clear a) must have meant (clear ?y).
     stack = Transition(GroundAction("stack", ("a", "b")),

@@ -53,6 +53,7 @@ SOURCE = "settling"
 NEVER_FALSIFIABLE = "never falsifiable from reachable states"
 NOT_TRIED = "not yet tried"
 IMPLIED = "implied by the confirmed preconditions in every reachable state"
+REPORTED_TOGETHER = "one of the liftings of a reported fact, which no execution told apart"
 
 
 @attrs.frozen
@@ -283,6 +284,10 @@ class SettlingGenerator:
                     items[f"pre {literal}"] = NEVER_FALSIFIABLE
                 elif literal in implied.get(name, ()):
                     items[f"pre {literal}"] = IMPLIED
+                elif any(literal in options for options in book.pre_pending):
+                    # (connected ?from ?to) or (connected ?to ?from), where every connection
+                    # goes both ways.
+                    items[f"pre {literal}"] = REPORTED_TOGETHER
                 else:
                     items[f"pre {literal}"] = NOT_TRIED
             if not book.succeeded:
