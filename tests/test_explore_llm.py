@@ -52,14 +52,13 @@ def test_the_model_proposes_and_exploration_fills_the_rest(reference, tmp_path):
     assert '"source": "llm"' in lines[0] and '"goal_reached": true' in lines[0]
     assert all('"source": "llm"' not in line for line in lines[1:])
     assert summary.success and exact(summary)
-    # With the noise-free model's plan first, blocksworld takes 14 steps (explore-lean alone:
-    # 20).
+    # With the noise-free model's plan first, blocksworld takes 14 steps (explore alone: 19).
     assert summary.executed_steps <= 15
 
 
 def test_predicted_semantics_guide_exploration_but_settle_nothing(reference, tmp_path):
     folder = reference("grippers")
-    alone = Learner.create(named_config("explore-lean"), folder.domain.skeleton(),
+    alone = Learner.create(named_config("explore"), folder.domain.skeleton(),
                            folder.task(PAPER_TRAINING_TASK["grippers"]),
                            true_domain=folder.domain).run()
     _, guided, oracle = learn(folder, "grippers", named_config("explore-llm-prior"), tmp_path)
