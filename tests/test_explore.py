@@ -20,18 +20,21 @@ from psalm_core.components import LearnerView
 from psalm_core.config import LearnConfig, named_config
 from psalm_core.errors import ConfigError
 from psalm_core.grounding import GroundingIndex
+from psalm_core.hookspecs import hookimpl
 from psalm_core.loop import Learner
 from psalm_core.problems import PAPER_TRAINING_TASK
-from psalm_core.types import Feedback, GroundAction, Transition
+from psalm_core.registry import Registry, get_plugin_manager
+from psalm_core.testing import actions
+from psalm_core.types import Feedback, GroundAction, Trajectory, Transition
 
-# NES is deterministic per seed: 19, 17 and 26 on seeds 0-2 (`psalm bench explore`), with one
+# NES is deterministic per seed: 20, 15 and 24 on seeds 0-2 (`psalm bench explore`), with one
 # step of room. None of these domains declares :negative-preconditions, so explore-lean (which
 # only changes how negative candidates are probed) gives the same; with negatives allowed
-# (``allowing_negatives``), explore-lean needs 20, 17 and 25. The issue's anchors
+# (``allowing_negatives``), explore-lean needs 20, 17 and 28. The issue's anchors
 # (blocksworld 20, grippers 11, storage 14) are printed by the benchmark beside them; the
 # final plan alone is 6, 9 and 3.
-NES_LIMIT = {"blocksworld": 20, "grippers": 18, "storage": 27}
-LEAN_NES_LIMIT = {"blocksworld": 21, "grippers": 18, "storage": 26}
+NES_LIMIT = {"blocksworld": 21, "grippers": 16, "storage": 25}
+LEAN_NES_LIMIT = {"blocksworld": 21, "grippers": 18, "storage": 29}
 
 
 def allowing_negatives(skeleton):
@@ -112,27 +115,54 @@ def test_stop_rule_is_validated_and_reported(reference, tmp_path):
     assert summary.goal_seen_at == [len(records), last["executed_steps"]]
 
 
+class _FirstThroughTheGoal:
+    """A sampler plugin: its first trajectory drops storage's crate in the depot (the goal)
+    and then fails; after that, ``explore`` proposes."""
+
+    @hookimpl
+    def psalm_register_trajectory_samplers(self, register):
+        register("first-through-the-goal", lambda context, **params: _ThroughTheGoal())
+
+
+@attrs.define
+class _ThroughTheGoal:
+    explore: ExploreSampler = attrs.Factory(ExploreSampler)
+    first: bool = True
+
+    def propose(self, view, rng, count):
+        if self.first:
+            self.first = False
+            return [Trajectory(actions(
+                "(go-out hoist0 depot48-1-2 loadarea)",
+                "(lift hoist0 crate0 container-0-0 loadarea container0)",
+                "(drop hoist0 crate0 depot48-1-2 loadarea depot48)",
+                "(drop hoist0 crate0 depot48-1-2 loadarea depot48)"), source="scripted")]
+        return self.explore.propose(view, rng, count)
+
+
 def test_an_exploration_that_passes_the_goal_saves_the_final_plan(reference, tmp_path):
-    """On storage an exploring trajectory reaches the goal (it learns what ``drop`` does by
-    dropping the crate in the depot); once exploration is done, no plan is executed again."""
+    """An execution that passes through the goal and fails later counts as reaching it: once
+    exploration has nothing left to try, the run ends without executing a plan again."""
     folder = reference("storage")
-    summary = Learner.create(named_config("explore"), folder.domain.skeleton(),
+    pm = get_plugin_manager(plugins=(_FirstThroughTheGoal(),))
+    config = named_config("explore").evolve(sampler="first-through-the-goal")
+    summary = Learner.create(config, folder.domain.skeleton(),
                              folder.task(PAPER_TRAINING_TASK["storage"]),
-                             true_domain=folder.domain, run_dir=tmp_path / "run").run()
+                             true_domain=folder.domain, run_dir=tmp_path / "run", pm=pm,
+                             registry=Registry.from_plugin_manager(pm)).run()
     assert summary.success and summary.stop_reason == "goal_reached"
     records = [json.loads(line)
                for line in (tmp_path / "run" / "log.jsonl").read_text().splitlines()]
+    first = records[0]["executions"][0]
+    assert first["source"] == "scripted" and not first["goal_reached"]
+    assert first["goal_seen_after"] == 3 and first["failure"]["step"] == 3
+    assert summary.goal_seen_at == [1, 3]
     executions = [e for r in records for e in r["executions"]]
-    assert all(e["source"] == "explore" for e in executions)
-    iteration, steps = summary.goal_seen_at
-    assert iteration < len(records) - 1  # exploration went on after it
-    seen = records[iteration - 1]["executions"][0]
-    assert seen["goal_seen_after"] == steps == 3
-    assert [r["iteration"] for r in records if r["executions"][:1]
-            and r["executions"][0]["goal_seen_after"] is not None] == [iteration]
+    assert all(e["source"] == "explore" for e in executions[1:])
     assert records[-1]["planner"] == {"status": "skipped", "reason": "goal already reached"}
     assert summary.planner_calls == 0
-    assert sum(e["executed_steps"] for e in executions) == summary.executed_steps == 26
+    assert sum(e["executed_steps"] for e in executions) == summary.executed_steps
+    assert summary.recall == summary.precision == 1.0
 
 
 def test_the_sampler_reads_typed_statuses_and_plain_beliefs_alike(reference):

@@ -57,16 +57,17 @@ def test_the_model_proposes_and_exploration_fills_the_rest(reference, tmp_path):
 
 
 def test_predicted_semantics_guide_exploration_but_settle_nothing(reference, tmp_path):
-    folder = reference("grippers")
+    folder = reference("storage")
     alone = Learner.create(named_config("explore"), folder.domain.skeleton(),
-                           folder.task(PAPER_TRAINING_TASK["grippers"]),
+                           folder.task(PAPER_TRAINING_TASK["storage"]),
                            true_domain=folder.domain).run()
-    _, guided, oracle = learn(folder, "grippers", named_config("explore-llm-prior"), tmp_path)
-    assert oracle.answered["preconditions"] == oracle.answered["effects"] == 3
-    assert guided.llm_calls == 6
+    _, guided, oracle = learn(folder, "storage", named_config("explore-llm-prior"), tmp_path)
+    assert oracle.answered["preconditions"] == oracle.answered["effects"] == 5
+    assert guided.llm_calls == 10
     assert exact(alone) and exact(guided)
-    # Noise-free predictions: 15 steps against 17.
-    assert guided.executed_steps < alone.executed_steps
+    # Noise-free predictions: 18 steps against 24. They tell exploration which open
+    # candidates a probe would most likely fail on, and what an action not yet run does.
+    assert guided.executed_steps <= alone.executed_steps - 4
 
 
 @pytest.mark.parametrize("seed", [1, 2])

@@ -12,8 +12,12 @@ memory's belief values by the rule stated there. It builds one trajectory open l
    an error reports the true preconditions among them, and every unreported one is ruled out),
    plus a bonus when its effects are not known yet and it may succeed (after a success that
    left an effect's lifting ambiguous, only where the grounding tells the open candidates
-   apart). A probe is worth its score divided by the steps it costs (the path to it and
-   itself).
+   apart). The bonus is halved for every open positive candidate the grounding makes false
+   (each is a precondition by even odds, and then the probe fails and shows no effect; a
+   model's predicted preconditions shift those odds), and
+   a first success earns the full bonus only where no two candidates share a ground atom. A
+   probe is worth its score divided by the steps it costs (the path to it and itself);
+   between probes worth the same, one whose success would meet the goal wins.
 2. The path and the probe are appended. If the probe may succeed, the trajectory goes on from
    the state its success would give (if it fails, the environment stops there, and nothing
    after it costs a step). When the probe's effects are not known yet, they can still only
@@ -363,6 +367,11 @@ def _effect_lists(schema: _Schema, texts) -> tuple[list, list]:
 # that passes through the goal spares the run its final plan (storage drops the crate in the
 # depot instead of where it was lifted from).
 _GOAL_TIE = 0.01
+# The chance that an open positive candidate is not a precondition: even with nothing else
+# known; where a model predicted the action's preconditions, low for a predicted one and high
+# for the others (a guess, so neither is certain).
+_OPEN_ODDS = 0.5
+_PREDICTED_ODDS, _UNPREDICTED_ODDS = 0.1, 0.9
 
 
 @attrs.frozen
@@ -658,14 +667,22 @@ class ExploreSampler:
                                   + (negatives & truth & ~unique & ~unsure).bit_count()))
                 score = float(info)
                 if not s.known and may_succeed and s.name not in tried:
+                    # The bonus is earned only if the probe succeeds: each open positive
+                    # candidate it makes false is taken as a precondition by even odds.
+                    doubted = op & ~truth & ~unsure
+                    if s.hp or s.hn:  # a model's prediction says which are preconditions
+                        odds = (_PREDICTED_ODDS ** (doubted & s.hp).bit_count()
+                                * _UNPREDICTED_ODDS ** (doubted & ~s.hp).bit_count())
+                    else:
+                        odds = _OPEN_ODDS ** doubted.bit_count()
                     if s.ambiguous:
                         if s.ambiguous & unique:
-                            score += self.effect_bonus
+                            score += self.effect_bonus * odds
                     else:
                         # A first success shows most where no two candidates share a ground
                         # atom (``move`` from a room to itself shows nothing of ``at-robby``).
                         distinct = s.unique(g).bit_count() / max(1, len(s.atoms))
-                        score += self.effect_bonus * (1 + distinct) / 2
+                        score += self.effect_bonus * (1 + distinct) / 2 * odds
                 if score <= 0:
                     continue
                 if s.effects is not None and not s.known:
