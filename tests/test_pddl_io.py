@@ -47,14 +47,23 @@ def test_reference_domain_round_trip(name, reference, tmp_path):
     assert set(task_again.objects) == set(task.objects)
 
 
-def test_quirks_are_normalised_with_named_warnings(reference):
-    with structlog.testing.capture_logs() as logs:
-        from psalm_core.problems import load_domain_folder
-        for name in ("grippers", "storage", "tyreworld", "floortile"):
-            load_domain_folder(reference(name).path)
-    quirks = {entry.get("quirk") for entry in logs if entry["event"] == "pddl_quirk_normalised"}
+def test_quirks_are_normalised_with_named_warnings(reference, monkeypatch):
+    from psalm_core import pddl_io
+    from psalm_core.problems import load_domain_folder
+
+    monkeypatch.setattr(pddl_io, "_REPORTED_QUIRKS", set())  # as in a fresh process
+
+    def warned() -> set[str]:
+        with structlog.testing.capture_logs() as logs:
+            for name in ("grippers", "storage", "tyreworld", "floortile"):
+                load_domain_folder(reference(name).path)
+        return {entry.get("quirk") for entry in logs
+                if entry["event"] == "pddl_quirk_normalised" and entry["log_level"] == "warning"}
+
     assert {"type_named_object", "type_with_two_parents", "either_type", "typing_not_declared",
-            "undeclared_constants", "action_costs"} <= quirks
+            "undeclared_constants", "action_costs"} <= warned()
+    # A benchmark reads the same files once per cell: the warnings are not repeated.
+    assert warned() == set()
 
 
 def test_tyreworld_constants_take_the_task_type(reference):
