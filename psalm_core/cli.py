@@ -62,8 +62,12 @@ def _summary_lines(summary: Any, out: Path | None) -> list[str]:
         lines.append(f"literals: recall {summary.recall:.3f}  precision {summary.precision:.3f}  "
                      f"f1 {summary.f1:.3f}  ({summary.learned_literals} learned, "
                      f"{summary.true_literals} true)")
-    reasons = collections.Counter(reason for items in (summary.undecided or {}).values()
-                                  for reason in items.values())
+    reasons: collections.Counter = collections.Counter()
+    for items in (summary.undecided or {}).values():
+        if isinstance(items, dict):  # the settling generator: a reason per literal
+            reasons.update(items.values())
+        else:  # the rules generator: observations whose lifting is still ambiguous
+            reasons["ambiguous lifting"] += len(items)
     if reasons:
         lines.append(f"undecided: {sum(reasons.values())} literals ("
                      + "; ".join(f"{n} {reason}" for reason, n in reasons.most_common())

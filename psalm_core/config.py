@@ -153,11 +153,10 @@ NAMED_CONFIGS: dict[str, LearnConfig] = {
     # action and part, before the first iteration): predictions choose probes, only feedback
     # settles literals.
     "explore-llm-prior": _EXPLORE.evolve(
-        name="explore-llm-prior", sampler=ComponentSpec("explore", {"lean": True}),
+        name="explore-llm-prior",
         generators=("settling", ComponentSpec("llm", {"prior": True, "after_feedback": False}))),
     # The model's plans first, then exploration for what they left open (issue 4).
-    "explore-llm": _EXPLORE.evolve(
-        name="explore-llm", sampler=ComponentSpec("llm-explore", {"explore": {"lean": True}})),
+    "explore-llm": _EXPLORE.evolve(name="explore-llm", sampler="llm-explore"),
     # The paper's LLM configuration (section 4) and its ablations (figure 2). The model is a
     # parameter of each "llm" component: psalm_plugins.llm.with_model (--llm MODEL) fills it.
     "paper-llm": LearnConfig(name="paper-llm", sampler="llm", generators=("rules", "llm"),

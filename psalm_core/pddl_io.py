@@ -39,7 +39,7 @@ from psalm_core.types import (
 )
 
 log = structlog.get_logger(__name__)
-_REPORTED_QUIRKS: set[tuple[str | None, str]] = set()
+_REPORTED_QUIRKS: set[tuple[str | None, str]] = set()  # (file, quirk) warned of
 
 
 # --------------------------------------------------------------------------- S-expressions
@@ -187,7 +187,7 @@ class _Normaliser:
     def note(self, quirk: str, **data: object) -> None:
         if quirk not in self.quirks:
             # A warning the first time a process reads the file; a benchmark reads it per cell.
-            first = (self.file, quirk) not in _REPORTED_QUIRKS
+            first = self.file is None or (self.file, quirk) not in _REPORTED_QUIRKS
             _REPORTED_QUIRKS.add((self.file, quirk))
             (log.warning if first else log.debug)("pddl_quirk_normalised", file=self.file,
                                                    quirk=quirk, **data)

@@ -41,6 +41,10 @@ def _tuple(items: Iterable) -> tuple:
     return tuple(items)
 
 
+def _requirement_names(items: Iterable[str] | None) -> tuple[str, ...] | None:
+    return None if items is None else tuple(str(item).lower() for item in items)
+
+
 def _frozenset(items: Iterable) -> frozenset:
     return frozenset(items)
 
@@ -183,8 +187,18 @@ class Domain:
     # How the source file was normalised (see pddl_io); tasks of the domain follow the same.
     renamed_types: Mapping[str, str] = field(factory=dict, converter=dict, eq=False)
     inferred_constants: tuple[str, ...] = field(default=(), converter=_tuple, eq=False)
-    # As the file declares them (None: not known, as for a domain built in code).
-    requirements: tuple[str, ...] | None = field(default=None, eq=False)
+    # As the file declares them, normalised by the reader (which adds one a file uses but does
+    # not declare); None where not known, as for a domain built in code.
+    requirements: tuple[str, ...] | None = field(default=None, eq=False,
+                                                  converter=_requirement_names)
+
+    # NOTE: run states are pickled; a field added since (``requirements``) gets its default
+    # when an older state is read.
+    def __getstate__(self) -> dict:
+        return saved_state(self)
+
+    def __setstate__(self, state: dict) -> None:
+        restore_state(self, state)
 
     @property
     def allows_negative_preconditions(self) -> bool:

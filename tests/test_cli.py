@@ -126,3 +126,24 @@ def test_a_closed_pipe_does_not_cut_the_run_short(tmp_path):
                            shell=True, capture_output=True, text=True, timeout=300)
     assert shown.stdout.startswith("learning grippers")
     assert json.loads((out / "summary.json").read_text())["success"] is True
+
+
+def test_the_summary_counts_undecided_literals_of_either_generator(reference, tmp_path, capsys):
+    """The settling generator gives a reason per literal, the rules generator a list of still
+    ambiguous observations; the printed summary counts both."""
+    code = main(["learn", str(reference("storage").path), "--task", "1", "--seed", "0",
+                 "--out", str(tmp_path / "explore")])
+    assert code == 0
+    printed = capsys.readouterr().out
+    summary = json.loads((tmp_path / "explore" / "summary.json").read_text())
+    count = sum(len(items) for items in summary["undecided"].values())
+    assert count > 0 and f"undecided: {count} literals (" in printed
+    code = main(["learn", str(reference("storage").path), "--task", "1", "--seed", "0",
+                 "--config", "paper-random", "--max-iterations", "3",
+                 "--out", str(tmp_path / "random")])
+    assert code == 0
+    summary = json.loads((tmp_path / "random" / "summary.json").read_text())
+    ambiguous = sum(len(items) for items in summary["undecided"].values())
+    printed = capsys.readouterr().out
+    assert ambiguous == 3  # lift's first failure: (connected ...), (in ...), (on ...)
+    assert f"undecided: {ambiguous} literals ({ambiguous} ambiguous lifting)" in printed

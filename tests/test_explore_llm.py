@@ -52,7 +52,7 @@ def test_the_model_proposes_and_exploration_fills_the_rest(reference, tmp_path):
     assert '"source": "llm"' in lines[0] and '"goal_reached": true' in lines[0]
     assert all('"source": "llm"' not in line for line in lines[1:])
     assert summary.success and exact(summary)
-    # With the noise-free model's plan first, blocksworld takes 14 steps (explore alone: 19).
+    # With the noise-free model's plan first, blocksworld takes 14 steps (explore alone: 20).
     assert summary.executed_steps <= 15
 
 

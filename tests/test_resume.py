@@ -106,8 +106,10 @@ def test_a_new_run_refuses_an_existing_run_directory(reference, tmp_path):
 
 def test_ctrl_c_on_the_cli_then_resume(reference, tmp_path):
     out = tmp_path / "run"
+    # paper-random: exploration learns tyreworld in about a second, before the signal comes.
     command = [sys.executable, "-m", "psalm_core.cli", "learn", str(reference("tyreworld").path),
-               "--task", "1", "--seed", "1", "--max-iterations", "400", "--out", str(out)]
+               "--task", "1", "--seed", "1", "--config", "paper-random",
+               "--max-iterations", "400", "--out", str(out)]
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                text=True)
     deadline = time.time() + 60

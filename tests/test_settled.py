@@ -368,3 +368,19 @@ def test_a_success_that_settles_no_effect_still_counts_as_executed():
     # Pickled with the run state and back, it still knows.
     restored = pickle.loads(pickle.dumps(memory))
     assert restored.table["go"].executed and restored.statuses()["go"].effects is not None
+
+
+def test_a_skeleton_pickled_before_requirements_existed_still_loads():
+    """Run states saved by an older psalm hold a skeleton without ``requirements``: it reads
+    back as not known, which keeps negative candidates, as those runs had them."""
+    skeleton = parse_domain(STRIPS_DOMAIN).skeleton()
+    assert skeleton.requirements == (":strips",)
+    assert pickle.loads(pickle.dumps(skeleton)).requirements == (":strips",)
+    state = skeleton.__getstate__()
+    del state["requirements"]
+    old = type(skeleton).__new__(type(skeleton))
+    old.__setstate__(state)
+    assert old.requirements is None and old.allows_negative_preconditions
+    assert old.with_semantics(skeleton.semantics) == skeleton
+    assert attrs.evolve(skeleton, requirements=[":STRIPS", ":ADL"]).requirements == (
+        ":strips", ":adl")

@@ -363,10 +363,6 @@ def _effect_lists(schema: _Schema, texts) -> tuple[list, list]:
     return sorted(adds), sorted(deletes)
 
 
-# Between probes that settle as much, one whose success would meet the goal: an execution
-# that passes through the goal spares the run its final plan (storage drops the crate in the
-# depot instead of where it was lifted from).
-_GOAL_TIE = 0.01
 # The chance that an open positive candidate is not a precondition: even with nothing else
 # known; where a model predicted the action's preconditions, low for a predicted one and high
 # for the others (a guess, so neither is certain).
@@ -401,8 +397,8 @@ class ExploreSampler:
     :param lean: a probe that must fail (a confirmed precondition is false) is scored on the
         positive candidates it decides only. Negative candidates are then decided by probes
         that may succeed, so those implied by the confirmed preconditions (false wherever
-        the action applies, such as ``(not (holding ?underob))`` for ``stack``) are not
-        probed one reset each. Once nothing is left to try that way, the open candidates are
+        the action applies, such as ``(not (holding ?underob))`` for ``stack`` where negative
+        preconditions are allowed) are not probed one reset each. Once nothing is left to try that way, the open candidates are
         put to the proof of :func:`~psalm_plugins.settled.reach.implied_by_confirmed`: those
         proven implied stay open (the summary lists them, with that reason), and the rest
         are settled as without ``lean``.
@@ -643,7 +639,7 @@ class ExploreSampler:
                     unknown: frozenset[int], tried: set[str],
                     rng: random.Random) -> _Probe | None:
         best: _Probe | None = None
-        best_key = 0.0
+        best_key = (0.0, 0.0)
         leaning = self._leaning
         for s in model.order:
             op, on = masks[s.name]
@@ -696,9 +692,12 @@ class ExploreSampler:
                 # and the next trajectory pays its prefix again.
                 if terminal:
                     score *= self.terminal_weight
-                key = score + (0.0 if terminal else 0.25)
+                # Between probes worth as much, one whose success would meet the goal: an
+                # execution that passes through the goal spares the run its final plan.
+                goal = 0.0
                 if not terminal and not unsure & (s.cp | s.cn):
-                    key += _GOAL_TIE * self._completes_goal(model, s, g, state)
+                    goal = self._completes_goal(model, s, g, state)
+                key = (score + (0.0 if terminal else 0.25), goal)
                 if best is None or key > best_key:
                     best_key = key
                     best = _Probe(score, s.name, g, terminal, truth, unsure)
@@ -713,7 +712,8 @@ class ExploreSampler:
         if not missing:
             return 0.0
         if s.effects is not None:
-            return float(missing <= s.ground_effects(g)[0])
+            adds, deletes = s.ground_effects(g)
+            return float(model.goal <= (state - deletes) | adds)
         return 0.5 * (missing <= model.touchable(s.groundings[g]))
 
 

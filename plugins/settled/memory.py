@@ -7,8 +7,9 @@ confirmed, a non-precondition or non-effect ruled out, and every other candidate
 
 - ``sample`` gives the *cautious* hypothesis: confirmed and open preconditions, confirmed
   effects. A plan found on it cannot fail on a precondition: every true precondition is among
-  them. An action never executed successfully keeps both polarities of its candidates, so the
-  planner cannot use it before its effects are known. (The optimistic alternative, confirmed
+  them (a negative one only where the skeleton's requirements allow negative candidates, or
+  once an error has reported it). An action never executed successfully has no effects in it,
+  so the planner has no use for it before its effects are known. (The optimistic alternative, confirmed
   preconditions only, makes the planner propose plans that fail on literals exploration would
   settle more cheaply; each failure costs the whole plan prefix.)
 - ``final`` gives only what is settled: confirmed preconditions and confirmed effects.
