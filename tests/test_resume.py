@@ -110,8 +110,11 @@ def test_ctrl_c_on_the_cli_then_resume(reference, tmp_path):
     command = [sys.executable, "-m", "psalm_core.cli", "learn", str(reference("tyreworld").path),
                "--task", "1", "--seed", "1", "--config", "paper-random",
                "--max-iterations", "400", "--out", str(out)]
+    # A shell that starts the suite in the background (nohup ... &) leaves SIGINT ignored, and
+    # a Python started so never raises KeyboardInterrupt: restore the default for the child.
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                               text=True)
+                               text=True,
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.time() + 60
     while time.time() < deadline:
         log = out / "log.jsonl"
