@@ -539,7 +539,7 @@ def parse_domain(text: str, file: str | None = None, description: str = "",
                   predicates=predicates, actions=tuple(actions), description=description,
                   renamed_types=renames,
                   inferred_constants=tuple(normaliser.undeclared_constants),
-                  requirements=tuple(r.lower() for r in normaliser.requirements))
+                  requirements=normaliser.requirements)
 
 
 def _declares_object_type(tree: SList) -> bool:

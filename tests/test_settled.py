@@ -62,9 +62,9 @@ def atom(text: str) -> Atom:
     return parse_literal(text).atom
 
 
-def setup():
-    domain = parse_domain(DOMAIN)
-    task = parse_task(TASK, domain)
+def setup(domain_text: str = DOMAIN, task_text: str = TASK):
+    domain = parse_domain(domain_text)
+    task = parse_task(task_text, domain)
     skeleton = domain.skeleton()
     view = LearnerView(skeleton=skeleton, task=task, index=GroundingIndex.build(skeleton, task),
                        hypothesis=skeleton.semantics, beliefs={})
@@ -288,15 +288,6 @@ STRIPS_DOMAIN = DOMAIN.replace("(:requirements :strips :negative-preconditions)"
                                "(:requirements :strips)")
 
 
-def strips_setup():
-    domain = parse_domain(STRIPS_DOMAIN)
-    task = parse_task(TASK, domain)
-    skeleton = domain.skeleton()
-    view = LearnerView(skeleton=skeleton, task=task, index=GroundingIndex.build(skeleton, task),
-                       hypothesis=skeleton.semantics, beliefs={})
-    return skeleton, task, view, SettlingGenerator(skeleton, task), SettledMemory(skeleton)
-
-
 @pytest.mark.parametrize(("requirements", "allowed"), [
     ("(:requirements :strips)", False),
     ("", False),  # no :requirements declares :strips alone
@@ -324,7 +315,7 @@ def test_the_declared_requirements_say_whether_negative_preconditions_are_candid
 def test_a_reported_negative_precondition_joins_a_strips_skeleton():
     """The declaration is a bias, not a blindfold: an error that reports ``(not (on a b))``
     unsatisfied confirms it even where no negative candidate was made."""
-    _, _, view, generator, memory = strips_setup()
+    _, _, view, generator, memory = setup(STRIPS_DOMAIN)
     assert lit("(not (on ?x ?y))") not in memory.table["stack"].universe
     failure = ActionFailure(0, GroundAction("stack", ("a", "b")),
                             (lit("(holding a)"), lit("(not (table b))")))
@@ -348,13 +339,9 @@ def test_a_success_that_settles_no_effect_still_counts_as_executed():
     """``(go r1 r1)`` lifts each change to both ``?from`` and ``?to``: no effect is settled,
     yet the action has run, so its effects are open (not unknown) and exploration looks for a
     grounding that tells them apart."""
-    domain = parse_domain(ROOMS)
-    task = parse_task("(define (problem p) (:domain rooms) (:objects r1 r2) (:init (at r1))"
-                      " (:goal (at r2)))", domain)
-    skeleton = domain.skeleton()
-    view = LearnerView(skeleton=skeleton, task=task, index=GroundingIndex.build(skeleton, task),
-                       hypothesis=skeleton.semantics, beliefs={})
-    generator, memory = SettlingGenerator(skeleton, task), SettledMemory(skeleton)
+    _, _, view, generator, memory = setup(
+        ROOMS, "(define (problem p) (:domain rooms) (:objects r1 r2) (:init (at r1))"
+               " (:goal (at r2)))")
     same = Transition(GroundAction("go", ("r1", "r1")), added={atom("(at r1)")},
                       deleted={atom("(at r1)")})
     memory.update(generator.generate(Feedback(plan=(same.action,), transitions=(same,),

@@ -14,9 +14,8 @@ memory's belief values by the rule stated there. It builds one trajectory open l
    left an effect's lifting ambiguous, only where the grounding tells the open candidates
    apart). The bonus is halved for every open positive candidate the grounding makes false
    (each is a precondition by even odds, and then the probe fails and shows no effect; a
-   model's predicted preconditions shift those odds), and
-   a first success earns the full bonus only where no two candidates share a ground atom. A
-   probe is worth its score divided by the steps it costs (the path to it and itself);
+   model's predicted preconditions shift those odds), and a first success earns the full
+   bonus only where no two candidates share a ground atom. A probe is worth its score divided by the steps it costs (the path to it and itself);
    between probes worth the same, one whose success would meet the goal wins.
 2. The path and the probe are appended. If the probe may succeed, the trajectory goes on from
    the state its success would give (if it fails, the environment stops there, and nothing
@@ -398,8 +397,8 @@ class ExploreSampler:
         positive candidates it decides only. Negative candidates are then decided by probes
         that may succeed, so those implied by the confirmed preconditions (false wherever
         the action applies, such as ``(not (holding ?underob))`` for ``stack`` where negative
-        preconditions are allowed) are not probed one reset each. Once nothing is left to try that way, the open candidates are
-        put to the proof of :func:`~psalm_plugins.settled.reach.implied_by_confirmed`: those
+        preconditions are allowed) are not probed one reset each. Once nothing is left to try
+        that way, the open candidates are put to the proof of :func:`~psalm_plugins.settled.reach.implied_by_confirmed`: those
         proven implied stay open (the summary lists them, with that reason), and the rest
         are settled as without ``lean``.
     """
@@ -702,7 +701,6 @@ class ExploreSampler:
                     best_key = key
                     best = _Probe(score, s.name, g, terminal, truth, unsure)
         return best
-
 
     @staticmethod
     def _completes_goal(model: _Model, s: _Schema, g: int, state: frozenset[int]) -> float:

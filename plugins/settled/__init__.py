@@ -27,8 +27,9 @@ from psalm_plugins.settled.status import statuses_of, view_statuses
 from psalm_core.hookspecs import Register, hookimpl
 
 __all__ = ["IMPLIED", "NEVER_FALSIFIABLE", "NOT_TRIED", "REPORTED_TOGETHER", "SettledMemory",
-           "SettlingGenerator", "build_settled", "build_settling", "candidate_atoms", "candidate_literals",
-           "parse_literal", "precondition_candidates", "statuses_of", "view_statuses"]
+           "SettlingGenerator", "build_settled", "build_settling", "candidate_atoms",
+           "candidate_literals", "parse_literal", "precondition_candidates", "statuses_of",
+           "view_statuses"]
 
 
 @hookimpl

@@ -9,9 +9,9 @@ confirmed, a non-precondition or non-effect ruled out, and every other candidate
   effects. A plan found on it cannot fail on a precondition: every true precondition is among
   them (a negative one only where the skeleton's requirements allow negative candidates, or
   once an error has reported it). An action never executed successfully has no effects in it,
-  so the planner has no use for it before its effects are known. (The optimistic alternative, confirmed
-  preconditions only, makes the planner propose plans that fail on literals exploration would
-  settle more cheaply; each failure costs the whole plan prefix.)
+  so the planner has no use for it before its effects are known. (The optimistic
+  alternative, confirmed preconditions only, makes the planner propose plans that fail on
+  literals exploration would settle more cheaply; each failure costs the whole plan prefix.)
 - ``final`` gives only what is settled: confirmed preconditions and confirmed effects.
 - ``statuses`` gives the same knowledge typed (``LiteralStatus`` per candidate literal); the
   loop passes it to the sampler as ``LearnerView.statuses``, which ``explore`` reads.
