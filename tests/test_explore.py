@@ -220,6 +220,59 @@ def test_lower_bound_on_executed_steps(reference, domain, expected):
     assert summary.executed_steps >= found["bound"]
 
 
+@attrs.define
+class _Schedule:
+    """A sampler that proposes the given executions, one per iteration, then nothing."""
+
+    executions: list
+
+    def propose(self, view, rng, count):
+        if not self.executions:
+            return []
+        return [Trajectory(actions(*self.executions.pop(0)), source="scripted")]
+
+
+@attrs.define
+class _SchedulePlugin:
+    executions: list
+
+    @hookimpl
+    def psalm_register_trajectory_samplers(self, register):
+        register("schedule", lambda context, **params: _Schedule(list(self.executions)))
+
+
+@pytest.mark.parametrize("domain", ["blocksworld", "storage"])
+def test_the_oracle_schedule_settles_everything_in_its_steps(reference, domain):
+    """The oracle schedule of ``benchmarks/lower_bound.py`` (a mixed integer program over the
+    true domain's state graph) is a lower bound only if its model of what a step settles is
+    the learner's: replayed through the real simulator and settling generator, it leaves
+    nothing open, passes the goal, and costs the steps it claims."""
+    pytest.importorskip("scipy")
+    folder = reference(domain)
+    schedule = _lower_bound_module().schedule_bound(folder, max_states=2_000, longest=14)
+    # blocksworld: a 6-step plan, one step more, then unstack again (the arm is full), beside
+    # three failures from the initial state or one step from it. storage: four failures in
+    # the initial state, and one execution that drops the crate in the depot (the goal), has
+    # another hoist lift it and move, and fails to lift again while lifting.
+    assert schedule["steps"] == 12
+    assert [len(steps) for steps, _ in schedule["executions"]] == \
+        {"blocksworld": [1, 1, 2, 8], "storage": [1, 1, 1, 1, 8]}[domain]
+    assert all(failed for _, failed in schedule["executions"])
+    plugin = _SchedulePlugin([steps for steps, _ in schedule["executions"]])
+    pm = get_plugin_manager(plugins=(plugin,))
+    summary = Learner.create(named_config("explore").evolve(sampler="schedule"),
+                             folder.domain.skeleton(),
+                             folder.task(PAPER_TRAINING_TASK[domain]),
+                             true_domain=folder.domain, pm=pm,
+                             registry=Registry.from_plugin_manager(pm)).run()
+    assert summary.executed_steps == 12 and summary.planner_calls == 0
+    assert summary.success and summary.stop_reason == "goal_reached"
+    assert summary.recall == summary.precision == 1.0
+    assert not summary.undecided
+    # explore, not knowing the domain, needs more.
+    assert NES_LIMIT[domain] - 1 > schedule["steps"]
+
+
 def test_states_saved_before_a_field_existed_still_load(reference):
     # The run state is pickled after every iteration; a field added since (lean, the memory's
     # predictions) takes its default when an older state is loaded.
