@@ -18,7 +18,7 @@ to fail on one action ``a`` and serve as its failure; that execution is at least
 The bound ignores everything else a learner has to find out (effects, ruling out the other
 candidates), so real runs lie above it. States are enumerated breadth first on the true domain.
 
-The oracle schedule (``--show`` prints it; needs scipy, the ``bench`` extra) counts all of it:
+The oracle schedule (``--show`` prints it; needs scipy) counts all of it:
 the fewest steps in which executions chosen by someone who knows the true domain settle every
 literal any execution can settle and pass through the goal (:func:`schedule_bound`). A learner
 that does not know the domain can only need more.
@@ -96,24 +96,18 @@ def bound(folder, max_states: int) -> dict | None:
 def schedule_bound(folder, max_states: int, longest: int) -> dict | None:
     """The fewest executed steps of executions chosen by someone who knows the true domain,
     whose feedback settles every literal that some execution can settle, one of which passes
-    through the goal. None when the task has more than ``max_states`` reachable states.
+    through the goal; None when the task has more than ``max_states`` reachable states.
 
-    It is a mixed integer program (scipy's HiGHS) over executions of at most ``longest`` steps:
-    integer flow from the initial state through a graph layered by step, each unit one
-    execution, each successful step one edge to the next layer, a failing step an edge out.
-    An execution of the optimum is at most as long as the optimum, so when the optimum is at
-    most ``longest`` it is exact over executions of any length. What a step settles follows
-    the ``settling`` generator's rules:
+    :func:`psalm_plugins.explore.schedule.cheapest_schedule` solves it over the true domain's
+    state graph, with what a step settles by the ``settling`` generator's rules:
 
     - a failure confirms each true precondition its grounding makes false, and rules out each
       other candidate false there that the error does not report;
     - a success rules out each precondition candidate false before it, each effect candidate
       it does not apply, and shows the action's effects.
     """
-    import numpy as np
+    from psalm_plugins.explore.schedule import Step, cheapest_schedule, prune_endings
     from psalm_plugins.settled.candidates import candidate_literals, precondition_candidates
-    from scipy.optimize import Bounds, LinearConstraint, milp
-    from scipy.sparse import coo_matrix
 
     from psalm_core.grounding import binding, enumerate_ground_actions, ground_effects
 
@@ -146,16 +140,15 @@ def schedule_bound(folder, max_states: int, longest: int) -> dict | None:
         for c in candidate_literals(skeleton, blank):
             if atom_id(c.substitute(bind).atom) not in (added if c.positive else deleted):
                 shown.add(requirement("rule out effect", action.name, str(c)))
-        ground.append((action, needs, others, added, deleted, shown))
+        ground.append((str(action), needs, others, added, deleted, frozenset(shown)))
 
     start = frozenset(atom_id(a) for a in task.init)
     goal = [(atom_id(lit.atom), lit.positive) for lit in task.goal]
     index, states = {start: 0}, [start]
-    successes: list[tuple[int, int, int, frozenset[int]]] = []  # tail, head, action, settles
-    failures_at: dict[int, dict[int, int]] = collections.defaultdict(dict)  # mask -> action
+    successes, endings = [], []
     for tail_state in states:  # grows while it is read: breadth first
         tail = index[tail_state]
-        for number, (_, needs, others, added, deleted, shown) in enumerate(ground):
+        for label, needs, others, added, deleted, shown in ground:
             unsatisfied = [(a, positive, r) for a, positive, r in needs
                            if (a in tail_state) != positive]
             false_others = [(a, positive, r) for a, positive, r in others
@@ -167,136 +160,21 @@ def schedule_bound(folder, max_states: int, longest: int) -> dict | None:
                         return None
                     index[head_state] = len(states)
                     states.append(head_state)
-                successes.append((tail, index[head_state], number,
-                                  frozenset(shown | {r for _, _, r in false_others})))
+                successes.append(Step(tail, label, shown | {r for _, _, r in false_others},
+                                      index[head_state]))
             else:
                 reported = {(a, positive) for a, positive, _ in unsatisfied}
-                mask = 0
-                for a, positive, r in unsatisfied + [o for o in false_others
-                                                     if o[:2] not in reported]:
-                    mask |= 1 << r
-                failures_at[tail].setdefault(mask, number)
-
-    # A failure settling no more than another in the same state, or than one in the initial
-    # state (a reset costs nothing), is never needed.
-    def widest(masks) -> list[int]:
-        kept: list[int] = []
-        for mask in sorted(set(masks), key=lambda m: -m.bit_count()):
-            if not any(mask & ~other == 0 for other in kept):
-                kept.append(mask)
-        return kept
-
-    at_start = widest(failures_at[0])
-    failures = [(0, mask, failures_at[0][mask]) for mask in at_start]
-    for tail, by_mask in failures_at.items():
-        if tail:
-            failures += [(tail, mask, by_mask[mask]) for mask in widest(by_mask)
-                         if not any(mask & ~other == 0 for other in at_start)]
-
-    distance = {0: 0}
-    heads = collections.defaultdict(list)
-    for tail, head, _, _ in successes:
-        heads[tail].append(head)
-    queue = collections.deque([0])
-    while queue:
-        v = queue.popleft()
-        for w in heads[v]:
-            if w not in distance:
-                distance[w] = distance[v] + 1
-                queue.append(w)
-
-    # Columns: a success edge or a failure at each layer it can be reached by, a stop at each
-    # node, and the number of executions.
-    columns: list[tuple[str, int, int]] = []
-    for e, (tail, *_rest) in enumerate(successes):
-        columns += [("success", e, d) for d in range(distance[tail], longest)]
-    for e, (tail, _, _) in enumerate(failures):
-        columns += [("failure", e, d) for d in range(distance[tail], longest)]
-    for v in range(len(states)):
-        columns += [("stop", v, d) for d in range(distance[v], longest + 1)]
-    columns.append(("start", 0, 0))
-    rows, cols, values, lower, upper = [], [], [], [], []
-    node_rows: dict[tuple[int, int], int] = {}
-
-    def node(v: int, d: int) -> int:
-        if (v, d) not in node_rows:
-            node_rows[(v, d)] = len(lower)
-            lower.append(0)
-            upper.append(0)
-        return node_rows[(v, d)]
-
-    covering = collections.defaultdict(list)
-    to_goal = []
-    for c, (kind, e, d) in enumerate(columns):
-        if kind == "success":
-            tail, head, _, settles = successes[e]
-            entries = [(node(tail, d), -1.0), (node(head, d + 1), 1.0)]
-            for r in settles:
-                covering[r].append(c)
-            if all((a in states[head]) == positive for a, positive in goal):
-                to_goal.append(c)
-        elif kind == "failure":
-            entries = [(node(failures[e][0], d), -1.0)]
-            mask = failures[e][1]
-            for r in range(mask.bit_length()):
-                if mask >> r & 1:
-                    covering[r].append(c)
-        else:
-            entries = [(node(e, d), -1.0 if kind == "stop" else 1.0)]
-        for r, value in entries:
-            rows.append(r)
-            cols.append(c)
-            values.append(value)
-
-    def at_least_one(cs: list[int]) -> None:
-        for c in cs:
-            rows.append(len(lower))
-            cols.append(c)
-            values.append(1.0)
-        lower.append(1)
-        upper.append(np.inf)
-
-    for r in sorted(covering):
-        at_least_one(covering[r])
-    if not task.goal_reached(frozenset(task.init)):
-        at_least_one(to_goal)
-    matrix = coo_matrix((values, (rows, cols)), shape=(len(lower), len(columns))).tocsr()
-    cost = np.array([1.0 if kind in ("success", "failure") else 0.0 for kind, _, _ in columns])
-    result = milp(cost, constraints=LinearConstraint(matrix, lower, upper),
-                  integrality=np.ones(len(columns)), bounds=Bounds(0, longest))
-    if result.x is None:
-        return {"steps": None, "states": len(states), "requirements": len(covering),
-                "executions": []}
-    flow = {columns[c]: round(v) for c, v in enumerate(result.x) if round(v) > 0}
-    return {"steps": round(result.fun), "states": len(states),
-            "requirements": len(covering),
-            "executions": _executions(flow, successes, failures, ground)}
-
-
-def _executions(flow: dict, successes, failures, ground) -> list[tuple[list[str], bool]]:
-    """The flow taken apart into executions: each its steps and whether the last one fails."""
-    out = collections.defaultdict(list)
-    for (kind, e, d), count in flow.items():
-        if kind == "success":
-            out[(successes[e][0], d)] += [(kind, e)] * count
-        elif kind == "failure":
-            out[(failures[e][0], d)] += [(kind, e)] * count
-        elif kind == "stop":
-            out[(e, d)] += [(kind, e)] * count
-    executions = []
-    for _ in range(flow.get(("start", 0, 0), 0)):
-        v, d, steps, failed = 0, 0, [], False
-        while not failed:
-            kind, e = out[(v, d)].pop()
-            if kind == "stop":
-                break
-            failed = kind == "failure"
-            steps.append(str(ground[(failures if failed else successes)[e][2]][0]))
-            if not failed:
-                v, d = successes[e][1], d + 1
-        if steps:  # the count of executions is free: some stop at once
-            executions.append((steps, failed))
-    return sorted(executions, key=lambda execution: len(execution[0]))
+                endings.append(Step(tail, label, frozenset(
+                    [r for _, _, r in unsatisfied]
+                    + [r for a, positive, r in false_others if (a, positive) not in reported])))
+    goal_states = {i for i, state in enumerate(states)
+                   if all((a in state) == positive for a, positive in goal)}
+    settleable = set().union(*(s.settles for s in successes), *(s.settles for s in endings))
+    schedule = cheapest_schedule(successes, prune_endings(endings), goal_states, longest)
+    return {"steps": schedule and schedule.steps, "states": len(states),
+            "requirements": len(settleable),
+            "executions": [(list(e.labels), e.ended)
+                           for e in (schedule.executions if schedule else ())]}
 
 
 def main() -> int:
@@ -315,7 +193,7 @@ def main() -> int:
         import scipy
     except ImportError:
         scipy = None
-        print("(scipy is not installed: no oracle schedule; pip install -e '.[bench]')")
+        print("(scipy is not installed: no oracle schedule)")
     root = find_reference_set(__file__)
     if root is None:
         raise SystemExit("the reference set ../shared/benchmarks/llmp was not found")

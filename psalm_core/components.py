@@ -76,6 +76,8 @@ class LearnerView:
     # Typed statuses per action, from a memory that has ``statuses()`` (e.g. ``settled``);
     # None for memories that keep belief values only.
     statuses: Mapping[str, ActionStatuses] | None = None
+    # Whether some execution of this run has passed through the goal.
+    goal_seen: bool = False
 
 
 @runtime_checkable

@@ -317,7 +317,8 @@ class Learner:
             failed=tuple(long_failures[-s.config.failed_trajectories:])
             if s.config.failed_trajectories else (),
             iteration=s.iteration + 1, trajectory_length=s.config.prospection_steps or 10,
-            statuses=statuses() if callable(statuses) else None)
+            statuses=statuses() if callable(statuses) else None,
+            goal_seen=s.goal_seen_at is not None)
 
     def _is_known_failure(self, actions: Sequence[GroundAction]) -> bool:
         return any(tuple(actions[:n]) in self.state.failing_prefixes

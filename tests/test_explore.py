@@ -247,7 +247,6 @@ def test_the_oracle_schedule_settles_everything_in_its_steps(reference, domain):
     true domain's state graph) is a lower bound only if its model of what a step settles is
     the learner's: replayed through the real simulator and settling generator, it leaves
     nothing open, passes the goal, and costs the steps it claims."""
-    pytest.importorskip("scipy")
     folder = reference(domain)
     schedule = _lower_bound_module().schedule_bound(folder, max_states=2_000, longest=14)
     # blocksworld: a 6-step plan, one step more, then unstack again (the arm is full), beside

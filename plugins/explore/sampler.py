@@ -28,6 +28,14 @@ memory's belief values by the rule stated there. It builds one trajectory open l
    looks for the nearest state where anything can be settled (barman needs a filled shaker
    before ``shake`` can be tried at all).
 
+Once the effects of all actions but one are known, and the states the hypothesis reaches are
+few (``schedule_states``), the rest is planned as a whole instead (:mod:`.schedule`): the
+cheapest set of executions that settles every open literal and, if no execution has yet,
+passes through the goal. Its state graph takes the confirmed preconditions only; a step that
+makes an open candidate false may fail, so the steps after it cost more (``schedule_doubt``),
+and a step of the action whose effects are unknown ends its execution. The execution that
+settles most is proposed, and the schedule is made again after it.
+
 Where the memory passes on a model's predicted semantics for an action that has not succeeded
 yet (``ActionStatuses.predicted_effects``), the predicted effects stand in for the unknown ones:
 the action can be a step on the way to a probe where its predicted preconditions hold, and a
@@ -53,6 +61,7 @@ from collections.abc import Mapping
 
 import attrs
 import structlog
+from psalm_plugins.explore.schedule import Step, cheapest_schedule, prune_endings
 from psalm_plugins.settled.candidates import candidate_atoms, parse_literal
 from psalm_plugins.settled.status import view_statuses
 
@@ -368,6 +377,10 @@ def _effect_lists(schema: _Schema, texts) -> tuple[list, list]:
 _OPEN_ODDS = 0.5
 _PREDICTED_ODDS, _UNPREDICTED_ODDS = 0.1, 0.9
 
+# Ground actions looked at while building the schedule's state graph (states times groundings),
+# at most: beyond it, one proposal would take seconds (storage's training task needs 0.1M).
+_SCHEDULE_WORK = 1_000_000
+
 
 @attrs.frozen
 class _Probe:
@@ -393,6 +406,15 @@ class ExploreSampler:
         known yet; after one, the atoms it could change are unknown, and the trajectory goes
         on with steps that do not depend on them.
     :param deep_states: states of the wider search made when the usual one finds nothing.
+    :param schedule_states: once the effects of all actions but ``schedule_unknown`` are
+        known, the rest is planned as a whole: the cheapest set of executions that settles
+        every open literal (and passes the goal, if no execution has yet), found by a mixed
+        integer program over the states the hypothesis reaches (:mod:`.schedule`), taking open
+        candidates for non-preconditions; its first execution is proposed. Up to this many
+        states (0: never; then, and where it finds nothing, the search above decides).
+    :param schedule_unknown: actions whose effects may still be unknown for that; their
+        steps end an execution in the program.
+    :param schedule_longest: steps per execution in the program.
     :param lean: a probe that must fail (a confirmed precondition is false) is scored on the
         positive candidates it decides only. Negative candidates are then decided by probes
         that may succeed, so those implied by the confirmed preconditions (false wherever
@@ -412,12 +434,18 @@ class ExploreSampler:
     speculate: int = 3
     deep_states: int = 20_000
     lean: bool = False
+    schedule_states: int = 2_000
+    schedule_unknown: int = 1
+    schedule_longest: int = 14
+    schedule_doubt: float = 1.0
     _model: _Model | None = attrs.field(default=None, repr=False)
     # Lean's last phase: the open literals proven implied (per action), None before it.
     _implied: dict[str, list[str]] | None = attrs.field(default=None, repr=False)
     # The last proposal and the statuses it was made under: the same proposal under the same
     # statuses means its execution taught nothing, and proposing it again would loop.
     _last: tuple | None = attrs.field(default=None, repr=False)
+    # The schedule's state graph outgrew its bounds once: it is not tried again in this run.
+    _schedule_too_big: bool = attrs.field(default=False, repr=False)
 
     # NOTE: the compiled model is a cache; the run state is pickled after every iteration, so
     # it is left out and rebuilt on the first proposal after a resume.
@@ -438,7 +466,9 @@ class ExploreSampler:
         statuses = view_statuses(view)
         model.load(statuses)
         model.exclude(self._implied)
-        actions = tuple(self._trajectory(model, rng))
+        actions = self._scheduled(model, goal_needed=not view.goal_seen)
+        if actions is None:
+            actions = tuple(self._trajectory(model, rng))
         if not actions and self.lean and self._implied is None:
             # Lean has nothing left to try. What is still open is either proven implied, and
             # stays open, or it is settled now as explore would have settled it.
@@ -461,6 +491,94 @@ class ExploreSampler:
             return []
         self._last = (actions, statuses)
         return [Trajectory(actions, source=SOURCE)]
+
+    # ---------------------------------------------------------------- schedule
+
+    def _scheduled(self, model: _Model, goal_needed: bool) -> tuple[GroundAction, ...] | None:
+        """The first execution of the cheapest schedule for what is still open (see
+        ``schedule_states``), or None where that does not apply or finds nothing."""
+        if self.schedule_states <= 0 or self._leaning or self._schedule_too_big:
+            return None
+        if sum(not s.known for s in model.order) > self.schedule_unknown:
+            return None
+        masks = {s.name: (s.op & ~s.xp, s.on & ~s.xn) for s in model.order}
+        if not any(op | on for op, on in masks.values()) and all(s.known for s in model.order):
+            return None  # only the goal is left: the planner's part
+        graph = self._schedule_graph(model, masks)
+        if graph is None:
+            self._schedule_too_big = True
+            log.info("explore_schedule_too_big")
+            return None
+        states, successes, endings = graph
+        goal_states = ({i for i, state in enumerate(states) if model.goal <= state}
+                       if goal_needed else None)
+        endings = prune_endings(endings)
+        # Short executions first (the program grows with their length); longer ones only where
+        # none is found or one of them is as long as allowed.
+        for longest in sorted({min(8, self.schedule_longest), self.schedule_longest}):
+            schedule = cheapest_schedule(successes, endings, goal_states, longest,
+                                         doubt=self.schedule_doubt, time_limit=60)
+            if schedule is not None and all(len(e.labels) < longest
+                                            for e in schedule.executions):
+                break
+        if schedule is None or not schedule.executions:
+            return None
+        # The execution that settles most goes first; what it shows may change the rest.
+        first = max(schedule.executions, key=lambda e: (len(e.settles), -len(e.labels)))
+        log.info("explore_schedule", steps=schedule.steps,
+                 executions=len(schedule.executions), proposed=len(first.labels))
+        return tuple(GroundAction(name, model.schemas[name].groundings[g])
+                     for name, g in first.labels)
+
+    def _schedule_graph(self, model: _Model, masks):
+        """The states the hypothesis reaches from the initial one, the steps that may succeed
+        between them, and the steps that end an execution (see ``schedule_states``); None
+        when that is more than the bounds allow."""
+        index, states = {model.init: 0}, [model.init]
+        successes: list[Step] = []
+        endings: list[Step] = []
+        groundings = sum(len(s.groundings) for s in model.order)
+        # A first success shows the effects where the grounding keeps the candidates apart
+        # as far as any grounding can (``(go r1 r1)`` shows nothing of ``(at ?from)``).
+        widest = {s.name: max((s.unique(g).bit_count() for g in range(len(s.groundings))),
+                              default=0) for s in model.order if not s.known}
+        for state in states:  # grows while it is read: breadth first
+            if len(states) * groundings > _SCHEDULE_WORK:
+                return None
+            tail = index[state]
+            for s in model.order:
+                op, on = masks[s.name]
+                watched = _indices(op | on | s.cp | s.cn)
+                for g in range(len(s.groundings)):
+                    truth = s.truth(g, state, watched)
+                    false_open = op & ~truth | on & truth
+                    settles = {(s.name, i) for i in _indices(false_open)}
+                    if s.cp & ~truth or s.cn & truth:  # must fail
+                        if false_open & s.unique(g):
+                            endings.append(Step(tail, (s.name, g), frozenset(
+                                (s.name, i) for i in _indices(false_open & s.unique(g)))))
+                        continue
+                    if not s.known:
+                        if (s.ambiguous & s.unique(g) if s.ambiguous
+                                else s.unique(g).bit_count() == widest[s.name]):
+                            settles.add((s.name, "effects"))
+                        if settles:
+                            endings.append(Step(tail, (s.name, g), frozenset(settles)))
+                        continue
+                    if false_open:  # it may fail: as the last step, that costs nothing more
+                        endings.append(Step(tail, (s.name, g), frozenset(settles)))
+                    adds, deletes = s.ground_effects(g)
+                    head = (state - deletes) | adds
+                    if head == state and not settles:
+                        continue
+                    if head not in index:
+                        if len(states) >= self.schedule_states:
+                            return None
+                        index[head] = len(states)
+                        states.append(head)
+                    successes.append(Step(tail, (s.name, g), frozenset(settles), index[head],
+                                          uncertain=bool(false_open)))
+        return states, successes, endings
 
     # ------------------------------------------------------------------ search
 
@@ -719,7 +837,8 @@ def build_explore(context, **params: object) -> ExploreSampler:
     from psalm_core.errors import ConfigError
 
     allowed = {"max_depth", "max_states", "probe_samples", "max_length", "effect_bonus",
-               "terminal_weight", "speculate", "deep_states", "lean"}
+               "terminal_weight", "speculate", "deep_states", "lean", "schedule_states",
+               "schedule_unknown", "schedule_longest", "schedule_doubt"}
     unknown = set(params) - allowed
     if unknown:
         raise ConfigError(f"unknown parameters for sampler 'explore': {sorted(unknown)}; "

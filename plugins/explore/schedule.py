@@ -1,0 +1,199 @@
+"""The cheapest set of executions that settles everything asked for: a mixed integer program.
+
+The input is a state graph: successful steps (tail state, head state, label, what the step
+settles) and steps that end an execution (tail state, label, what it settles), such as a
+failure. Executions start in state 0 and are at most ``longest`` steps long; the program finds
+the fewest steps in total such that every requirement is settled by some step, and, if goal
+states are given, some execution passes through one of them.
+
+It is integer flow through the graph layered by step (a node is a state at a depth, so no
+execution can loop without paying for it): each unit of flow is one execution, a successful
+step moves it one layer on, an ending step or a stop takes it out. scipy's HiGHS solves it.
+When the optimum is at most ``longest`` it is also the optimum over executions of any length
+(none of an optimal set can be longer than the whole).
+"""
+
+from __future__ import annotations
+
+import collections
+from collections.abc import Hashable, Sequence
+
+import attrs
+
+
+@attrs.frozen
+class Step:
+    tail: int
+    label: Hashable
+    settles: frozenset[Hashable]
+    head: int | None = None  # None: the step ends the execution
+    # It is planned to succeed but may fail: the steps after it in its execution may be lost.
+    uncertain: bool = False
+
+
+@attrs.frozen
+class Execution:
+    labels: tuple[Hashable, ...]
+    ended: bool  # its last step ends it (a failure)
+    settles: frozenset[Hashable]
+
+
+@attrs.frozen
+class Schedule:
+    steps: int
+    executions: tuple[Execution, ...]  # the shortest first
+
+
+def _widest(steps: list[Step]) -> list[Step]:
+    """The steps no other step of the list settles a superset of."""
+    distinct = {step.settles: step for step in reversed(steps)}  # the first of equals
+    kept: list[Step] = []
+    for step in sorted(distinct.values(), key=lambda s: -len(s.settles)):
+        if not any(step.settles <= other.settles for other in kept):
+            kept.append(step)
+    return kept
+
+
+def prune_endings(endings: Sequence[Step]) -> list[Step]:
+    """Ending steps that can be part of an optimum: in each state, those that settle most; and
+    elsewhere only those a step ending in the initial state does not match (a reset is free)."""
+    by_tail: dict[int, list[Step]] = collections.defaultdict(list)
+    for step in endings:
+        if step.settles:
+            by_tail[step.tail].append(step)
+    at_start = _widest(by_tail.pop(0, []))
+    kept = list(at_start)
+    for steps in by_tail.values():
+        kept += [s for s in _widest(steps)
+                 if not any(s.settles <= other.settles for other in at_start)]
+    return kept
+
+
+def cheapest_schedule(successes: Sequence[Step], endings: Sequence[Step],
+                      goal_states: set[int] | None, longest: int, doubt: float = 0.5,
+                      time_limit: float | None = None) -> Schedule | None:
+    """The cheapest schedule (see the module docstring), or None when there is none within
+    ``longest`` steps per execution (or the time limit). A step after an uncertain one costs
+    ``1 + doubt``: the chance that it is lost and has to be paid again."""
+    import numpy as np
+    from scipy.optimize import Bounds, LinearConstraint, milp
+    from scipy.sparse import coo_matrix
+
+    distance = {0: 0}
+    heads = collections.defaultdict(list)
+    for step in successes:
+        heads[step.tail].append(step.head)
+    queue = collections.deque([0])
+    while queue:
+        v = queue.popleft()
+        for w in heads[v]:
+            if w not in distance:
+                distance[w] = distance[v] + 1
+                queue.append(w)
+    endings = [s for s in endings if s.tail in distance]
+    # Columns: each step at each depth it can be taken at, a stop at each node, the number of
+    # executions; each also after an uncertain step of its execution (``after_doubt``), where
+    # it costs ``1 + doubt``. Rows: flow kept at each node, one per requirement, the goal.
+    doubts = (False, True) if any(step.uncertain for step in successes) else (False,)
+    columns: list[tuple[str, int, int, bool]] = []
+    for e, step in enumerate(successes):
+        if step.tail in distance:
+            columns += [("step", e, d, t) for d in range(distance[step.tail], longest)
+                        for t in doubts]
+    for e, step in enumerate(endings):
+        columns += [("end", e, d, t) for d in range(distance[step.tail], longest)
+                    for t in doubts]
+    for v, d0 in distance.items():
+        columns += [("stop", v, d, t) for d in range(d0, longest + 1) for t in doubts]
+    columns.append(("start", 0, 0, False))
+    rows: list[int] = []
+    cols: list[int] = []
+    values: list[float] = []
+    lower: list[float] = []
+    upper: list[float] = []
+    node_rows: dict[tuple[int, int, bool], int] = {}
+
+    def node(v: int, d: int, t: bool) -> int:
+        if (v, d, t) not in node_rows:
+            node_rows[(v, d, t)] = len(lower)
+            lower.append(0)
+            upper.append(0)
+        return node_rows[(v, d, t)]
+
+    covering: dict[Hashable, list[int]] = collections.defaultdict(list)
+    to_goal: list[int] = []
+    cost = np.zeros(len(columns))
+    for c, (kind, e, d, t) in enumerate(columns):
+        if kind == "step":
+            step = successes[e]
+            entries = [(node(step.tail, d, t), -1.0),
+                       (node(step.head, d + 1, t or step.uncertain), 1.0)]
+            if goal_states and step.head in goal_states:
+                to_goal.append(c)
+        elif kind == "end":
+            step = endings[e]
+            entries = [(node(step.tail, d, t), -1.0)]
+        else:
+            step = None
+            entries = [(node(e, d, t), 1.0 if kind == "start" else -1.0)]
+        if step is not None:
+            cost[c] = 1.0 + doubt * t
+            for requirement in step.settles:
+                covering[requirement].append(c)
+        for r, value in entries:
+            rows.append(r)
+            cols.append(c)
+            values.append(value)
+
+    def at_least_one(cs: list[int]) -> None:
+        for c in cs:
+            rows.append(len(lower))
+            cols.append(c)
+            values.append(1.0)
+        lower.append(1)
+        upper.append(np.inf)
+
+    for requirement in sorted(covering, key=repr):
+        at_least_one(covering[requirement])
+    if goal_states is not None and 0 not in goal_states:
+        if not to_goal:
+            return None
+        at_least_one(to_goal)
+    matrix = coo_matrix((values, (rows, cols)), shape=(len(lower), len(columns))).tocsr()
+    options = {"time_limit": time_limit} if time_limit else {}
+    result = milp(cost, constraints=LinearConstraint(matrix, lower, upper),
+                  integrality=np.ones(len(columns)), bounds=Bounds(0, longest), options=options)
+    if result.x is None or result.status != 0:
+        return None
+    flow = {columns[c]: round(v) for c, v in enumerate(result.x) if round(v) > 0}
+    executions = _executions(flow, successes, endings)
+    return Schedule(sum(len(e.labels) for e in executions), executions)
+
+
+def _executions(flow: dict, successes: Sequence[Step], endings: Sequence[Step]
+                ) -> tuple[Execution, ...]:
+    """The flow taken apart into executions."""
+    out: dict[tuple[int, int, bool], list] = collections.defaultdict(list)
+    for (kind, e, d, t), count in flow.items():
+        if kind == "step":
+            out[(successes[e].tail, d, t)] += [(kind, e)] * count
+        elif kind == "end":
+            out[(endings[e].tail, d, t)] += [(kind, e)] * count
+        elif kind == "stop":
+            out[(e, d, t)] += [(kind, e)] * count
+    executions = []
+    for _ in range(flow.get(("start", 0, 0, False), 0)):
+        v, d, t, labels, ended, settles = 0, 0, False, [], False, set()
+        while not ended:
+            kind, e = out[(v, d, t)].pop()
+            if kind == "stop":
+                break
+            ended = kind == "end"
+            step = endings[e] if ended else successes[e]
+            labels.append(step.label)
+            settles |= step.settles
+            if not ended:
+                v, d, t = step.head, d + 1, t or step.uncertain
+        if labels:  # the number of executions costs nothing: some stop at once
+            executions.append(Execution(tuple(labels), ended, frozenset(settles)))
+    return tuple(sorted(executions, key=lambda execution: len(execution.labels)))

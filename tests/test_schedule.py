@@ -1,0 +1,52 @@
+"""The cheapest-schedule program of ``explore`` on hand-made state graphs."""
+
+from __future__ import annotations
+
+from psalm_plugins.explore.schedule import Step, cheapest_schedule, prune_endings
+
+# 0 -a-> 1 -b-> 2 and 0 -c-> 3 -d-> 2; b settles x, c settles y, an ending at 2 settles y.
+SUCCESSES = [Step(0, "a", frozenset(), 1), Step(1, "b", frozenset({"x"}), 2),
+             Step(0, "c", frozenset({"y"}), 3), Step(3, "d", frozenset(), 2)]
+
+
+def test_one_execution_settles_both_and_passes_the_goal():
+    schedule = cheapest_schedule(SUCCESSES, [Step(2, "e", frozenset({"y"}))], {2}, longest=5)
+    assert schedule.steps == 3
+    (execution,) = schedule.executions
+    assert execution.labels == ("a", "b", "e") and execution.ended
+    assert execution.settles == {"x", "y"}
+
+
+def test_without_the_ending_two_executions_are_needed():
+    # a-b (x, the goal) and c (y) take 3 steps; c-d (y, the goal) and a-b (x) take 4.
+    schedule = cheapest_schedule(SUCCESSES, [], {2}, longest=5)
+    assert schedule.steps == 3
+    assert sorted(e.labels for e in schedule.executions) == [("a", "b"), ("c",)]
+
+
+def test_executions_longer_than_the_limit_are_not_found():
+    assert cheapest_schedule(SUCCESSES, [], {2}, longest=1) is None
+    assert cheapest_schedule(SUCCESSES, [], {2}, longest=2).steps == 3
+
+
+def test_steps_after_an_uncertain_step_cost_more():
+    # b may fail; the ending e after it then costs 1 + doubt. The other way to settle y takes
+    # two steps of an execution of its own (c, then f).
+    successes = [Step(0, "a", frozenset(), 1), Step(1, "b", frozenset({"x"}), 2, uncertain=True),
+                 Step(0, "c", frozenset(), 3), Step(3, "f", frozenset({"y"}), 4)]
+    endings = [Step(2, "e", frozenset({"y"}))]
+    low = cheapest_schedule(successes, endings, {2}, longest=5, doubt=0.5)
+    assert [e.labels for e in low.executions] == [("a", "b", "e")] and low.steps == 3
+    high = cheapest_schedule(successes, endings, {2}, longest=5, doubt=2.0)
+    assert sorted(e.labels for e in high.executions) == [("a", "b"), ("c", "f")]
+    assert high.steps == 4
+
+
+def test_endings_settling_less_than_another_are_pruned():
+    endings = [Step(0, "f", frozenset({"x", "y"})), Step(0, "g", frozenset({"x"})),
+               Step(4, "h", frozenset({"y"})), Step(4, "i", frozenset({"z"})),
+               Step(5, "j", frozenset({"z", "w"})), Step(5, "k", frozenset())]
+    kept = {step.label for step in prune_endings(endings)}
+    # g is matched in the same state, h by a failure in the initial state (a reset is free);
+    # i is matched only in another state, which costs the way there; k settles nothing.
+    assert kept == {"f", "i", "j"}
