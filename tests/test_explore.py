@@ -17,7 +17,7 @@ from psalm_plugins.settled import (
 )
 
 from psalm_core.components import LearnerView
-from psalm_core.config import LearnConfig, named_config
+from psalm_core.config import ComponentSpec, LearnConfig, named_config
 from psalm_core.errors import ConfigError
 from psalm_core.grounding import GroundingIndex
 from psalm_core.hookspecs import hookimpl
@@ -27,13 +27,14 @@ from psalm_core.registry import Registry, get_plugin_manager
 from psalm_core.testing import actions
 from psalm_core.types import Feedback, GroundAction, Trajectory, Transition
 
-# NES is deterministic per seed: 20, 15 and 24 on seeds 0-2 (`psalm bench explore`), with one
-# step of room. None of these domains declares :negative-preconditions, so explore-lean (which
+# NES is deterministic per seed: 20, 15 and 20 on seeds 0-2 (`psalm bench explore`), with one
+# step of room; storage took 24 before the end of a run was planned as a whole (the
+# schedule). None of these domains declares :negative-preconditions, so explore-lean (which
 # only changes how negative candidates are probed) gives the same; with negatives allowed
 # (``allowing_negatives``), explore-lean needs 20, 17 and 28. The issue's anchors
 # (blocksworld 20, grippers 11, storage 14) are printed by the benchmark beside them; the
 # final plan alone is 6, 9 and 3.
-NES_LIMIT = {"blocksworld": 21, "grippers": 16, "storage": 25}
+NES_LIMIT = {"blocksworld": 21, "grippers": 16, "storage": 21}
 LEAN_NES_LIMIT = {"blocksworld": 21, "grippers": 18, "storage": 29}
 
 
@@ -65,6 +66,25 @@ def test_explore_learns_the_domain_exactly(reference, domain, seed):
     assert summary.recall == 1.0 and summary.precision == 1.0, (
         summary.missed_literals, summary.extra_literals)
     assert summary.executed_steps <= NES_LIMIT[domain]
+
+
+def test_planning_the_end_as_a_whole_saves_steps_on_storage(reference, tmp_path):
+    """Once the effects of all actions but one are known, the rest of a storage run is one
+    program: 20 steps against 24 probe by probe (``schedule_states=0``), with the goal met
+    by an exploring execution, so no final plan is executed."""
+    folder = reference("storage")
+    greedy = named_config("explore").evolve(
+        sampler=ComponentSpec("explore", {"schedule_states": 0}))
+    alone = learn(folder, "storage", greedy)
+    planned = Learner.create(named_config("explore"), folder.domain.skeleton(),
+                             folder.task(PAPER_TRAINING_TASK["storage"]),
+                             true_domain=folder.domain, run_dir=tmp_path / "run").run()
+    assert alone.executed_steps == 24 and planned.executed_steps == 20
+    assert planned.recall == planned.precision == 1.0 and not planned.undecided
+    assert planned.planner_calls == 0 and planned.goal_seen_at is not None
+    records = [json.loads(line)
+               for line in (tmp_path / "run" / "log.jsonl").read_text().splitlines()]
+    assert all(e["source"] == "explore" for r in records for e in r["executions"])
 
 
 @pytest.mark.slow

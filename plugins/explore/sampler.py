@@ -497,7 +497,7 @@ class ExploreSampler:
     def _scheduled(self, model: _Model, goal_needed: bool) -> tuple[GroundAction, ...] | None:
         """The first execution of the cheapest schedule for what is still open (see
         ``schedule_states``), or None where that does not apply or finds nothing."""
-        if self.schedule_states <= 0 or self._leaning or self._schedule_too_big:
+        if self.schedule_states <= 0 or self._schedule_too_big:
             return None
         if sum(not s.known for s in model.order) > self.schedule_unknown:
             return None
@@ -538,6 +538,7 @@ class ExploreSampler:
         successes: list[Step] = []
         endings: list[Step] = []
         groundings = sum(len(s.groundings) for s in model.order)
+        leaning = self._leaning
         # A first success shows the effects where the grounding keeps the candidates apart
         # as far as any grounding can (``(go r1 r1)`` shows nothing of ``(at ?from)``).
         widest = {s.name: max((s.unique(g).bit_count() for g in range(len(s.groundings))),
@@ -554,9 +555,11 @@ class ExploreSampler:
                     false_open = op & ~truth | on & truth
                     settles = {(s.name, i) for i in _indices(false_open)}
                     if s.cp & ~truth or s.cn & truth:  # must fail
-                        if false_open & s.unique(g):
+                        # (lean counts the positive candidates only for it, as the search does)
+                        decided = (op & ~truth if leaning else false_open) & s.unique(g)
+                        if decided:
                             endings.append(Step(tail, (s.name, g), frozenset(
-                                (s.name, i) for i in _indices(false_open & s.unique(g)))))
+                                (s.name, i) for i in _indices(decided))))
                         continue
                     if not s.known:
                         if (s.ambiguous & s.unique(g) if s.ambiguous
