@@ -380,6 +380,7 @@ _PREDICTED_ODDS, _UNPREDICTED_ODDS = 0.1, 0.9
 # Ground actions looked at while building the schedule's state graph (states times groundings),
 # at most: beyond it, one proposal would take seconds (storage's training task needs 0.1M).
 _SCHEDULE_WORK = 1_000_000
+_SCHEDULE_ATTEMPTS = 3
 
 
 @attrs.frozen
@@ -444,8 +445,11 @@ class ExploreSampler:
     # The last proposal and the statuses it was made under: the same proposal under the same
     # statuses means its execution taught nothing, and proposing it again would loop.
     _last: tuple | None = attrs.field(default=None, repr=False)
-    # The schedule's state graph outgrew its bounds once: it is not tried again in this run.
-    _schedule_too_big: bool = attrs.field(default=False, repr=False)
+    # Times the schedule's state graph outgrew its bounds, and the confirmed preconditions
+    # then: it is tried again only once more are confirmed (the graph can only shrink by
+    # that), and not after _SCHEDULE_ATTEMPTS such times.
+    _schedule_too_big: int = attrs.field(default=0, repr=False)
+    _schedule_confirmed: int = attrs.field(default=-1, repr=False)
 
     # NOTE: the compiled model is a cache; the run state is pickled after every iteration, so
     # it is left out and rebuilt on the first proposal after a resume.
@@ -497,7 +501,10 @@ class ExploreSampler:
     def _scheduled(self, model: _Model, goal_needed: bool) -> tuple[GroundAction, ...] | None:
         """The first execution of the cheapest schedule for what is still open (see
         ``schedule_states``), or None where that does not apply or finds nothing."""
-        if self.schedule_states <= 0 or self._schedule_too_big:
+        if self.schedule_states <= 0 or self._schedule_too_big >= _SCHEDULE_ATTEMPTS:
+            return None
+        confirmed = sum((s.cp | s.cn).bit_count() for s in model.order)
+        if confirmed <= self._schedule_confirmed:
             return None
         if sum(not s.known for s in model.order) > self.schedule_unknown:
             return None
@@ -506,8 +513,9 @@ class ExploreSampler:
             return None  # only the goal is left: the planner's part
         graph = self._schedule_graph(model, masks)
         if graph is None:
-            self._schedule_too_big = True
-            log.info("explore_schedule_too_big")
+            self._schedule_too_big += 1
+            self._schedule_confirmed = confirmed
+            log.info("explore_schedule_too_big", confirmed=confirmed)
             return None
         states, successes, endings = graph
         goal_states = ({i for i, state in enumerate(states) if model.goal <= state}
