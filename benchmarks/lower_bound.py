@@ -130,7 +130,8 @@ def schedule_bound(folder, max_states: int, longest: int) -> dict | None:
         bind = binding(schema, action)
         true_pre = set(schema.semantics.preconditions)
         needs = [(atom_id(p.substitute(bind).atom), p.positive,
-                  requirement("confirm precondition", action.name, str(p))) for p in true_pre]
+                  requirement("confirm precondition", action.name, str(p)))
+                 for p in sorted(true_pre, key=str)]  # ids in a fixed order: the same program
         others = [(atom_id(c.substitute(bind).atom), c.positive,
                    requirement("rule out precondition", action.name, str(c)))
                   for c in precondition_candidates(skeleton, blank) if c not in true_pre]
@@ -171,10 +172,12 @@ def schedule_bound(folder, max_states: int, longest: int) -> dict | None:
                    if all((a in state) == positive for a, positive in goal)}
     settleable = set().union(*(s.settles for s in successes), *(s.settles for s in endings))
     schedule = cheapest_schedule(successes, prune_endings(endings), goal_states, longest)
+    executions = schedule.executions if schedule else ()
+    # Literals only a step deeper than ``longest`` settles are not asked for by the program.
+    settled = set().union(*(e.settles for e in executions))
     return {"steps": schedule and schedule.steps, "states": len(states),
-            "requirements": len(settleable),
-            "executions": [(list(e.labels), e.ended)
-                           for e in (schedule.executions if schedule else ())]}
+            "requirements": len(settleable), "settled": len(settled),
+            "executions": [(list(e.labels), e.ended) for e in executions]}
 
 
 def main() -> int:
@@ -212,7 +215,8 @@ def main() -> int:
             schedule = schedule_bound(folder, args.schedule_states, args.longest)
             if schedule is None:
                 oracle = f"more than {args.schedule_states} states"
-            elif schedule["steps"] is None or schedule["steps"] > args.longest:
+            elif (schedule["steps"] is None or schedule["steps"] > args.longest
+                  or schedule["settled"] < schedule["requirements"]):
                 oracle = f"not within {args.longest}-step executions"
             else:
                 oracle = str(schedule["steps"])

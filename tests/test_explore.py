@@ -273,7 +273,7 @@ def test_the_oracle_schedule_settles_everything_in_its_steps(reference, domain):
     # three failures from the initial state or one step from it. storage: four failures in
     # the initial state, and one execution that drops the crate in the depot (the goal), has
     # another hoist lift it and move, and fails to lift again while lifting.
-    assert schedule["steps"] == 12
+    assert schedule["steps"] == 12 and schedule["settled"] == schedule["requirements"]
     assert [len(steps) for steps, _ in schedule["executions"]] == \
         {"blocksworld": [1, 1, 2, 8], "storage": [1, 1, 1, 1, 8]}[domain]
     assert all(failed for _, failed in schedule["executions"])

@@ -50,3 +50,12 @@ def test_endings_settling_less_than_another_are_pruned():
     # g is matched in the same state, h by a failure in the initial state (a reset is free);
     # i is matched only in another state, which costs the way there; k settles nothing.
     assert kept == {"f", "i", "j"}
+
+
+def test_more_executions_than_steps_per_execution():
+    # Ten failures in the initial state, each settling a literal of its own: ten executions
+    # of one step, although an execution may take at most three.
+    endings = [Step(0, f"fail {i}", frozenset({i})) for i in range(10)]
+    schedule = cheapest_schedule([], endings, None, longest=3)
+    assert schedule.steps == 10 and len(schedule.executions) == 10
+    assert all(e.ended and len(e.labels) == 1 for e in schedule.executions)

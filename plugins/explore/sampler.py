@@ -56,6 +56,7 @@ from __future__ import annotations
 
 import functools
 import random
+import time
 from collections import deque
 from collections.abc import Mapping
 
@@ -445,9 +446,9 @@ class ExploreSampler:
     # The last proposal and the statuses it was made under: the same proposal under the same
     # statuses means its execution taught nothing, and proposing it again would loop.
     _last: tuple | None = attrs.field(default=None, repr=False)
-    # Times the schedule's state graph outgrew its bounds, and the confirmed preconditions
-    # then: it is tried again only once more are confirmed (the graph can only shrink by
-    # that), and not after _SCHEDULE_ATTEMPTS such times.
+    # Times the schedule's state graph outgrew its bounds (or its program took too long), and
+    # the confirmed preconditions then: it is tried again only once more are confirmed (each
+    # confirmed one takes steps out of the graph), and not after _SCHEDULE_ATTEMPTS times.
     _schedule_too_big: int = attrs.field(default=0, repr=False)
     _schedule_confirmed: int = attrs.field(default=-1, repr=False)
 
@@ -521,14 +522,22 @@ class ExploreSampler:
         goal_states = ({i for i, state in enumerate(states) if model.goal <= state}
                        if goal_needed else None)
         endings = prune_endings(endings)
+        started = time.monotonic()
+        schedule = None
         # Short executions first (the program grows with their length); longer ones only where
-        # none is found or one of them is as long as allowed.
+        # none is found or one of them is as long as allowed. Where the goal is out of reach
+        # within them, the search below goes on (settling the rest without the goal instead
+        # gave tyreworld 108 steps against 112, but storage's tasks 1-8 seven more).
         for longest in sorted({min(8, self.schedule_longest), self.schedule_longest}):
-            schedule = cheapest_schedule(successes, endings, goal_states, longest,
-                                         doubt=self.schedule_doubt, time_limit=60)
-            if schedule is not None and all(len(e.labels) < longest
-                                            for e in schedule.executions):
-                break
+            found = cheapest_schedule(successes, endings, goal_states, longest,
+                                      doubt=self.schedule_doubt, time_limit=30)
+            if found is not None:
+                schedule = found
+                if all(len(e.labels) < longest for e in found.executions):
+                    break
+        if time.monotonic() - started > 30:  # as costly as a graph that is too big
+            self._schedule_too_big += 1
+            self._schedule_confirmed = confirmed
         if schedule is None or not schedule.executions:
             return None
         # The execution that settles most goes first; what it shows may change the rest.
@@ -570,14 +579,15 @@ class ExploreSampler:
                                 (s.name, i) for i in _indices(decided))))
                         continue
                     if not s.known:
+                        # Counted even where it may fail (a failure reports preconditions
+                        # instead): counting it only where it cannot fail cost steps on
+                        # grippers and storage (16 and 22 against 15 and 20).
                         if (s.ambiguous & s.unique(g) if s.ambiguous
-                                else s.unique(g).bit_count() == widest[s.name]):
+                                               else s.unique(g).bit_count() == widest[s.name]):
                             settles.add((s.name, "effects"))
                         if settles:
                             endings.append(Step(tail, (s.name, g), frozenset(settles)))
                         continue
-                    if false_open:  # it may fail: as the last step, that costs nothing more
-                        endings.append(Step(tail, (s.name, g), frozenset(settles)))
                     adds, deletes = s.ground_effects(g)
                     head = (state - deletes) | adds
                     if head == state and not settles:

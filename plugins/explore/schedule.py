@@ -79,6 +79,11 @@ def cheapest_schedule(successes: Sequence[Step], endings: Sequence[Step],
     from scipy.optimize import Bounds, LinearConstraint, milp
     from scipy.sparse import coo_matrix
 
+    # Of parallel steps (same tail, head and doubt) only those settling most can matter.
+    parallel: dict[tuple, list[Step]] = collections.defaultdict(list)
+    for step in successes:
+        parallel[(step.tail, step.head, step.uncertain)].append(step)
+    successes = [kept for steps in parallel.values() for kept in _widest(steps)]
     distance = {0: 0}
     heads = collections.defaultdict(list)
     for step in successes:
@@ -162,7 +167,7 @@ def cheapest_schedule(successes: Sequence[Step], endings: Sequence[Step],
     matrix = coo_matrix((values, (rows, cols)), shape=(len(lower), len(columns))).tocsr()
     options = {"time_limit": time_limit} if time_limit else {}
     result = milp(cost, constraints=LinearConstraint(matrix, lower, upper),
-                  integrality=np.ones(len(columns)), bounds=Bounds(0, longest), options=options)
+                  integrality=np.ones(len(columns)), bounds=Bounds(0, np.inf), options=options)
     if result.x is None or result.status != 0:
         return None
     flow = {columns[c]: round(v) for c, v in enumerate(result.x) if round(v) > 0}
