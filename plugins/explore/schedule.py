@@ -97,8 +97,9 @@ def cheapest_schedule(successes: Sequence[Step], endings: Sequence[Step],
                 queue.append(w)
     endings = [s for s in endings if s.tail in distance]
     # Columns: each step at each depth it can be taken at, a stop at each node, the number of
-    # executions; each also after an uncertain step of its execution (``after_doubt``), where
-    # it costs ``1 + doubt``. Rows: flow kept at each node, one per requirement, the goal.
+    # executions; with uncertain steps, each also in a copy of the layers for what follows one
+    # of them, where a step costs ``1 + doubt``. Rows: flow kept at each node, one per
+    # requirement, the goal.
     doubts = (False, True) if any(step.uncertain for step in successes) else (False,)
     columns: list[tuple[str, int, int, bool]] = []
     for e, step in enumerate(successes):
