@@ -18,7 +18,7 @@ to fail on one action ``a`` and serve as its failure; that execution is at least
 The bound ignores everything else a learner has to find out (effects, ruling out the other
 candidates), so real runs lie above it. States are enumerated breadth first on the true domain.
 
-The oracle schedule (``--show`` prints it; needs scipy) counts all of it:
+The oracle schedule (``--show`` prints it) counts all of it:
 the fewest steps in which executions chosen by someone who knows the true domain settle every
 literal any execution can settle and pass through the goal (:func:`schedule_bound`). A learner
 that does not know the domain can only need more.
@@ -192,11 +192,6 @@ def main() -> int:
     args = parser.parse_args()
     from psalm_core.problems import find_reference_set, load_domain_folder
 
-    try:
-        import scipy
-    except ImportError:
-        scipy = None
-        print("(scipy is not installed: no oracle schedule)")
     root = find_reference_set(__file__)
     if root is None:
         raise SystemExit("the reference set ../shared/benchmarks/llmp was not found")
@@ -210,17 +205,15 @@ def main() -> int:
         if found is None:
             print(f"| {name} | - | more than {args.max_states} states | - | - | - |")
             continue
-        oracle = "-"
-        if scipy is not None:
-            schedule = schedule_bound(folder, args.schedule_states, args.longest)
-            if schedule is None:
-                oracle = f"more than {args.schedule_states} states"
-            elif (schedule["steps"] is None or schedule["steps"] > args.longest
-                  or schedule["settled"] < schedule["requirements"]):
-                oracle = f"not within {args.longest}-step executions"
-            else:
-                oracle = str(schedule["steps"])
-                shown.append((name, schedule))
+        schedule = schedule_bound(folder, args.schedule_states, args.longest)
+        if schedule is None:
+            oracle = f"more than {args.schedule_states} states"
+        elif (schedule["steps"] is None or schedule["steps"] > args.longest
+              or schedule["settled"] < schedule["requirements"]):
+            oracle = f"not within {args.longest}-step executions"
+        else:
+            oracle = str(schedule["steps"])
+            shown.append((name, schedule))
         failures = ", ".join(f"{a} {n}" for a, n in sorted(found["failures"].items()))
         print(f"| {name} | {found['shortest_plan']} | {failures} | {found['bound']} | "
               f"{found['states']} | {oracle} |")

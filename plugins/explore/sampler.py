@@ -514,8 +514,7 @@ class ExploreSampler:
             return None  # only the goal is left: the planner's part
         graph = self._schedule_graph(model, masks)
         if graph is None:
-            self._schedule_too_big += 1
-            self._schedule_confirmed = confirmed
+            self._schedule_later(confirmed)
             log.info("explore_schedule_too_big", confirmed=confirmed)
             return None
         states, successes, endings = graph
@@ -536,8 +535,7 @@ class ExploreSampler:
                 if all(len(e.labels) < longest for e in found.executions):
                     break
         if time.monotonic() - started > 30:  # as costly as a graph that is too big
-            self._schedule_too_big += 1
-            self._schedule_confirmed = confirmed
+            self._schedule_later(confirmed)
         if schedule is None or not schedule.executions:
             return None
         # The execution that settles most goes first; what it shows may change the rest.
@@ -546,6 +544,11 @@ class ExploreSampler:
                  executions=len(schedule.executions), proposed=len(first.labels))
         return tuple(GroundAction(name, model.schemas[name].groundings[g])
                      for name, g in first.labels)
+
+    def _schedule_later(self, confirmed: int) -> None:
+        """Not again before more than ``confirmed`` preconditions are confirmed."""
+        self._schedule_too_big += 1
+        self._schedule_confirmed = confirmed
 
     def _schedule_graph(self, model: _Model, masks):
         """The states the hypothesis reaches from the initial one, the steps that may succeed
@@ -570,7 +573,6 @@ class ExploreSampler:
                 for g in range(len(s.groundings)):
                     truth = s.truth(g, state, watched)
                     false_open = op & ~truth | on & truth
-                    settles = {(s.name, i) for i in _indices(false_open)}
                     if s.cp & ~truth or s.cn & truth:  # must fail
                         # (lean counts the positive candidates only for it, as the search does)
                         decided = (op & ~truth if leaning else false_open) & s.unique(g)
@@ -578,12 +580,13 @@ class ExploreSampler:
                             endings.append(Step(tail, (s.name, g), frozenset(
                                 (s.name, i) for i in _indices(decided))))
                         continue
+                    settles = {(s.name, i) for i in _indices(false_open)}
                     if not s.known:
                         # Counted even where it may fail (a failure reports preconditions
                         # instead): counting it only where it cannot fail cost steps on
                         # grippers and storage (16 and 22 against 15 and 20).
                         if (s.ambiguous & s.unique(g) if s.ambiguous
-                                               else s.unique(g).bit_count() == widest[s.name]):
+                                else s.unique(g).bit_count() == widest[s.name]):
                             settles.add((s.name, "effects"))
                         if settles:
                             endings.append(Step(tail, (s.name, g), frozenset(settles)))
@@ -832,10 +835,13 @@ class ExploreSampler:
                     score *= self.terminal_weight
                 # Between probes worth as much, one whose success would meet the goal: an
                 # execution that passes through the goal spares the run its final plan.
+                primary = score + (0.0 if terminal else 0.25)
+                if best is not None and primary < best_key[0]:
+                    continue  # the tie-break below cannot make up for it
                 goal = 0.0
                 if not terminal and not unsure & (s.cp | s.cn):
                     goal = self._completes_goal(model, s, g, state)
-                key = (score + (0.0 if terminal else 0.25), goal)
+                key = (primary, goal)
                 if best is None or key > best_key:
                     best_key = key
                     best = _Probe(score, s.name, g, terminal, truth, unsure)
@@ -855,13 +861,8 @@ class ExploreSampler:
 
 
 def build_explore(context, **params: object) -> ExploreSampler:
-    from psalm_core.errors import ConfigError
+    from psalm_core.config import check_parameters
 
-    allowed = {"max_depth", "max_states", "probe_samples", "max_length", "effect_bonus",
-               "terminal_weight", "speculate", "deep_states", "lean", "schedule_states",
-               "schedule_unknown", "schedule_longest", "schedule_doubt"}
-    unknown = set(params) - allowed
-    if unknown:
-        raise ConfigError(f"unknown parameters for sampler 'explore': {sorted(unknown)}; "
-                          f"allowed: {sorted(allowed)}")
+    check_parameters("sampler 'explore'", params,
+                     [a.name for a in attrs.fields(ExploreSampler) if not a.name.startswith("_")])
     return ExploreSampler(**params)
