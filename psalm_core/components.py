@@ -119,6 +119,20 @@ class BeliefMemory(Protocol):
         """``{action: {"pre"|"eff": {literal: belief}}}`` for logs and prompts."""
 
 
+@runtime_checkable
+class ReportsTimeLimits(Protocol):
+    """A component whose wall-clock safety nets can fire (a planner's time limit, say).
+
+    Learning decisions never depend on wall-clock time; where a limit exists only to keep a
+    backend from hanging, its firing changes what the component answers, so it is counted
+    and the run summary reports it (``time_limits_hit``): a run whose count is not zero may
+    differ from the same run on an idler machine.
+    """
+
+    def time_limits_hit(self) -> Mapping[str, int]:
+        """How often each named limit fired in this run, e.g. ``{"search": 1}``."""
+
+
 PROTOCOLS: dict[str, type] = {
     "environment": Environment,
     "planner": Planner,

@@ -56,6 +56,35 @@ def extra_literals(learned: Semantics, true: Semantics) -> dict[str, list[str]]:
     return missed_literals(true, learned)
 
 
+# Why a literal was left undecided, as the summary's ``undecided`` says it. The first three come
+# with a proof over the task's states and groundings: no execution in this task can decide
+# such a literal, so a run that misses one has not stopped short.
+NEVER_FALSIFIABLE = "never falsifiable from reachable states"
+IMPLIED = "implied by the confirmed preconditions in every reachable state"
+INDISTINGUISHABLE = ("never told apart: in every grounding of the task it is the same fact as "
+                     "another candidate")
+PROVEN_UNDECIDABLE = frozenset({NEVER_FALSIFIABLE, IMPLIED, INDISTINGUISHABLE})
+# Open for lack of trying, or of luck: a run that stops with one of these stopped short.
+NOT_TRIED = "not yet tried"
+REPORTED_TOGETHER = "one of the liftings of a reported fact, which no execution told apart"
+NEVER_SUCCEEDED = "never executed successfully"
+AMBIGUOUS_EFFECT = "ambiguous lifting"
+
+
+def unproven_missed(missed: dict, undecided: dict) -> dict[str, list[str]]:
+    """Per action, the true literals a run missed without a proof that no execution of its task
+    could decide them (``missed`` and ``undecided`` as in :class:`RunSummary`)."""
+    found: dict[str, list[str]] = {}
+    for action, items in sorted(missed.items()):
+        reasons = undecided.get(action, {})
+        if not isinstance(reasons, dict):
+            reasons = {}
+        kept = [item for item in items if reasons.get(item) not in PROVEN_UNDECIDABLE]
+        if kept:
+            found[action] = kept
+    return found
+
+
 USAGE_KEYS = ("llm_calls", "prompt_tokens", "completion_tokens", "cached_calls", "llm_cost_usd")
 
 
@@ -105,6 +134,9 @@ class RunSummary:
     continued_from: str = ""
     # [iteration, steps into its execution] where an executed state first met the goal.
     goal_seen_at: list[int] | None = None
+    # How often each component's wall-clock safety nets fired ("planner.search": 2): non-zero
+    # means the counters may differ on a less loaded machine.
+    time_limits_hit: dict = {}
 
     def to_json(self) -> dict:
         return asdict(self)
