@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import attrs
 from attrs import asdict, frozen
 
 from psalm_core.types import Semantics
@@ -136,7 +137,7 @@ class RunSummary:
     goal_seen_at: list[int] | None = None
     # How often each component's wall-clock safety nets fired ("planner.search": 2): non-zero
     # means the counters may differ on a less loaded machine.
-    time_limits_hit: dict = {}
+    time_limits_hit: dict = attrs.field(factory=dict)
 
     def to_json(self) -> dict:
         return asdict(self)
