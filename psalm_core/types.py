@@ -63,13 +63,19 @@ class Atom:
     def is_ground(self) -> bool:
         return not any(arg.startswith("?") for arg in self.args)
 
+    @property
+    def is_equality(self) -> bool:
+        """``(= a b)``: true when both arguments name the same object; never in a state."""
+        return self.predicate == "="
+
     def substitute(self, binding: Mapping[str, str]) -> Atom:
         return Atom(self.predicate, tuple(binding.get(arg, arg) for arg in self.args))
 
 
 @frozen(order=True)
 class Literal:
-    """An atom or its negation. In effects a negative literal is a delete."""
+    """An atom or its negation. In effects a negative literal is a delete; an equality atom
+    (preconditions and goals only) holds by its arguments, not by the state."""
 
     atom: Atom
     positive: bool = True
@@ -88,7 +94,10 @@ class Literal:
         return Literal(self.atom.substitute(binding), self.positive)
 
     def holds_in(self, state: frozenset[Atom] | set[Atom]) -> bool:
-        return (self.atom in state) == self.positive
+        atom = self.atom
+        if atom.predicate == "=":
+            return (atom.args[0] == atom.args[1]) == self.positive
+        return (atom in state) == self.positive
 
 
 @frozen
