@@ -7,7 +7,9 @@ in psalm: the simulator environment, prospection and the samplers all use them.
 
 from __future__ import annotations
 
+import bisect
 import itertools
+import random
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 
 from attrs import frozen
@@ -45,27 +47,201 @@ def ground_literals(literals: Iterable[Literal], bind: Mapping[str, str]) -> lis
 
 
 @frozen
+class ActionGroundings:
+    """The groundings of one action: the product of its parameters' object pools, never
+    enumerated. Grounding ``i`` is the ``i``-th of :func:`itertools.product` over the pools
+    (the last parameter varies fastest), so numbers and order agree with
+    :func:`enumerate_ground_actions`."""
+
+    name: str
+    pools: tuple[tuple[str, ...], ...]
+    count: int
+    # How far apart two groundings are whose k-th argument differs by one.
+    strides: tuple[int, ...]
+    positions: tuple[Mapping[str, int], ...]
+
+    @classmethod
+    def of(cls, name: str, pools: Sequence[Sequence[str]]) -> ActionGroundings:
+        pools = tuple(tuple(pool) for pool in pools)
+        strides = []
+        count = 1
+        for pool in reversed(pools):
+            strides.append(count)
+            count *= len(pool)
+        return cls(name, pools, count, tuple(reversed(strides)),
+                   tuple({obj: i for i, obj in enumerate(pool)} for pool in pools))
+
+    def args(self, number: int) -> tuple[str, ...]:
+        """The arguments of grounding ``number``."""
+        found = []
+        for pool in reversed(self.pools):
+            number, digit = divmod(number, len(pool))
+            found.append(pool[digit])
+        return tuple(reversed(found))
+
+    def number(self, args: Sequence[str]) -> int:
+        """The number of the grounding with these arguments (KeyError if one does not fit)."""
+        return sum(self.positions[k][arg] * self.strides[k] for k, arg in enumerate(args))
+
+    def numbers(self, fixed: Mapping[int, str]) -> Iterator[int]:
+        """The numbers of the groundings whose argument ``k`` is ``fixed[k]``, ascending; none
+        if an object does not fit its parameter's pool."""
+        base = 0
+        free = []
+        for k, pool in enumerate(self.pools):
+            if k in fixed:
+                position = self.positions[k].get(fixed[k])
+                if position is None:
+                    return
+                base += position * self.strides[k]
+            else:
+                free.append((len(pool), self.strides[k]))
+        if not free:
+            yield base
+            return
+        for digits in itertools.product(*(range(size) for size, _ in free)):
+            yield base + sum(d * stride for d, (_, stride) in zip(digits, free))
+
+    def count_with(self, fixed_positions: Iterable[int]) -> int:
+        """How many groundings share the arguments at these positions."""
+        fixed = set(fixed_positions)
+        total = 1
+        for k, pool in enumerate(self.pools):
+            if k not in fixed:
+                total *= len(pool)
+        return total
+
+
+@frozen
 class GroundingIndex:
-    """All ground actions of a task, enumerated once and shared by the samplers."""
+    """The ground actions of a task, numbered in :func:`enumerate_ground_actions` order but
+    never enumerated: a task may have millions of them (a 7-parameter action over 21 objects
+    has 1.8 billion)."""
 
     domain: Domain
     task: Task
-    actions: tuple[GroundAction, ...]
+    by_action: Mapping[str, ActionGroundings]
+    offsets: tuple[int, ...]
+    count: int
 
     @classmethod
     def build(cls, domain: Domain, task: Task) -> GroundingIndex:
-        return cls(domain, task, tuple(enumerate_ground_actions(domain, task)))
+        members = objects_by_type(domain, task)
+        by_action = {}
+        offsets = []
+        total = 0
+        for schema in domain.actions:
+            groundings = ActionGroundings.of(
+                schema.name, [members.get(p.type, ()) for p in schema.parameters])
+            by_action[schema.name] = groundings
+            offsets.append(total)
+            total += groundings.count
+        return cls(domain, task, by_action, tuple(offsets), total)
+
+    def __len__(self) -> int:
+        return self.count
 
     def schema(self, name: str) -> ActionSchema:
         return self.domain.action(name)
 
+    def action_at(self, number: int) -> GroundAction:
+        """Ground action ``number`` (0 <= number < len(self)), in enumeration order."""
+        if not 0 <= number < self.count:
+            raise IndexError(number)
+        # The last schema starting at or before ``number``: never one without groundings.
+        k = bisect.bisect_right(self.offsets, number) - 1
+        groundings = self.by_action[self.domain.actions[k].name]
+        return GroundAction(groundings.name, groundings.args(number - self.offsets[k]))
+
+    def random_action(self, rng: random.Random) -> GroundAction | None:
+        """A uniformly random ground action; the same draw as ``rng.choice`` over all of
+        them."""
+        return self.action_at(rng.randrange(self.count)) if self.count else None
+
+    @property
+    def actions(self) -> tuple[GroundAction, ...]:
+        """Every ground action, enumerated: only for tasks known to be small."""
+        return tuple(enumerate_ground_actions(self.domain, self.task))
+
 
 def enumerate_ground_actions(domain: Domain, task: Task) -> Iterator[GroundAction]:
+    """Every well-typed ground action, one schema after the other."""
     members = objects_by_type(domain, task)
     for schema in domain.actions:
         pools = [members.get(p.type, ()) for p in schema.parameters]
         for args in itertools.product(*pools):
             yield GroundAction(schema.name, args)
+
+
+def facts_by_predicate(state: Iterable[Atom]) -> dict[str, list[tuple[str, ...]]]:
+    """A state's atoms grouped by predicate: what :func:`matching_groundings` joins over."""
+    found: dict[str, list[tuple[str, ...]]] = {}
+    for atom in state:
+        found.setdefault(atom.predicate, []).append(atom.args)
+    # Sorted: a frozenset's order follows string hashing, which changes from process to process.
+    return {predicate: sorted(args) for predicate, args in found.items()}
+
+
+def matching_groundings(schema: ActionSchema, groundings: ActionGroundings,
+                        required: Sequence[Atom], facts: Mapping[str, Sequence[tuple[str, ...]]],
+                        limit: int | None = None) -> list[int]:
+    """The numbers of the groundings under which every atom of ``required`` (over the action's
+    parameters and constants) is among ``facts``, ascending; at most ``limit`` of them.
+
+    A join, as a planner's grounder does it: each atom binds parameters from the facts that
+    match it, and only the parameters no atom mentions range over their whole pool. Its cost
+    follows the matching facts, not the product of the parameters' pools.
+    """
+    slot = {var: k for k, var in enumerate(schema.variables)}
+    patterns = []
+    for atom in required:
+        if atom.predicate == "=":
+            continue
+        options = facts.get(atom.predicate, ())
+        patterns.append((len(options), atom.predicate,
+                         tuple((True, slot[a]) if a in slot else (False, a) for a in atom.args)))
+    patterns.sort(key=lambda item: item[0])
+    found: list[int] = []
+    binding: dict[int, str] = {}
+
+    def extend(depth: int) -> bool:
+        if depth == len(patterns):
+            for number in groundings.numbers(binding):
+                found.append(number)
+                if limit is not None and len(found) >= limit:
+                    return False
+            return True
+        _, predicate, recipe = patterns[depth]
+        for args in facts.get(predicate, ()):
+            if len(args) != len(recipe):
+                continue
+            added = []
+            fits = True
+            for (is_slot, key), value in zip(recipe, args):
+                if not is_slot:
+                    if key != value:
+                        fits = False
+                        break
+                elif key in binding:
+                    if binding[key] != value:
+                        fits = False
+                        break
+                elif value in groundings.positions[key]:
+                    binding[key] = value
+                    added.append(key)
+                else:
+                    fits = False
+                    break
+            if fits and not extend(depth + 1):
+                for key in added:
+                    del binding[key]
+                return False
+            for key in added:
+                del binding[key]
+        return True
+
+    extend(0)
+    return sorted(set(found))
 
 
 def well_typed(domain: Domain, task: Task, action: GroundAction) -> bool:

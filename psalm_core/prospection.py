@@ -12,15 +12,32 @@ import random
 
 import attrs
 
-from psalm_core.grounding import GroundingIndex, ground_effects, is_applicable, successor
+from psalm_core.grounding import (
+    GroundingIndex,
+    facts_by_predicate,
+    ground_effects,
+    is_applicable,
+    matching_groundings,
+    successor,
+)
 from psalm_core.types import Atom, GroundAction, Semantics, Trajectory
 
 
 def applicable_actions(index: GroundingIndex, hypothesis: Semantics,
                        state: frozenset[Atom]) -> list[GroundAction]:
-    schemas = {a.name: a for a in index.domain.actions}
-    return [action for action in index.actions
-            if is_applicable(hypothesis[action.name], schemas[action.name], action, state)]
+    """The ground actions applicable in ``state`` under the hypothesis, in enumeration order;
+    found by joining each action's positive preconditions with the state's facts."""
+    facts = facts_by_predicate(state)
+    found = []
+    for schema in index.domain.actions:
+        semantics = hypothesis[schema.name]
+        groundings = index.by_action[schema.name]
+        required = [lit.atom for lit in semantics.preconditions if lit.positive]
+        for number in matching_groundings(schema, groundings, required, facts):
+            action = GroundAction(schema.name, groundings.args(number))
+            if is_applicable(semantics, schema, action, state):
+                found.append(action)
+    return found
 
 
 def random_applicable(index: GroundingIndex, hypothesis: Semantics, state: frozenset[Atom],
@@ -28,14 +45,13 @@ def random_applicable(index: GroundingIndex, hypothesis: Semantics, state: froze
     """A uniformly random action applicable under the hypothesis, or None if there is none.
 
     Rejection sampling first (ground action sets run to tens of thousands, and usually a good
-    share applies); the full scan only when that keeps missing.
+    share applies); the join of :func:`applicable_actions` only when that keeps missing.
     """
     schemas = {a.name: a for a in index.domain.actions}
-    pool = index.actions
-    if not pool:
+    if not len(index):
         return None
     for _ in range(tries):
-        action = pool[rng.randrange(len(pool))]
+        action = index.random_action(rng)
         if is_applicable(hypothesis[action.name], schemas[action.name], action, state):
             return action
     options = applicable_actions(index, hypothesis, state)

@@ -379,7 +379,8 @@ def test_an_ambiguous_effect_is_probed_only_where_a_grounding_tells_it_apart(ref
     fetch = model.schemas["fetch"]
     assert not fetch.known and fetch.ambiguous
     telling = {args: bool(fetch.ambiguous & fetch.unique(g))
-               for g, args in enumerate(fetch.groundings) if args[1] == "boot"}
+               for g, args in ((g, fetch.args(g)) for g in range(fetch.count))
+               if args[1] == "boot"}
     assert not telling[("jack", "boot")] and telling[("r1", "boot")]
 
     sampler = ExploreSampler(lean=True)
@@ -432,8 +433,8 @@ def test_between_equal_probes_the_one_that_meets_the_goal_is_taken(reference):
     skeleton, task = folder.domain.skeleton(), folder.task(PAPER_TRAINING_TASK["storage"])
     model = _Model(GroundingIndex.build(skeleton, task))
     drop = model.schemas["drop"]
-    to_depot = drop.groundings.index(("hoist0", "crate0", "depot48-1-2", "loadarea", "depot48"))
-    back = drop.groundings.index(("hoist0", "crate0", "container-0-0", "loadarea",
+    to_depot = drop.index_of(("hoist0", "crate0", "depot48-1-2", "loadarea", "depot48"))
+    back = drop.index_of(("hoist0", "crate0", "container-0-0", "loadarea",
                                   "container0"))
     state = model.init
     # Effects not known yet: it may meet the goal only where it can touch (in crate0 depot48).

@@ -55,6 +55,7 @@ end the run.
 from __future__ import annotations
 
 import functools
+import itertools
 import random
 import time
 from collections import deque
@@ -67,7 +68,7 @@ from psalm_plugins.settled.candidates import candidate_atoms, parse_literal
 from psalm_plugins.settled.status import view_statuses
 
 from psalm_core.components import LearnerView
-from psalm_core.grounding import GroundingIndex
+from psalm_core.grounding import ActionGroundings, GroundingIndex, matching_groundings
 from psalm_core.types import (
     ActionStatuses,
     GroundAction,
@@ -88,25 +89,48 @@ def _recipe(args: tuple[str, ...], variables: tuple[str, ...]) -> tuple:
     return tuple((True, position[a]) if a in position else (False, a) for a in args)
 
 
-class _Schema:
-    """One action: its candidate atoms, its groundings, and the indexes built on demand."""
+# Caches per action are cleared when they grow past this many entries, so memory stays bounded
+# however many groundings a search touches.
+_CACHE_ENTRIES = 200_000
+# Groundings listed for one ground atom of one candidate at most; past it, the groundings
+# that share the atom are found by a join on all required atoms instead.
+_ENTRY_LIMIT = 5_000
+# Groundings an unconstrained query lists at most (an action whose preconditions bind few of
+# its parameters).
+_QUERY_LIMIT = 20_000
+# Up to this many groundings, probes are sampled at a fixed stride from a random offset; above
+# it, each sample is drawn on its own (a stride would keep the first parameters fixed).
+_STRIDE_LIMIT = 1 << 20
 
-    def __init__(self, model: _Model, schema, domain) -> None:
+
+def _bounded(cache: dict) -> dict:
+    if len(cache) > _CACHE_ENTRIES:
+        cache.clear()
+    return cache
+
+
+class _Schema:
+    """One action: its candidate atoms, its groundings (numbered, never enumerated: see
+    :class:`~psalm_core.grounding.ActionGroundings`), and what is computed of them on
+    demand."""
+
+    def __init__(self, model: _Model, schema, domain, space: ActionGroundings) -> None:
         self.name = schema.name
+        self.schema = schema
         self.variables = schema.variables
         self.model = model
+        self.space = space
+        self.count = space.count
         self.atoms = list(candidate_atoms(domain, schema))
         self.recipes = [(a.predicate, _recipe(a.args, self.variables)) for a in self.atoms]
         self.literal_bit: dict[str, tuple[int, bool]] = {}
         for i, atom in enumerate(self.atoms):
             self.literal_bit[f"{atom}"] = (i, True)
             self.literal_bit[f"(not {atom})"] = (i, False)
-        self.groundings: list[tuple[str, ...]] = []
         self._ground_atoms: dict[int, tuple[int, ...]] = {}
         self._unique: dict[int, int] = {}
         self._triggers: dict[int, int | None] = {}
-        self._negatives: dict[int, dict[int, list[int]]] = {}
-        self._buckets: dict[int, dict[int, list[int]]] = {}
+        self._entries: dict[tuple[int, int], list[int] | None] = {}
         self._effects: dict[int, tuple[frozenset[int], frozenset[int]]] = {}
         self._conditions: dict[tuple[int, int], dict] = {}
         # Filled from the statuses on every proposal.
@@ -122,6 +146,12 @@ class _Schema:
         # Open candidates left out of the search (proven implied: see ExploreSampler.lean).
         self.xp = self.xn = 0
 
+    def args(self, g: int) -> tuple[str, ...]:
+        return self.space.args(g)
+
+    def index_of(self, args: tuple[str, ...]) -> int:
+        return self.space.number(args)
+
     def add_literal(self, text: str) -> tuple[int, bool]:
         """A literal outside the candidate set (it can come from a widened lifting)."""
         literal = parse_literal(text)
@@ -135,8 +165,7 @@ class _Schema:
             self._ground_atoms.clear()
             self._unique.clear()
             self._triggers.clear()
-            self._negatives.clear()
-            self._buckets.clear()
+            self._entries.clear()
             self._conditions.clear()
         return self.literal_bit[text] if text in self.literal_bit else (
             self.literal_bit[f"{atom}"][0], literal.positive)
@@ -155,10 +184,10 @@ class _Schema:
     def ground_atoms(self, g: int) -> tuple[int, ...]:
         found = self._ground_atoms.get(g)
         if found is None:
-            args = self.groundings[g]
+            args = self.space.args(g)
             found = tuple(self.model.atom_id(p, tuple(args[x] if var else x for var, x in r))
                           for p, r in self.recipes)
-            self._ground_atoms[g] = found
+            _bounded(self._ground_atoms)[g] = found
         return found
 
     def unique(self, g: int) -> int:
@@ -171,7 +200,7 @@ class _Schema:
             for atom in atoms:
                 counts[atom] = counts.get(atom, 0) + 1
             found = sum(1 << i for i, atom in enumerate(atoms) if counts[atom] == 1)
-            self._unique[g] = found
+            _bounded(self._unique)[g] = found
         return found
 
     def truth(self, g: int, state: frozenset[int], indices: list[int] | None = None) -> int:
@@ -201,73 +230,144 @@ class _Schema:
         found = table.get(g)
         if found is None:
             atoms = self.ground_atoms(g)
-            found = table[g] = (frozenset(atoms[i] for i in _indices(required)),
-                                frozenset(atoms[i] for i in _indices(forbidden)))
+            found = _bounded(table)[g] = (frozenset(atoms[i] for i in _indices(required)),
+                                          frozenset(atoms[i] for i in _indices(forbidden)))
         return found
 
-    def bucket(self, i: int) -> dict[int, list[int]]:
-        found = self._buckets.get(i)
-        if found is None:
-            found = {}
-            for g in range(len(self.groundings)):
-                found.setdefault(self.ground_atoms(g)[i], []).append(g)
-            self._buckets[i] = found
+    # -------------------------------------------------------- groundings that share an atom
+
+    def _fixed(self, i: int, atom: int) -> dict[int, str] | None:
+        """The arguments that candidate ``i`` grounding to ``atom`` fixes, by parameter
+        position; None if it cannot ground to it."""
+        predicate, recipe = self.recipes[i]
+        key = self.model.keys[atom]
+        if key[0] != predicate or len(key) - 1 != len(recipe):
+            return None
+        fixed: dict[int, str] = {}
+        positions = self.space.positions
+        for (is_var, x), value in zip(recipe, key[1:]):
+            if is_var:
+                if fixed.get(x, value) != value or value not in positions[x]:
+                    return None
+                fixed[x] = value
+            elif x != value:
+                return None
+        return fixed
+
+    def entry(self, i: int, atom: int) -> list[int] | None:
+        """The groundings (ascending) in which candidate ``i`` grounds to ``atom``; None when
+        they are more than ``_ENTRY_LIMIT`` (the atom binds few parameters)."""
+        key = (i, atom)
+        if key in self._entries:
+            return self._entries[key]
+        fixed = self._fixed(i, atom)
+        if fixed is None:
+            found: list[int] | None = []
+        elif self.space.count_with(fixed) > _ENTRY_LIMIT:
+            found = None
+        else:
+            found = list(self.space.numbers(fixed))
+        _bounded(self._entries)[key] = found
         return found
+
+    def holding(self, i: int, state: frozenset[int]) -> int:
+        """How many groundings make candidate ``i`` true in ``state`` (counted, not listed)."""
+        total = 0
+        predicate = self.recipes[i][0]
+        keys = self.model.keys
+        for atom in state:
+            if keys[atom][0] == predicate:
+                fixed = self._fixed(i, atom)
+                if fixed is not None:
+                    total += self.space.count_with(fixed)
+        return total
 
     def pick_trigger(self, mask: int) -> int | None:
-        """The required atom whose index splits the groundings most finely."""
+        """The required atom that splits the groundings most finely: the one with the most
+        distinct ground atoms (the product of its parameters' pools)."""
         if mask in self._triggers:
             return self._triggers[mask]
-        best = self._pick_trigger(mask)
+        best, best_keys = None, -1
+        for i in _indices(mask):
+            variables = {x for var, x in self.recipes[i][1] if var}
+            keys = 1
+            for x in variables:
+                keys *= len(self.space.pools[x])
+            if keys > best_keys:
+                best, best_keys = i, keys
         self._triggers[mask] = best
         return best
 
-    def _pick_trigger(self, mask: int) -> int | None:
-        best, best_keys = None, -1
-        i = 0
-        while mask:
-            if mask & 1:
-                keys = len(self.bucket(i))
-                if keys > best_keys:
-                    best, best_keys = i, keys
-            mask >>= 1
-            i += 1
-        return best
-
-    def negative_index(self, mask: int) -> dict[int, list[int]]:
-        """Atom -> groundings in which some candidate of ``mask`` grounds to it."""
-        found = self._negatives.get(mask)
-        if found is None:
-            found = {}
-            for i in _indices(mask):
-                for atom, groundings in self.bucket(i).items():
-                    found.setdefault(atom, []).extend(groundings)
-            if len(self._negatives) > 64:
-                self._negatives.clear()
-            self._negatives[mask] = found
-        return found
+    def has_trigger(self, mask: int, state: frozenset[int]) -> bool:
+        """Some grounding's trigger atom (of ``mask``) holds in ``state``."""
+        trigger = self.pick_trigger(mask)
+        if trigger is None or not self.count:
+            return self.count > 0
+        predicate = self.recipes[trigger][0]
+        keys = self.model.keys
+        return any(keys[atom][0] == predicate and self._fixed(trigger, atom) is not None
+                   for atom in state)
 
     def with_required(self, mask: int, state: frozenset[int]) -> list[int]:
-        """Groundings whose trigger atom (one of ``mask``'s) holds in ``state``."""
+        """Groundings whose trigger atom (one of ``mask``'s) holds in ``state``; where an atom
+        is shared by too many groundings, those under which every atom of ``mask`` holds."""
         trigger = self.pick_trigger(mask)
         if trigger is None:
-            return list(range(len(self.groundings)))
-        bucket = self.bucket(trigger)
+            return list(itertools.islice(range(self.count), _QUERY_LIMIT))
+        predicate = self.recipes[trigger][0]
+        keys = self.model.keys
         found: list[int] = []
         for atom in state:
-            found.extend(bucket.get(atom, ()))
+            if keys[atom][0] != predicate:
+                continue
+            groundings = self.entry(trigger, atom)
+            if groundings is None:
+                return self.join(mask, state)
+            found.extend(groundings)
         return found
+
+    def join(self, mask: int, state: frozenset[int]) -> list[int]:
+        """The groundings (ascending, at most ``_QUERY_LIMIT``) under which every atom of
+        ``mask`` holds in ``state``."""
+        required = [self.atoms[i] for i in _indices(mask)]
+        return matching_groundings(self.schema, self.space, required,
+                                   self.model.facts(state), limit=_QUERY_LIMIT)
+
+    def negative_hits(self, mask: int, atom: int) -> list[int]:
+        """Groundings in which some candidate of ``mask`` grounds to ``atom`` (at most
+        ``_ENTRY_LIMIT`` per candidate)."""
+        found: list[int] = []
+        for i in _indices(mask):
+            groundings = self.entry(i, atom)
+            if groundings is None:
+                fixed = self._fixed(i, atom)
+                groundings = list(itertools.islice(self.space.numbers(fixed), _ENTRY_LIMIT))
+            found.extend(groundings)
+        return found
+
+    def matches_any(self, mask: int, state: frozenset[int]) -> bool:
+        """Some candidate of ``mask`` is true in ``state`` under some grounding."""
+        if not self.count:
+            return False
+        keys = self.model.keys
+        indices = _indices(mask)
+        predicates = {self.recipes[i][0] for i in indices}
+        for atom in state:
+            if keys[atom][0] in predicates and any(self._fixed(i, atom) is not None
+                                                   for i in indices):
+                return True
+        return False
 
     def ground_effects(self, g: int) -> tuple[frozenset[int], frozenset[int]]:
         found = self._effects.get(g)
         if found is None:
-            args = self.groundings[g]
+            args = self.space.args(g)
             adds, deletes = self.effects
             found = (frozenset(self.model.atom_id(p, tuple(args[x] if var else x for var, x in r))
                                for p, r in adds),
                      frozenset(self.model.atom_id(p, tuple(args[x] if var else x for var, x in r))
                                for p, r in deletes))
-            self._effects[g] = found
+            _bounded(self._effects)[g] = found
         return found
 
 
@@ -284,18 +384,20 @@ def _indices(mask: int) -> list[int]:
 
 
 class _Model:
-    """The grounded task, compiled once per run."""
+    """The task, compiled once per run: atoms are numbered as they are met, a state is a
+    frozenset of atom numbers, and groundings are numbered per action."""
 
     def __init__(self, index: GroundingIndex) -> None:
         self.ids: dict[tuple, int] = {}
+        self.keys: list[tuple] = []
         self.nullary: list[int] = []
         self.by_object: dict[str, list[tuple[int, tuple[str, ...]]]] = {}
+        self._facts: dict[frozenset[int], dict] = {}
         domain = index.domain
         self.constants = {c.name for c in domain.constants}
-        self.schemas = {s.name: _Schema(self, s, domain) for s in domain.actions}
+        self.schemas = {s.name: _Schema(self, s, domain, index.by_action[s.name])
+                        for s in domain.actions}
         self.order = [self.schemas[s.name] for s in domain.actions]
-        for action in index.actions:
-            self.schemas[action.name].groundings.append(action.args)
         # Sorted: atom ids follow the order they are first met in, which must not depend on
         # string hashing, or ties between probes would break differently in every process.
         self.init = frozenset(self.atom_id(a.predicate, a.args) for a in sorted(index.task.init))
@@ -307,10 +409,25 @@ class _Model:
         found = self.ids.get(key)
         if found is None:
             found = self.ids[key] = len(self.ids)
+            self.keys.append(key)
             if not args:
                 self.nullary.append(found)
             for arg in set(args):
                 self.by_object.setdefault(arg, []).append((found, args))
+        return found
+
+    def facts(self, state: frozenset[int]) -> dict[str, list[tuple[str, ...]]]:
+        """The state's atoms grouped by predicate, sorted (for joins)."""
+        found = self._facts.get(state)
+        if found is None:
+            grouped: dict[str, list[tuple[str, ...]]] = {}
+            for atom in state:
+                key = self.keys[atom]
+                grouped.setdefault(key[0], []).append(key[1:])
+            found = {predicate: sorted(items) for predicate, items in grouped.items()}
+            if len(self._facts) > 4096:
+                self._facts.clear()
+            self._facts[state] = found
         return found
 
     def touchable(self, args: tuple[str, ...]) -> frozenset[int]:
@@ -542,7 +659,7 @@ class ExploreSampler:
         first = max(schedule.executions, key=lambda e: (len(e.settles), -len(e.labels)))
         log.info("explore_schedule", steps=schedule.steps,
                  executions=len(schedule.executions), proposed=len(first.labels))
-        return tuple(GroundAction(name, model.schemas[name].groundings[g])
+        return tuple(GroundAction(name, model.schemas[name].args(g))
                      for name, g in first.labels)
 
     def _schedule_later(self, confirmed: int) -> None:
@@ -557,11 +674,13 @@ class ExploreSampler:
         index, states = {model.init: 0}, [model.init]
         successes: list[Step] = []
         endings: list[Step] = []
-        groundings = sum(len(s.groundings) for s in model.order)
+        groundings = sum(s.count for s in model.order)
+        if groundings > _SCHEDULE_WORK:
+            return None
         leaning = self._leaning
         # A first success shows the effects where the grounding keeps the candidates apart
         # as far as any grounding can (``(go r1 r1)`` shows nothing of ``(at ?from)``).
-        widest = {s.name: max((s.unique(g).bit_count() for g in range(len(s.groundings))),
+        widest = {s.name: max((s.unique(g).bit_count() for g in range(s.count)),
                               default=0) for s in model.order if not s.known}
         for state in states:  # grows while it is read: breadth first
             if len(states) * groundings > _SCHEDULE_WORK:
@@ -570,7 +689,7 @@ class ExploreSampler:
             for s in model.order:
                 op, on = masks[s.name]
                 watched = _indices(op | on | s.cp | s.cn)
-                for g in range(len(s.groundings)):
+                for g in range(s.count):
                     truth = s.truth(g, state, watched)
                     false_open = op & ~truth | on & truth
                     if s.cp & ~truth or s.cn & truth:  # must fail
@@ -626,10 +745,10 @@ class ExploreSampler:
             path, probe = found
             schema = model.schemas[probe.schema]
             for name, g, nxt, nxt_unknown in path:
-                plan.append(GroundAction(name, model.schemas[name].groundings[g]))
+                plan.append(GroundAction(name, model.schemas[name].args(g)))
             if path:
                 state, unknown = path[-1][2], path[-1][3]
-            plan.append(GroundAction(schema.name, schema.groundings[probe.grounding]))
+            plan.append(GroundAction(schema.name, schema.args(probe.grounding)))
             if probe.terminal:
                 break
             # The rest assumes the probe succeeds: its false open literals are then ruled out.
@@ -646,7 +765,7 @@ class ExploreSampler:
                 speculations += 1
                 if speculations > self.speculate:
                     break
-                unknown = unknown | model.touchable(schema.groundings[probe.grounding])
+                unknown = unknown | model.touchable(schema.args(probe.grounding))
             else:
                 adds, deletes = schema.ground_effects(probe.grounding)
                 state = (state - deletes) | adds
@@ -727,23 +846,20 @@ class ExploreSampler:
         action whose effects are unknown may succeed there)."""
         for s in model.order:
             op, on = masks[s.name]
-            if not s.known and s.cp and s.with_required(s.cp, state):
+            if not s.known and s.cp and s.has_trigger(s.cp, state):
                 return True
             if on:
-                negatives = s.negative_index(on)
                 if not self._leaning:
-                    if any(atom in negatives for atom in state):
+                    if s.matches_any(on, state):
                         return True
                 else:  # lean: a negative counts only where the action may succeed
                     for atom in state:
-                        for g in negatives.get(atom, ()):
+                        for g in s.negative_hits(on, atom):
                             need, avoid = s.condition(g, s.cp, s.cn)
                             if need <= state and avoid.isdisjoint(state):
                                 return True
-            count = len(s.groundings)
             for i in _indices(op):
-                bucket = s.bucket(i)
-                if sum(len(bucket.get(atom, ())) for atom in state) < count:
+                if s.holding(i, state) < s.count:
                     return True
         return False
 
@@ -753,27 +869,22 @@ class ExploreSampler:
         holds, or its value is unknown), those that make an open negative candidate false (its
         atom holds: found through the index), and a random sample when an open positive
         candidate can be false."""
-        count = len(s.groundings)
+        count = s.count
         pool: set[int] = set(s.with_required(s.cp, state | unknown)) if s.cp else set()
         if on:
-            negatives = s.negative_index(on)
             for atom in state:
-                hit = negatives.get(atom)
+                hit = s.negative_hits(on, atom)
                 if hit:
                     pool.update(hit)
-        need_sample = False
-        for i in _indices(op):
-            bucket = s.bucket(i)
-            holding = sum(len(bucket.get(atom, ())) for atom in state)
-            if holding < count:
-                need_sample = True
-                break
+        need_sample = any(s.holding(i, state) < count for i in _indices(op))
         if need_sample:
             if count <= self.probe_samples:
                 pool.update(range(count))
-            else:
+            elif count <= _STRIDE_LIMIT:
                 offset = rng.randrange(count)
                 pool.update((offset + k * 7919) % count for k in range(self.probe_samples))
+            else:
+                pool.update(rng.randrange(count) for _ in range(self.probe_samples))
         return pool
 
     def _best_probe(self, model: _Model, masks, state: frozenset[int],
@@ -857,7 +968,7 @@ class ExploreSampler:
         if s.effects is not None:
             adds, deletes = s.ground_effects(g)
             return float(model.goal <= (state - deletes) | adds)
-        return 0.5 * (missing <= model.touchable(s.groundings[g]))
+        return 0.5 * (missing <= model.touchable(s.args(g)))
 
 
 def build_explore(context, **params: object) -> ExploreSampler:

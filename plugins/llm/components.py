@@ -137,8 +137,8 @@ class LLMTrajectorySampler:
         """The random sampler's proposal: the longest candidate, then random actions."""
         self.fallbacks += 1
         prefix = max(view.candidates, key=len).actions if view.candidates else ()
-        tail = tuple(rng.choice(view.index.actions) for _ in range(view.trajectory_length)) \
-            if view.index.actions else ()
+        tail = tuple(view.index.random_action(rng) for _ in range(view.trajectory_length)) \
+            if len(view.index) else ()
         return Trajectory(prefix + tail, source="llm-fallback", prefix_length=len(prefix))
 
     def usage(self) -> dict[str, float]:

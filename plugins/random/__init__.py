@@ -30,8 +30,8 @@ class RandomSampler:
         steps = self.length if self.length is not None else view.trajectory_length
         proposals = []
         for _ in range(max(1, count)):
-            tail = tuple(rng.choice(view.index.actions) for _ in range(steps)) \
-                if view.index.actions else ()
+            tail = tuple(view.index.random_action(rng) for _ in range(steps)) \
+                if len(view.index) else ()
             proposals.append(Trajectory(prefix + tail, source="random",
                                         prefix_length=len(prefix)))
         return proposals
