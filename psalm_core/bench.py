@@ -5,6 +5,11 @@ Rows go to ``results.jsonl`` as cells finish, so an interrupted grid continues w
 stopped; ``rows.csv``, ``rows.json`` and ``tables.md`` are rewritten at the end. Each cell
 keeps its run directory (``runs/CELL``), which ``psalm learn --resume`` and ``psalm report``
 read.
+
+A domain entry is a bundled domain's name, a folder, or a folder in the domains root; an entry
+that names its benchmark set (``ipc-dev/tsp``) is also looked up beside the root, so one grid
+may take domains from several sets whether the root is a set (``shared/benchmarks/llmp``) or
+the folder holding the sets (``shared/benchmarks``).
 """
 
 from __future__ import annotations
@@ -43,16 +48,20 @@ ENGINES = ("local", "dask", "serial")
 # Columns whose values depend on the machine's speed and load; everything else in a row is
 # a function of the cell alone (see ``comparable``).
 TIMING_COLUMNS = ("learn_seconds", "eval_seconds", "wall_seconds")
+# Peak resident memory (MB) of the process while it learned, and of the largest subprocess
+# (planner, VAL) the learn run waited for; machine-dependent like the timings.
+MEMORY_COLUMNS = ("learn_peak_mb", "learn_subprocess_peak_mb")
 
 COLUMNS = (
     "cell", "domain", "config", "series", "x", "seed", "task", "task_name", "status", "error",
-    "success", "stop_reason", "stop_when", "iterations", "nr", "nes", "recall", "precision",
-    "f1", "learned_literals", "true_literals", "undecided", "missed", "extra",
+    "success", "stop_reason", "stop_when", "time_limits_hit", "iterations", "nr", "nes",
+    "recall", "precision", "f1", "learned_literals", "true_literals", "undecided", "missed",
+    "missed_unproven", "extra",
     "missed_detail", "extra_detail",
     "tasks_total", "solved_learned", "solved_true", "llm_calls", "cached_calls",
     "prompt_tokens", "completion_tokens", "llm_cost_usd", "prospection_steps",
     "trajectories_per_iteration", "candidate_trajectories", "failed_trajectories",
-    "max_iterations", "time_limit", "continued_from", *TIMING_COLUMNS)
+    "max_iterations", "time_limit", "continued_from", *TIMING_COLUMNS, *MEMORY_COLUMNS)
 
 
 @frozen
@@ -241,14 +250,19 @@ def _where(path: Path, text: str, needle: str, quoted: bool = False) -> str:
 
 def resolve_domain(name: str, domains_root: Path | None, require_root: bool = False
                    ) -> tuple[Path, bool]:
-    """The folder of domain ``name`` and whether it is a bundled one: in ``domains_root``, a
-    folder path, or a bundled domain (not when ``require_root``)."""
+    """The folder of domain ``name`` and whether it is a bundled one: in ``domains_root`` (or
+    beside it, for an entry ``SET/NAME``), a folder path, or a bundled domain (not when
+    ``require_root``)."""
     from psalm_core.problems import bundled_domains
 
-    if domains_root is not None and (domains_root / name / "domain.pddl").exists():
-        return (domains_root / name).resolve(), False
+    if domains_root is not None:
+        roots = [domains_root, domains_root.parent] if "/" in name else [domains_root]
+        for root in roots:
+            if (root / name / "domain.pddl").exists():
+                return (root / name).resolve(), False
     if require_root:
-        raise ConfigError(f"domain {name!r} not found in {domains_root}")
+        raise ConfigError(f"domain {name!r} not found in {domains_root}"
+                          f"{_set_hint(name, domains_root)}")
     path = Path(name)
     if (path / "domain.pddl").exists():
         return path.resolve(), False
@@ -257,7 +271,17 @@ def resolve_domain(name: str, domains_root: Path | None, require_root: bool = Fa
         return Path(bundled[name]), True
     where = f" in {domains_root} or" if domains_root else ""
     raise ConfigError(f"domain {name!r} not found{where} among the bundled domains "
-                      f"({', '.join(sorted(bundled))})")
+                      f"({', '.join(sorted(bundled))}){_set_hint(name, domains_root)}")
+
+
+def _set_hint(name: str, domains_root: Path | None) -> str:
+    """"; did you mean ipc-dev/hanoi?" when a benchmark set in or beside the root has it."""
+    if domains_root is None or "/" in name:
+        return ""
+    found = sorted({f"{folder.parent.name}/{name}"
+                    for root in (domains_root, domains_root.parent)
+                    for folder in root.glob(f"*/{name}") if (folder / "domain.pddl").exists()})
+    return f"; did you mean {' or '.join(found)}?" if found else ""
 
 
 def _digest(*paths: Path) -> str:
@@ -318,8 +342,11 @@ def cells_needing_model(grid: Grid) -> int:
 # ---------------------------------------------------------------------------- one cell
 
 
-def run_cell(cell: Cell) -> dict:
-    """Learn, then evaluate; never raises: a failure becomes a row with status "error"."""
+def run_cell(cell: Cell, own_process: bool = False) -> dict:
+    """Learn, then evaluate; never raises: a failure becomes a row with status "error".
+
+    ``own_process`` says that the process runs this cell alone (the local engine's), so that
+    the peak memory of the subprocesses it waited for is the learn run's."""
     import structlog
 
     structlog.configure(wrapper_class=structlog.make_filtering_bound_logger(logging.ERROR),
@@ -327,7 +354,7 @@ def run_cell(cell: Cell) -> dict:
     started = time.perf_counter()
     row = _base_row(cell)
     try:
-        row.update(_learn_and_evaluate(cell))
+        row.update(_learn_and_evaluate(cell, own_process))
         row["status"] = "ok"
     except Exception as exc:  # a grid goes on past a failed cell; the row says why
         row["status"] = "error"
@@ -354,13 +381,15 @@ def _base_row(cell: Cell) -> dict:
     return row
 
 
-def _learn_and_evaluate(cell: Cell) -> dict:
+def _learn_and_evaluate(cell: Cell, own_process: bool = False) -> dict:
     from psalm_core.evaluation import evaluate
     from psalm_core.loop import STATE_FILE, Learner
+    from psalm_core.metrics import unproven_missed
     from psalm_core.problems import open_domain
 
     folder = open_domain(cell.domain_path)
     run_dir = Path(cell.run_dir)
+    peak_measured = _reset_peak_memory() or own_process
     started = time.perf_counter()
     marker = run_dir / CELL_FILE
     same_cell = (not cell.fresh and marker.exists()
@@ -382,20 +411,26 @@ def _learn_and_evaluate(cell: Cell) -> dict:
                                  domain_folder=folder.path)
     summary = learner.run()
     learn_seconds = time.perf_counter() - started
+    peak_mb = _peak_memory_mb() if peak_measured else None
+    subprocess_peak_mb = _max_rss_mb(children=True) if own_process else None
     row: dict[str, Any] = {
         "task_name": summary.task, "success": summary.success,
         "stop_reason": summary.stop_reason,
-        "stop_when": summary.stop_when, "iterations": summary.iterations,
+        "stop_when": summary.stop_when,
+        "time_limits_hit": sum((summary.time_limits_hit or {}).values()),
+        "iterations": summary.iterations,
         "nr": summary.resets, "nes": summary.executed_steps, "recall": summary.recall,
         "precision": summary.precision, "f1": summary.f1,
         "learned_literals": summary.learned_literals, "true_literals": summary.true_literals,
         "undecided": sum(len(items) for items in summary.undecided.values()),
         "missed": _count(summary.missed_literals), "extra": _count(summary.extra_literals),
+        "missed_unproven": _count(unproven_missed(summary.missed_literals, summary.undecided)),
         "missed_detail": _detail(summary.missed_literals),
         "extra_detail": _detail(summary.extra_literals),
         "llm_calls": summary.llm_calls, "cached_calls": summary.cached_calls,
         "prompt_tokens": summary.prompt_tokens, "completion_tokens": summary.completion_tokens,
-        "llm_cost_usd": summary.llm_cost_usd, "learn_seconds": round(learn_seconds, 2)}
+        "llm_cost_usd": summary.llm_cost_usd, "learn_seconds": round(learn_seconds, 2),
+        "learn_peak_mb": _round(peak_mb), "learn_subprocess_peak_mb": _round(subprocess_peak_mb)}
     if cell.evaluate:
         started = time.perf_counter()
         report = evaluate(folder, learner.learned_domain(), time_limit=cell.time_limit, jobs=1,
@@ -405,6 +440,44 @@ def _learn_and_evaluate(cell: Cell) -> dict:
                    solved_true=report.tasks_solved_true,
                    eval_seconds=round(time.perf_counter() - started, 2))
     return row
+
+
+def _reset_peak_memory() -> bool:
+    """Set this process's peak resident memory back to its current size, so that a peak read
+    later is that of what ran in between; False where the system cannot."""
+    # NOTE: writing 5 to clear_refs resets VmHWM (Linux 4.0 and later); ru_maxrss cannot be reset.
+    try:
+        with open("/proc/self/clear_refs", "w") as handle:
+            handle.write("5")
+    except OSError:
+        return False
+    return True
+
+
+def _peak_memory_mb() -> float | None:
+    """This process's peak resident memory: VmHWM where Linux has it, else ru_maxrss."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return _max_rss_mb(children=False)
+
+
+def _max_rss_mb(children: bool) -> float | None:
+    """``ru_maxrss`` of this process, or of its largest waited-for subprocess."""
+    try:
+        import resource
+    except ImportError:  # not on Windows
+        return None
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN if children else resource.RUSAGE_SELF)
+    # NOTE: macOS counts ru_maxrss in bytes, Linux in KiB.
+    return usage.ru_maxrss / (2**20 if sys.platform == "darwin" else 1024)
+
+
+def _round(megabytes: float | None) -> float | None:
+    return None if megabytes is None else round(megabytes, 1)
 
 
 def _count(literals: dict) -> int:
@@ -431,11 +504,14 @@ def _serial(cells: Sequence[Cell], jobs: int, scheduler: str | None) -> Iterator
 
 
 def _local(cells: Sequence[Cell], jobs: int, scheduler: str | None) -> Iterator[dict]:
+    import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    pool = ProcessPoolExecutor(max_workers=max(1, jobs))
+    # A fresh process per cell, so that a row's peak memory is that cell's alone.
+    pool = ProcessPoolExecutor(max_workers=max(1, jobs), max_tasks_per_child=1,
+                               mp_context=multiprocessing.get_context("spawn"))
     try:
-        futures = [pool.submit(run_cell, cell) for cell in cells]
+        futures = [pool.submit(run_cell, cell, True) for cell in cells]
         for future in as_completed(futures):
             yield future.result()
     finally:
@@ -598,5 +674,5 @@ def write_rows(out: Path, rows: Sequence[dict]) -> None:
 
 
 def comparable(row: dict) -> dict:
-    """A row without the columns that depend on the machine's speed."""
-    return {k: v for k, v in row.items() if k not in TIMING_COLUMNS}
+    """A row without the columns that depend on the machine: its speed, load and memory."""
+    return {k: v for k, v in row.items() if k not in TIMING_COLUMNS + MEMORY_COLUMNS}

@@ -306,14 +306,16 @@ def build_parser() -> argparse.ArgumentParser:
                        help="local process pool, a Dask cluster, or one cell at a time")
     bench.add_argument("--scheduler", metavar="ADDRESS",
                        help="Dask scheduler to use (default: start a local cluster)")
-    bench.add_argument("--domains", nargs="+", help="only these domains")
+    bench.add_argument("--domains", nargs="+",
+                       help="only these domains, as the grid names them (e.g. ipc-dev/tsp)")
     bench.add_argument("--seeds", nargs="+", type=int, help="these seeds")
     bench.add_argument("--time-limit", type=float, help="planner seconds per evaluated task")
     bench.add_argument("--max-iterations", type=int)
     bench.add_argument("--no-evaluate", action="store_true", help="learn only")
     bench.add_argument("--domains-root", type=Path,
-                       help="folder of domain folders (default: shared/benchmarks/llmp found "
-                            "beside the working directory, else the bundled domains)")
+                       help="folder of domain folders; entries SET/NAME are also looked up "
+                            "beside it (default: shared/benchmarks/llmp found beside the "
+                            "working directory, else the bundled domains)")
     bench.add_argument("--no-plots", action="store_true", help="tables only, no PNG plots")
     bench.add_argument("--rerun", action="store_true",
                        help="run every cell again, even those finished in --out")

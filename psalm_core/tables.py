@@ -1,5 +1,6 @@
 """Markdown tables of a grid's rows, in the layout of the paper's tables 2 and 3 (one row per
-configuration, one column per domain), and of figure 4 and the ablations (executed steps)."""
+configuration, one column per domain), and of figure 4 and the ablations (executed steps); one
+table per domain and configuration says what a run missed and what learning cost."""
 
 from __future__ import annotations
 
@@ -92,6 +93,37 @@ def median_range(column: str, stars: bool = True) -> Callable[[list[dict]], str]
     return cell
 
 
+def total(column: str) -> Callable[[list[dict]], str]:
+    """Sum over seeds; "-" when no row has the column (rows written before it existed)."""
+    def cell(rows: list[dict]) -> str:
+        missing = _missing(rows)
+        if missing:
+            return missing
+        values = [row[column] for row in _ok(rows) if row.get(column) is not None]
+        return str(sum(values)) if values else "-"
+    return cell
+
+
+def largest(column: str) -> Callable[[list[dict]], str]:
+    """Maximum over seeds, one decimal."""
+    def cell(rows: list[dict]) -> str:
+        missing = _missing(rows)
+        if missing:
+            return missing
+        values = [row[column] for row in _ok(rows) if row.get(column) is not None]
+        return f"{max(values):.1f}" if values else "-"
+    return cell
+
+
+def solved(rows: list[dict]) -> str:
+    """Tasks solved with the learned domain / with the true domain / all (medians)."""
+    ok = _ok(rows)
+    if not ok or not ok[0].get("tasks_total"):
+        return "-"
+    return (f"{median_range('solved_learned', False)(rows)}/"
+            f"{median_range('solved_true', False)(rows)}/{ok[0]['tasks_total']}")
+
+
 def goal_reached(rows: list[dict]) -> str:
     missing = _missing(rows)
     if missing:
@@ -111,19 +143,42 @@ def overview(rows: Sequence[dict], anchors: dict | None = None) -> str:
             cell_rows = groups.get((label, domain), [])
             if not cell_rows:
                 continue
-            ok = _ok(cell_rows)
-            solved = "-"
-            if ok and ok[0].get("tasks_total"):
-                solved = (f"{median_range('solved_learned', False)(cell_rows)}/"
-                          f"{median_range('solved_true', False)(cell_rows)}/"
-                          f"{ok[0]['tasks_total']}")
             lines.append(
                 f"| {domain} | {label} | {len(cell_rows)} | {goal_reached(cell_rows)} | "
                 f"{median_range('nes')(cell_rows)} | {(anchors or {}).get(domain, '-')} | "
                 f"{median_range('nr')(cell_rows)} | {percent('recall')(cell_rows)} | "
                 f"{percent('precision')(cell_rows)} | "
                 f"{median_range('undecided', False)(cell_rows)} | "
-                f"{solved} |")
+                f"{solved(cell_rows)} |")
+    return "\n".join(lines)
+
+
+GAPS_AND_COST_NOTE = (
+    "Missed unproven: true literals a run missed without a proof that no execution of its task "
+    "decides them, summed over seeds. Learn seconds and peak memory are the largest over seeds: "
+    "the peak resident memory of the process while it learned, and of the largest planner or "
+    "VAL run it waited for (known only when a cell has a process of its own, as with the local "
+    "engine). Time limits hit: wall-clock safety nets that fired, summed over seeds; where not "
+    "zero, a less loaded machine may give other counts.")
+
+
+def gaps_and_cost(rows: Sequence[dict]) -> str:
+    """One line per domain and configuration: the goal, the steps, the true literals missed
+    without a proof that the task cannot decide them, the tasks solved, and what learning
+    cost in time and memory."""
+    labels, domains, groups, _ = _cells(rows)
+    head = ("| domain | config | goal | NES | missed unproven | solved learned/true/all | "
+            "learn s (max) | peak MB (max) | subprocess peak MB (max) | time limits hit |")
+    lines = [head, "|---|---" + "|---:" * 8 + "|"]
+    columns = (goal_reached, median_range("nes"), total("missed_unproven"), solved,
+               largest("learn_seconds"), largest("learn_peak_mb"),
+               largest("learn_subprocess_peak_mb"), total("time_limits_hit"))
+    for domain in domains:
+        for label in labels:
+            cell_rows = groups.get((label, domain), [])
+            if cell_rows:
+                lines.append(f"| {domain} | {label} | "
+                             + " | ".join(column(cell_rows) for column in columns) + " |")
     return "\n".join(lines)
 
 
@@ -149,7 +204,8 @@ def grid_tables(rows: Sequence[dict], title: str = "", anchors: dict | None = No
     parts = [f"# {title}" if title else "", f"{len(rows)} cells; seeds "
              f"{', '.join(map(str, seeds))}; values are over seeds (mean for rates, median and "
              "range for counts; each * is a seed that did not reach the goal)."]
-    parts += ["## Overview (percent for recall and precision)", overview(rows, anchors)]
+    parts += ["## Overview (percent for recall and precision)", overview(rows, anchors),
+              f"## Gaps and cost of learning\n\n{GAPS_AND_COST_NOTE}", gaps_and_cost(rows)]
     evaluated = [row for row in _ok(list(rows)) if row.get("tasks_total")]
     if evaluated:
         limit = evaluated[0]["time_limit"]

@@ -10,6 +10,7 @@ import pytest
 
 from psalm_core.bench import (
     COLUMNS,
+    MEMORY_COLUMNS,
     ConfigEntry,
     Grid,
     comparable,
@@ -18,10 +19,12 @@ from psalm_core.bench import (
     run_grid,
 )
 from psalm_core.cli import main
+from psalm_core.config import DEFAULT_CONFIG
 from psalm_core.errors import ConfigError
 from psalm_core.grids import SHIPPED_GRIDS
+from psalm_core.metrics import unproven_missed
 from psalm_core.plots import write_plots
-from psalm_core.tables import grid_tables
+from psalm_core.tables import gaps_and_cost, grid_tables
 
 SMALL = Grid(name="small", domains=("grippers", "blocksworld"), configs=("explore",),
              seeds=(0,), time_limit=5.0)
@@ -310,3 +313,106 @@ def test_cli_gives_the_model_to_the_cells_that_need_one(tmp_path, capsys):
     row = read_results(tmp_path / "out")["grippers__PSALM__s0"]
     assert row["status"] == "ok" and row["success"]
     assert row["llm_calls"] == sum(oracle.answered.values()) > 0
+
+
+# ---------------------------------------------------------------------------- two benchmark sets
+
+TWO_SETS = Grid(name="two-sets", domains=("alpha/grippers-mini", "beta/blocks-mini"),
+                configs=(DEFAULT_CONFIG,), seeds=(0,), time_limit=5.0)
+
+
+@pytest.fixture(scope="module")
+def benchmark_sets(tmp_path_factory):
+    """Two sets of one domain each, two tasks per domain, made from bundled domains."""
+    from psalm_core.problems import bundled_domains
+
+    sets = tmp_path_factory.mktemp("benchmarks")
+    for name, source in (("alpha/grippers-mini", "grippers"), ("beta/blocks-mini", "blocksworld")):
+        folder = sets / name
+        folder.mkdir(parents=True)
+        for file in ("domain.pddl", "p01.pddl", "p02.pddl"):
+            (folder / file).write_text((bundled_domains()[source] / file).read_text())
+    return sets
+
+
+@pytest.fixture(scope="module")
+def two_sets_serial(benchmark_sets, tmp_path_factory):
+    # The root is one set, as the default shared/benchmarks/llmp is; the other lies beside it.
+    out = tmp_path_factory.mktemp("two-sets")
+    return run_grid(TWO_SETS, out, engine="serial", domains_root=benchmark_sets / "alpha")
+
+
+def test_a_grid_takes_domains_from_two_sets_with_gaps_and_cost(two_sets_serial):
+    result = two_sets_serial
+    assert [row["cell"] for row in result.rows] == ["grippers-mini__explore__s0",
+                                                   "blocks-mini__explore__s0"]
+    for row in result.rows:
+        assert row["status"] == "ok", row["error"]
+        assert row["task"] == "1" and row["success"] and row["recall"] == 1.0
+        assert row["solved_learned"] == row["solved_true"] == row["tasks_total"] == 2
+        summary = json.loads((result.out / "runs" / row["cell"] / "summary.json").read_text())
+        unproven = unproven_missed(summary["missed_literals"], summary["undecided"])
+        assert row["missed_unproven"] == sum(map(len, unproven.values())) == 0
+        assert row["time_limits_hit"] == sum(summary["time_limits_hit"].values())
+        assert isinstance(row["missed_unproven"], int) and isinstance(row["time_limits_hit"], int)
+        # an interpreter with psalm loaded holds more than 10 MB; a shared process does not
+        # know which subprocesses were this cell's
+        assert row["learn_peak_mb"] > 10 and row["learn_subprocess_peak_mb"] is None
+    with open(result.out / "rows.csv", newline="") as handle:
+        header = next(csv.reader(handle))
+    assert {"missed_unproven", "time_limits_hit", *MEMORY_COLUMNS} <= set(header)
+    text = (result.out / "tables.md").read_text()
+    nes = {row["domain"]: row["nes"] for row in result.rows}
+    assert (f"| grippers-mini | explore | 1/1 | {nes['grippers-mini']} | 0 | 2/2/2 |"
+            in text)
+    assert "| blocks-mini | explore | 1/1 |" in text
+
+
+def test_local_pool_runs_each_cell_in_a_process_of_its_own(two_sets_serial, benchmark_sets,
+                                                          tmp_path):
+    # The root may also be the folder holding the sets.
+    result = run_grid(TWO_SETS, tmp_path, engine="local", jobs=2, domains_root=benchmark_sets)
+    assert [comparable(r) for r in result.rows] == [comparable(r) for r in two_sets_serial.rows]
+    for row in result.rows:
+        assert row["learn_peak_mb"] > 10 and row["learn_subprocess_peak_mb"] >= 0
+
+
+def test_dask_gives_the_same_rows_over_two_sets(two_sets_serial, benchmark_sets, tmp_path):
+    pytest.importorskip("dask.distributed")
+    result = run_grid(TWO_SETS, tmp_path, engine="dask", jobs=2,
+                      domains_root=benchmark_sets / "alpha")
+    assert [comparable(r) for r in result.rows] == [comparable(r) for r in two_sets_serial.rows]
+    assert all(row["learn_peak_mb"] > 10 for row in result.rows)
+
+
+def test_a_bare_name_of_a_domain_in_another_set_gets_a_hint(benchmark_sets, tmp_path):
+    grid = TWO_SETS.evolve(domains=("blocks-mini",))
+    with pytest.raises(ConfigError, match="did you mean beta/blocks-mini"):
+        run_grid(grid, tmp_path, engine="serial", domains_root=benchmark_sets / "alpha",
+                 require_root=True)
+
+
+def test_the_peak_memory_of_a_cell_leaves_out_what_ran_before():
+    from psalm_core.bench import _peak_memory_mb, _reset_peak_memory
+
+    held = b"\x01" * 100 * 2**20
+    before = _peak_memory_mb()
+    del held
+    if not _reset_peak_memory():
+        pytest.skip("this system cannot reset a process's peak memory")
+    assert _peak_memory_mb() < before - 80
+
+
+def test_gaps_and_cost_table_sums_and_takes_the_largest():
+    rows = [{column: None for column in COLUMNS} | {
+        "cell": f"d__c__s{seed}", "domain": "d", "config": "c", "seed": seed, "status": "ok",
+        "success": success, "nes": nes, "missed_unproven": missed, "tasks_total": 10,
+        "solved_learned": 5, "solved_true": 10, "learn_seconds": seconds,
+        "learn_peak_mb": peak, "time_limits_hit": hits}
+        for seed, (success, nes, missed, seconds, peak, hits) in enumerate(
+            ((True, 8, 0, 1.5, 100.0, 0), (True, 10, 1, 4.0, 120.46, 2),
+             (False, 12, 2, 2.0, 90.0, 0)))]
+    assert gaps_and_cost(rows).splitlines()[2] == (
+        "| d | c | 2/3 | 10 (8-12)* | 3 | 5/10/10 | 4.0 | 120.5 | - | 2 |")
+    rows[0] |= {"status": "error"}
+    assert "| d | c | 1/2 | 11 (10-12)* | 3 |" in gaps_and_cost(rows)
