@@ -1,5 +1,6 @@
 """The grids that ship with psalm (``psalm bench NAME``): the paper's tables, figure 4, its
-appendix ablations and its continual-learning run, with and without an LLM.
+appendix ablations and its continual-learning run, with and without an LLM, and the default
+configuration over two benchmark sets.
 
 Entries with ``needs_model`` run only when ``psalm bench`` is given ``--llm MODEL``.
 """
@@ -8,9 +9,16 @@ from __future__ import annotations
 
 from psalm_core.bench import ConfigEntry, Grid
 from psalm_core.config import DEFAULT_CONFIG
+from psalm_core.problems import PAPER_TRAINING_TASK
 
 PAPER_DOMAINS = ("barman", "blocksworld", "floortile", "grippers", "storage", "termes",
                  "tyreworld")
+# The ipc-dev set: classical domains, most from the IPC, ten tasks each, learned from task 1.
+# With the paper's set they make the ``generality`` grid, whose entries name their set.
+IPC_DEV_DOMAINS = ("blocks-3op", "driverlog", "freecell", "hanoi", "movie", "mprime",
+                   "pipesworld-notankage", "thoughtful-sat14-strips", "tpp", "tsp")
+GENERALITY_TASKS = {**{f"llmp/{name}": PAPER_TRAINING_TASK[name] for name in PAPER_DOMAINS},
+                    **{f"ipc-dev/{name}": 1 for name in IPC_DEV_DOMAINS}}
 # The lowest executed-step counts published that we know of, as issue 4 lists them: OLAM
 # (Lamanna et al., IJCAI 2021) and, for storage, PSALM with GPT-4.
 BEST_PUBLISHED_NES = {"barman": 781, "blocksworld": 20, "floortile": 85, "grippers": 11,
@@ -76,6 +84,11 @@ SHIPPED_GRIDS: dict[str, Grid] = {
              configs=_ablation("g", "failed_trajectories", (0, 1, 5), random=False),
              description="appendix: failed trajectories g shown to the LLM sampler "
                          "(the random sampler ignores g)"),
+        Grid(name="generality", domains=tuple(GENERALITY_TASKS), configs=(DEFAULT_CONFIG,),
+             tasks=GENERALITY_TASKS, anchors=BEST_PUBLISHED_NES,
+             description=f"the default configuration ({DEFAULT_CONFIG}) on the 17 domains "
+                         "of shared/benchmarks/llmp and ipc-dev, with time and peak memory "
+                         "per learn run"),
         Grid(name="continual-storage", domains=("storage",),
              configs=(ConfigEntry("random", "paper-random"), ConfigEntry("explore", "explore"),
                       ConfigEntry("explore-lean", "explore-lean"),

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import struct
+from pathlib import Path
 
 import pytest
 
@@ -15,13 +16,14 @@ from psalm_core.bench import (
     Grid,
     comparable,
     load_grid,
+    plan_cells,
     read_results,
     run_grid,
 )
 from psalm_core.cli import main
 from psalm_core.config import DEFAULT_CONFIG
 from psalm_core.errors import ConfigError
-from psalm_core.grids import SHIPPED_GRIDS
+from psalm_core.grids import IPC_DEV_DOMAINS, PAPER_DOMAINS, SHIPPED_GRIDS
 from psalm_core.metrics import unproven_missed
 from psalm_core.plots import write_plots
 from psalm_core.tables import gaps_and_cost, grid_tables
@@ -416,3 +418,25 @@ def test_gaps_and_cost_table_sums_and_takes_the_largest():
         "| d | c | 2/3 | 10 (8-12)* | 3 | 5/10/10 | 4.0 | 120.5 | - | 2 |")
     rows[0] |= {"status": "error"}
     assert "| d | c | 1/2 | 11 (10-12)* | 3 |" in gaps_and_cost(rows)
+
+
+def test_the_generality_grid_spans_both_sets():
+    grid = SHIPPED_GRIDS["generality"]
+    assert [entry.base for entry in grid.configs] == [DEFAULT_CONFIG]
+    assert grid.seeds == (0, 1, 2)
+    assert grid.domains == (*(f"llmp/{d}" for d in PAPER_DOMAINS),
+                            *(f"ipc-dev/{d}" for d in IPC_DEV_DOMAINS))
+    assert len(grid.domains) == 17
+
+
+def test_the_generality_grid_finds_its_domains_and_training_tasks(llmp, tmp_path):
+    from conftest import TRAINING_TASK
+
+    if not (llmp.parent / "ipc-dev").is_dir():
+        pytest.skip("the benchmark set ../shared/benchmarks/ipc-dev is not present")
+    for root in (llmp, llmp.parent):
+        cells = plan_cells(SHIPPED_GRIDS["generality"], tmp_path, root, require_root=True)
+        assert len(cells) == 17 * 3
+        found = {(Path(c.domain_path).parent.name, c.domain, c.task) for c in cells}
+        assert found == ({("llmp", d, str(TRAINING_TASK[d])) for d in PAPER_DOMAINS}
+                         | {("ipc-dev", d, "1") for d in IPC_DEV_DOMAINS})
