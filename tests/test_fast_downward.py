@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import pickle
 import re
 import time
 from importlib import metadata
@@ -18,12 +19,20 @@ from psalm_plugins.fast_downward import (
     parse_plan,
 )
 from psalm_plugins.fast_downward.planner import OPTIMAL_SEARCH
-from psalm_plugins.fast_downward.relaxed import RelaxedAnalyser
+from psalm_plugins.fast_downward.relaxed import RelaxedAnalyser, lifted_reachability
 
-from psalm_core.components import BuildContext, Planner
+from psalm_core.components import BuildContext, Planner, ReportsTimeLimits
 from psalm_core.errors import BackendError, BackendUnavailableError, ConfigError
 from psalm_core.grounding import simulate
-from psalm_core.pddl_io import adopt_constant_types, load_domain, load_task
+from psalm_core.pddl_io import (
+    adopt_constant_types,
+    load_domain,
+    load_task,
+    parse_domain,
+    parse_task,
+    render_domain,
+    render_task,
+)
 from psalm_core.registry import Registry, get_plugin_manager
 from psalm_core.types import Domain, GroundAction, Literal, Semantics, Task
 
@@ -66,6 +75,24 @@ def fd_cost(message: str) -> int:
     match = re.search(r"plan cost (\d+)", message)
     assert match, message
     return int(match.group(1))
+
+
+# One action with six untyped parameters over 13 objects: 13**6 = 4 826 809 ground actions,
+# of which Fast Downward's own grounding keeps one (only o1 is selected). The goal's (sel o1)
+# holds initially and no action changes it.
+WIDE_DOMAIN = """(define (domain wide) (:requirements :strips)
+  (:predicates (sel ?x) (done))
+  (:action join :parameters (?a ?b ?c ?d ?e ?f)
+    :precondition (and (sel ?a) (sel ?b) (sel ?c) (sel ?d) (sel ?e) (sel ?f))
+    :effect (done)))"""
+WIDE_TASK = """(define (problem wide-1) (:domain wide)
+  (:objects o1 o2 o3 o4 o5 o6 o7 o8 o9 o10 o11 o12 o13)
+  (:init (sel o1)) (:goal (and (sel o1) (done))))"""
+
+
+def wide() -> tuple[Domain, Task]:
+    domain = parse_domain(WIDE_DOMAIN)
+    return domain, parse_task(WIDE_TASK, domain)
 
 
 @pytest.fixture
@@ -134,8 +161,60 @@ def test_optimal_search_that_runs_out_of_time_falls_back_to_the_configured_one()
     assert planner.fd_calls == 2
     states, failed_at = simulate(domain, domain.semantics, task, result.plan)
     assert failed_at is None and task.goal_reached(states[-1])
-    # Which search answered depended on timing: the answer is not memoised.
+    # Which search answered depended on timing: the answer is not memoised, and counted.
     assert len(planner._memo) == 0
+    assert planner.time_limits_hit() == {"optimal_search": 1}
+
+
+@needs_benchmarks
+@pytest.mark.parametrize(("expansions", "length", "calls"), [(40, 9, 1), (39, 11, 2)])
+def test_optimal_search_is_taken_only_within_its_expansions(expansions, length, calls):
+    # A* with LM-cut expands exactly 40 states on grippers task 2 (9 steps); lama-first finds
+    # 11. The limit alone decides, the same on every run, and both answers are memoised.
+    domain, task = load("grippers", "p02")
+    for _ in range(2):
+        planner = FastDownwardPlanner(optimal_expansions=expansions)
+        result = planner.plan(domain, task, 30)
+        assert result.status == "solved" and len(result.plan) == length
+        assert planner.fd_calls == calls
+        assert len(planner._memo) == 1 and planner.time_limits_hit() == {}
+    outcome = planner.run_fd(render_domain(domain), render_task(task, domain), 20,
+                             search=OPTIMAL_SEARCH, max_expansions=expansions)
+    assert outcome.expanded == 40
+    assert outcome.status == ("solved" if expansions == 40 else "expansion_limit")
+
+
+@needs_benchmarks
+def test_optimal_search_is_stopped_at_the_first_progress_line_past_its_expansions():
+    # On barman task 1, A* would run for minutes; its progress line "f = ..., 1710 expanded"
+    # is the first past 1000, and Fast Downward is killed there.
+    domain, task = load("barman", "p01")
+    planner = FastDownwardPlanner(optimal_expansions=1000)
+    outcome = planner.run_fd(render_domain(domain), render_task(task, domain), 60,
+                             search=OPTIMAL_SEARCH, max_expansions=1000)
+    assert (outcome.status, outcome.expanded, outcome.time_limit_hit) == (
+        "expansion_limit", 1710, False)
+    result = planner.plan(domain, task, 30)
+    assert result.status == "solved" and planner.fd_calls == 3
+    states, failed_at = simulate(domain, domain.semantics, task, result.plan)
+    assert failed_at is None and task.goal_reached(states[-1])
+    assert len(planner._memo) == 1 and planner.time_limits_hit() == {}
+
+
+@needs_benchmarks
+def test_optimal_search_safety_net_is_counted():
+    # Under 100 000 expansions but not within 0.5 s: the safety net fires, the configured
+    # search answers, and the answer, which depended on timing, is not memoised.
+    domain, task = load("barman", "p01")
+    planner = FastDownwardPlanner(optimal_expansions=100_000, optimal_seconds=0.5)
+    result = planner.plan(domain, task, 30)
+    assert result.status == "solved" and planner.fd_calls == 2
+    assert planner.time_limits_hit() == {"optimal_search": 1}
+    assert len(planner._memo) == 0
+    restored = pickle.loads(pickle.dumps(planner))
+    assert isinstance(restored, ReportsTimeLimits)
+    assert restored.time_limits_hit() == {"optimal_search": 1}
+    assert restored._relaxed.ground_limit == planner.relaxed_ground_limit == 200_000
 
 
 @needs_benchmarks
@@ -188,8 +267,8 @@ def test_skeleton_is_unsolvable_at_once(planner, domain_name, problem):
 ])
 def test_relaxed_check_never_rejects_the_true_domain(domain_name, problem):
     domain, task = load(domain_name, problem)
-    reach = RelaxedAnalyser().analyse(domain, task)
-    assert all(reach.achievable(goal) for goal in task.goal)
+    for reach in (RelaxedAnalyser().analyse(domain, task), lifted_reachability(domain, task)):
+        assert all(reach.achievable(goal) for goal in task.goal)
 
 
 @needs_benchmarks
@@ -199,6 +278,47 @@ def test_relaxed_check_finds_unreachable_goals():
     reach = RelaxedAnalyser().analyse(hypothesis, task)
     unreachable = [str(goal) for goal in task.goal if not reach.achievable(goal)]
     assert unreachable == ["(inflated r1)"]
+
+
+def test_relaxed_check_skips_a_task_too_large_to_ground():
+    domain, task = wide()
+    planner = FastDownwardPlanner()
+    assert planner._relaxed.ground_actions(domain, task) == 13 ** 6
+    result = planner.plan(domain, task, 10)
+    assert result.status == "solved" and [str(a) for a in result.plan] == [
+        "(join o1 o1 o1 o1 o1 o1)"]
+    assert planner.relaxed_skipped == 1 and planner._relaxed.enumerated == 0
+    assert planner.fd_calls == 1 and planner.time_limits_hit() == {}
+
+
+def test_lifted_check_needs_reachable_preconditions():
+    # join needs (sel ?x); with no sel in the initial state and no action adding it, (done)
+    # is out of reach, found without grounding.
+    domain, task = wide()
+    task = attrs.evolve(task, init=frozenset())
+    assert not lifted_reachability(domain, task).achievable(Literal.of("done"))
+    planner = FastDownwardPlanner()
+    result = planner.plan(domain, task, 10)
+    assert result.status == "unsolvable" and "(done)" in result.message
+    assert planner.fd_calls == 0 and planner._relaxed.enumerated == 0
+
+
+@needs_benchmarks
+def test_lifted_check_stands_in_for_the_grounded_one():
+    # Above relaxed_ground_limit only the lifted check runs; here it finds the same
+    # unreachable literal, and so the same candidates.
+    domain, task = load("tyreworld", "p01")
+    hypothesis = without_effect(domain, "inflate", "inflated", positive=True)
+    grounded, lifted = FastDownwardPlanner(), FastDownwardPlanner(relaxed_ground_limit=0)
+    expected, result = grounded.plan(hypothesis, task, 20), lifted.plan(hypothesis, task, 20)
+    assert (lifted.relaxed_skipped, grounded.relaxed_skipped) == (1, 0)
+    assert lifted._relaxed.enumerated == 0
+    # 26 ground actions, 13 enumerated: actions with the same parameters share them.
+    assert grounded._relaxed.ground_actions(hypothesis, task) == 26
+    assert grounded._relaxed.enumerated == 13
+    assert result.status == expected.status == "unsolvable"
+    assert "(inflated r1)" in result.message
+    assert result.candidates == expected.candidates and len(result.candidates) >= 1
 
 
 @needs_benchmarks
@@ -263,23 +383,22 @@ def test_candidates_when_fast_downward_proves_unsolvable(planner):
 
 
 @needs_benchmarks
-def test_candidate_search_stops_at_a_subgoal_timeout():
+def test_subgoal_calls_go_on_past_a_safety_net():
     # fill-shot no longer fills the shot: every cocktail is relaxed-reachable, and Fast Downward
     # proves the full goal unsolvable quickly, but a single cocktail leaves a state space too
-    # large to exhaust. The first subgoal call that runs out of time ends the search.
+    # large to exhaust. Each subgoal call hits its safety net, is counted, and the next still
+    # runs: which calls run does not depend on time.
     domain, task = load("barman", "p20")
     hypothesis = without_effect(domain, "fill-shot", "contains", positive=True)
-    planner = FastDownwardPlanner()
-    started = time.perf_counter()
+    planner = FastDownwardPlanner(max_fd_calls=3, candidate_time_limit=0.5)
     result = planner.plan(hypothesis, task, 8)
-    elapsed = time.perf_counter() - started
     assert result.status == "unsolvable"
     assert result.candidates == ()
-    assert planner.fd_calls == 2
-    assert elapsed < 8
-    # Proven unsolvable, so memoised although the subgoal call timed out.
+    assert planner.fd_calls == 3
+    assert planner.time_limits_hit() == {"candidate_search": 2}
+    # Proven unsolvable, so memoised although the subgoal calls timed out.
     assert planner.plan(hypothesis, task, 8).status == "unsolvable"
-    assert planner.fd_calls == 2
+    assert planner.fd_calls == 3
 
 
 @needs_benchmarks
@@ -345,6 +464,7 @@ def test_timeout_on_a_hard_task():
     planner.plan(domain, task, 1.0)
     assert planner.fd_calls == 2
     assert planner.memo_hits == 0
+    assert planner.time_limits_hit() == {"search": 2}
 
 
 # --------------------------------------------------------------------------- failures
@@ -418,6 +538,10 @@ def test_factory_rejects_bad_values():
         factory(None, max_fd_calls=0)
     with pytest.raises(ConfigError):
         factory(None, optimal_seconds=-1)
+    for name in ("optimal_expansions", "relaxed_ground_limit"):
+        for value in (-1, 2.5, True):
+            with pytest.raises(ConfigError):
+                factory(None, **{name: value})
 
 
 def test_factory_builds_the_planner():
@@ -429,7 +553,8 @@ def test_factory_builds_the_planner():
     assert command[command.index("--overall-memory-limit") + 1] == "2G"
     assert command[command.index("--overall-time-limit") + 1] == "5s"
     assert set(PARAMETERS) == {"alias", "search", "time_limit", "memory_limit", "candidates",
-                               "max_fd_calls", "candidate_time_limit", "memo_size", "optimal_seconds",
+                               "max_fd_calls", "candidate_time_limit", "memo_size",
+                               "optimal_expansions", "optimal_seconds", "relaxed_ground_limit",
                                "driver"}
 
 

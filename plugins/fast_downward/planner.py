@@ -3,6 +3,12 @@
 When the full goal has no plan, the planner offers candidate partial trajectories: plans for
 growing subsets of the goal. The paper's authors patched Fast Downward to log partial plans;
 the stock binary cannot, so subsets of the goal are planned for instead.
+
+No answer depends on how fast the machine is, unless a safety net fires: an optimal search is
+bounded by the states it expands (Fast Downward's own counts), the subgoal calls are a fixed
+sequence, and the Python reachability checks by the number of ground actions. Wall-clock
+limits only keep a call from hanging; :meth:`FastDownwardPlanner.time_limits_hit` counts
+each firing.
 """
 
 from __future__ import annotations
@@ -17,7 +23,7 @@ import sys
 import tempfile
 import time
 from collections import OrderedDict
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from contextlib import suppress
 from pathlib import Path
 
@@ -25,9 +31,10 @@ import attrs
 import structlog
 from attrs import field, frozen
 from psalm_plugins.fast_downward.relaxed import (
+    LiftedReachability,
     RelaxedAnalyser,
     RelaxedReachability,
-    lifted_unreachable,
+    lifted_reachability,
 )
 
 from psalm_core.errors import BackendError, BackendUnavailableError, ConfigError
@@ -55,6 +62,7 @@ OPTIMAL_SEARCH = "astar(lmcut())"
 _SOLVED = {0, 1, 2, 3}  # 1-3: an anytime search found a plan, then ran out of memory or time
 _UNSOLVABLE = {10, 11, 12, 13}  # proven unsolvable, or incomplete search finished without plan
 _OUT_OF_TIME = {21, 23}
+_TIME_LIMIT_CODES = {2, 3, 21, 23, 24}  # a time limit stopped the search (1-3: after a plan)
 _OUT_OF_MEMORY = {20, 22, 24}
 _EXIT_MEANING = {
     30: "translator critical error", 31: "translator input error",
@@ -69,8 +77,14 @@ _SIGKILL_CODES = {-signal.SIGKILL, 256 - signal.SIGKILL}
 _MAY_HAVE_PLAN = _SOLVED | _OUT_OF_TIME | _OUT_OF_MEMORY | _SIGXCPU_CODES | _SIGKILL_CODES
 
 _COST_LINE = re.compile(r";\s*cost\s*=\s*(\d+)")
-# Below this many seconds left, no further subgoal call is started.
+# A* prints "[t=0.29s, 10808 KB] f = 21, 3793 evaluated, 2471 expanded, 1 reopened" when f or
+# the best h changes, and "Expanded 74185 state(s)." at the end; counts only grow.
+_EXPANDED = re.compile(rb"\b(\d+) expanded\b|\bExpanded (\d+) state\(s\)\.")
+_POLL_SECONDS = 0.05
+# The full goal's search gets what is left of the limit, but never less than this.
 _MIN_CALL_SECONDS = 0.5
+# The optimal search's safety net when it is bounded by expansions and optimal_seconds is 0.
+OPTIMAL_SAFETY_SECONDS = 120.0
 
 
 def find_driver() -> Path:
@@ -95,12 +109,14 @@ def find_driver() -> Path:
 class FdOutcome:
     """What one Fast Downward subprocess did."""
 
-    status: str  # "solved", "unsolvable", "timeout", "error"
+    status: str  # "solved", "unsolvable", "timeout", "error", "expansion_limit"
     plan: tuple[GroundAction, ...] | None = None
     cost: int | None = None
     returncode: int | None = None
     seconds: float = 0.0
     message: str = ""
+    expanded: int | None = None  # when watched: the last count, or the first past the limit
+    time_limit_hit: bool = False  # a time limit, Fast Downward's or the wall clock's, fired
 
 
 def parse_plan(text: str) -> tuple[tuple[GroundAction, ...], int | None]:
@@ -133,24 +149,66 @@ def _kill_group(proc: subprocess.Popen) -> None:
         os.killpg(proc.pid, signal.SIGKILL)
 
 
+class _ExpansionWatch:
+    """The expansion count a growing Fast Downward output file shows: the latest, or the first
+    past ``limit`` once there is one (the same on every run, however fast it is read)."""
+
+    def __init__(self, path: Path, limit: int) -> None:
+        self.path = path
+        self.limit = limit
+        self.offset = 0
+        self.partial = b""
+        self.expanded = 0
+
+    def update(self, final: bool = False) -> int:
+        if self.expanded > self.limit:
+            return self.expanded
+        with self.path.open("rb") as handle:
+            handle.seek(self.offset)
+            data = handle.read()
+        self.offset += len(data)
+        lines = (self.partial + data).split(b"\n")
+        # A line still being written waits for its end, unless the process has ended.
+        self.partial = b"" if final else lines.pop()
+        for line in lines:
+            for match in _EXPANDED.finditer(line):
+                self.expanded = max(self.expanded, int(match.group(1) or match.group(2)))
+                if self.expanded > self.limit:
+                    return self.expanded
+        return self.expanded
+
+
 @attrs.define
 class FastDownwardPlanner:
     """The ``fast_downward`` planner: Fast Downward on the hypothesised domain.
 
     :param alias: a Fast Downward alias (``--alias``); ``lama-first`` unless ``search`` is given.
     :param search: a search string passed with ``--search`` (the translator runs first).
-    :param time_limit: seconds per :meth:`plan` call when the caller gives none.
+    :param time_limit: seconds per :meth:`plan` call when the caller gives none. It bounds the
+        answer for the full goal, the Python checks included; the optimal search and the
+        subgoal calls have limits of their own.
     :param memory_limit: Fast Downward's ``--overall-memory-limit`` (MiB, or with a unit: "4G").
     :param candidates: how many candidate partial trajectories to return at most (paper: k=3).
     :param max_fd_calls: Fast Downward subprocesses per :meth:`plan` call, the full goal's
         included.
-    :param candidate_time_limit: seconds for each subgoal call (never past the call's own
-        limit); by default the time limit shared out over ``max_fd_calls``, at least 2 s.
+    :param candidate_time_limit: the safety net of each subgoal call, in seconds; by default
+        the time limit shared out over ``max_fd_calls``, at least 2 s. A call that hits it
+        counts as not reaching its subgoal.
     :param memo_size: entries of the in-process memo of solved and unsolvable results.
-    :param optimal_seconds: when positive, an optimal search (A* with LM-cut) gets this many
-        seconds on the full goal first, and the configured search runs, with the whole time
-        limit, only if it finds nothing in time: on small tasks the plan executed is then a
-        shortest one. These seconds come on top of the limit.
+    :param optimal_expansions: when positive, an optimal search (A* with LM-cut) runs on the
+        full goal first, and its answer, a shortest plan or a proof that there is none, is
+        taken if and only if it finishes having expanded at most this many states (Fast
+        Downward is stopped as soon as its progress shows more); otherwise the configured
+        search runs with the time limit. On small tasks the plan executed is then a shortest
+        one, whatever the machine's load. This search comes on top of the time limit.
+    :param optimal_seconds: the optimal search's wall-clock limit. With
+        ``optimal_expansions`` it is only a safety net (``OPTIMAL_SAFETY_SECONDS`` when 0),
+        counted when it fires; alone, when positive, it decides: A* gets this many seconds
+        and the configured search runs if it finds nothing in time, so which search answers
+        depends on the machine's speed.
+    :param relaxed_ground_limit: the most ground actions (products of the parameters'
+        domains, over schemas with effects) the Python reachability check enumerates; above
+        it only the lifted check runs before Fast Downward.
     :param driver: path of ``fast-downward.py``; the wheel's own by default.
     """
 
@@ -162,12 +220,19 @@ class FastDownwardPlanner:
     max_fd_calls: int = 8
     candidate_time_limit: float | None = None
     memo_size: int = 512
+    optimal_expansions: int = 0
     optimal_seconds: float = 0.0
+    relaxed_ground_limit: int = 200_000
     driver: str | None = None
     fd_calls: int = field(default=0, init=False)
     memo_hits: int = field(default=0, init=False)
+    relaxed_skipped: int = field(default=0, init=False)  # tasks too large to ground in Python
+    _limits_hit: dict = field(factory=dict, init=False, repr=False)
     _memo: OrderedDict = field(factory=OrderedDict, init=False, repr=False)
-    _relaxed: RelaxedAnalyser = field(factory=RelaxedAnalyser, init=False, repr=False)
+    _relaxed: RelaxedAnalyser = field(
+        default=attrs.Factory(lambda self: RelaxedAnalyser(ground_limit=self.relaxed_ground_limit),
+                              takes_self=True),
+        init=False, repr=False)
 
     def __attrs_post_init__(self) -> None:
         if self.alias is not None and self.search is not None:
@@ -175,10 +240,11 @@ class FastDownwardPlanner:
         if not self.time_limit > 0:
             raise ConfigError(f"planner fast_downward: time_limit must be positive, "
                               f"got {self.time_limit!r}")
-        for name in ("candidates", "memo_size"):
-            if not isinstance(getattr(self, name), int) or getattr(self, name) < 0:
+        for name in ("candidates", "memo_size", "optimal_expansions", "relaxed_ground_limit"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 0:
                 raise ConfigError(f"planner fast_downward: {name} must be an integer >= 0, "
-                                  f"got {getattr(self, name)!r}")
+                                  f"got {value!r}")
         if self.candidate_time_limit is not None and not self.candidate_time_limit > 0:
             raise ConfigError(f"planner fast_downward: candidate_time_limit must be positive, "
                               f"got {self.candidate_time_limit!r}")
@@ -193,6 +259,10 @@ class FastDownwardPlanner:
 
     def plan(self, domain: Domain, task: Task, time_limit: float | None = None) -> PlanResult:
         """Plan for ``task`` on ``domain``; candidates for goal subsets when no plan is found.
+
+        ``time_limit`` bounds the answer for the full goal, the Python checks included; with
+        ``optimal_expansions`` the optimal search comes first, and with ``candidates`` the
+        subgoal calls after, each under its own safety net.
 
         Raises :class:`BackendError` when Fast Downward fails (bad input, crash) and
         :class:`BackendUnavailableError` when it is not installed.
@@ -245,11 +315,14 @@ class FastDownwardPlanner:
         return cmd
 
     def run_fd(self, domain_text: str, task_text: str, time_limit: float,
-               search: str | None = None) -> FdOutcome:
+               search: str | None = None, max_expansions: int | None = None) -> FdOutcome:
         """Run Fast Downward once on rendered PDDL.
 
         Fast Downward's own limit is ``time_limit`` CPU seconds (at least 2); the subprocess is
-        killed, with its children, if it is still running a second (plus 5%) after that.
+        killed, with its children, if it is still running a second (plus 5%) after that. With
+        ``max_expansions``, its output is watched and it is killed as soon as it shows more
+        expansions than that, and an answer it gives after more is refused: the status is
+        then ``expansion_limit``, decided by Fast Downward's counts alone.
         """
         with tempfile.TemporaryDirectory(prefix="psalm-fd-") as tmp:
             work = Path(tmp)
@@ -262,9 +335,10 @@ class FastDownwardPlanner:
             # output, and so the plan, the same from run to run (the memo relies on that).
             env = {**os.environ, "PYTHONHASHSEED": "0"}
             wall_limit = time_limit + 1.0 + 0.05 * time_limit
+            watch = None if max_expansions is None else _ExpansionWatch(out_file, max_expansions)
             self.fd_calls += 1
             started = time.perf_counter()
-            timed_out = False
+            timed_out = over = False
             with out_file.open("wb") as out, err_file.open("wb") as err:
                 try:
                     proc = subprocess.Popen(cmd, cwd=work, stdin=subprocess.DEVNULL, stdout=out,
@@ -273,32 +347,41 @@ class FastDownwardPlanner:
                     raise BackendUnavailableError(f"cannot start Fast Downward: {exc}",
                                                   command=cmd) from exc
                 # The driver starts the translator and the search as children in its own
-                # process group; on a timeout (or an interrupt) the whole group is killed
+                # process group; on a limit (or an interrupt) the whole group is killed
                 # before the driver is reaped, so that nothing outlives this call.
                 try:
-                    proc.wait(timeout=wall_limit)
-                except subprocess.TimeoutExpired:
-                    timed_out = True
-                    _kill_group(proc)
-                    proc.wait()
+                    timed_out, over = self._wait(proc, started + wall_limit, watch)
                 except BaseException:
                     _kill_group(proc)
                     proc.wait()
                     raise
             seconds = time.perf_counter() - started
             code = proc.returncode
-            log.debug("fd_call", planner=PLANNER, returncode=None if timed_out else code,
-                      seconds=round(seconds, 3), timed_out=timed_out)
+            expanded = None
+            if watch is not None:
+                expanded = watch.update(final=True)
+                # Counts only grow: one past the limit, seen at any time, decides.
+                over = expanded > max_expansions
+                timed_out = timed_out and not over
+            log.debug("fd_call", planner=PLANNER, returncode=None if timed_out or over else code,
+                      seconds=round(seconds, 3), timed_out=timed_out, expanded=expanded)
+            if over:
+                return FdOutcome("expansion_limit", seconds=seconds, expanded=expanded,
+                                 message=f"more than {max_expansions} states expanded")
             # NOTE: an anytime alias (lama) may have written plans before a limit stopped it,
             # and then exits 23 (or is killed); the best complete plan is still a plan.
             best = self._best_plan(plan_file)
+            time_hit = timed_out or code in _TIME_LIMIT_CODES or code in _SIGXCPU_CODES or (
+                code in _SIGKILL_CODES and seconds >= time_limit)
             if best is not None and (timed_out or code in _MAY_HAVE_PLAN):
                 plan, cost = best
                 return FdOutcome("solved", plan=plan, cost=cost,
                                  returncode=None if timed_out else code, seconds=seconds,
-                                 message=f"plan cost {cost}")
+                                 message=f"plan cost {cost}", expanded=expanded,
+                                 time_limit_hit=time_hit)
             if timed_out:
-                return FdOutcome("timeout", seconds=seconds,
+                return FdOutcome("timeout", seconds=seconds, expanded=expanded,
+                                 time_limit_hit=True,
                                  message=f"no answer within {wall_limit:.1f} s; killed")
             if code in _SOLVED:
                 raise BackendError("Fast Downward reported a plan but wrote no complete plan file",
@@ -306,17 +389,48 @@ class FastDownwardPlanner:
                                    output=_tail(err_file) + "\n" + _tail(out_file))
             if code in _UNSOLVABLE:
                 return FdOutcome("unsolvable", returncode=code, seconds=seconds,
+                                 expanded=expanded,
                                  message=f"Fast Downward found no plan (exit code {code})")
-            if code in _OUT_OF_TIME or code in _SIGXCPU_CODES or (
-                    code in _SIGKILL_CODES and seconds >= time_limit):
-                return FdOutcome("timeout", returncode=code, seconds=seconds,
+            if time_hit:
+                return FdOutcome("timeout", returncode=code, seconds=seconds, expanded=expanded,
+                                 time_limit_hit=True,
                                  message=f"Fast Downward ran out of time (exit code {code})")
             if code in _OUT_OF_MEMORY:
-                return FdOutcome("error", returncode=code, seconds=seconds,
+                return FdOutcome("error", returncode=code, seconds=seconds, expanded=expanded,
                                  message=f"Fast Downward ran out of memory (exit code {code})")
             meaning = _EXIT_MEANING.get(code, "unexpected exit")
             raise BackendError(f"Fast Downward failed: {meaning}", command=cmd, returncode=code,
                                output=_tail(err_file) + "\n" + _tail(out_file))
+
+    def time_limits_hit(self) -> Mapping[str, int]:
+        """How often each safety net fired: ``optimal_search`` (A*'s wall clock), ``search``
+        (the configured search on the full goal) and ``candidate_search`` (a subgoal call).
+
+        With ``optimal_seconds`` alone, ``optimal_search`` counts the A* calls it stopped,
+        which is how that setting decides rather than a safety net.
+        """
+        return {name: count for name, count in self._limits_hit.items() if count}
+
+    def _limit_hit(self, name: str) -> None:
+        self._limits_hit[name] = self._limits_hit.get(name, 0) + 1
+        log.info("time_limit_hit", planner=PLANNER, limit=name)
+
+    @staticmethod
+    def _wait(proc: subprocess.Popen, deadline: float,
+              watch: _ExpansionWatch | None) -> tuple[bool, bool]:
+        """Wait for Fast Downward until it ends, passes ``deadline`` or (with a watch) shows
+        more expansions than the watch's limit; the last two kill it. (timed out, over)"""
+        while True:
+            left = max(0.0, deadline - time.perf_counter())
+            try:
+                proc.wait(timeout=left if watch is None else min(left, _POLL_SECONDS))
+                return False, False
+            except subprocess.TimeoutExpired:
+                over = watch is not None and watch.update() > watch.limit
+                if over or time.perf_counter() >= deadline:
+                    _kill_group(proc)
+                    proc.wait()
+                    return not over, over
 
     def clear_memo(self) -> None:
         self._memo.clear()
@@ -343,8 +457,10 @@ class FastDownwardPlanner:
         return path
 
     def _options(self) -> tuple:
+        # NOTE: optimal_seconds stays last; states saved before it existed are tested so.
         return (self.driver, self.alias, self.search, self.memory_limit, self.candidates,
-                self.max_fd_calls, self.candidate_time_limit, self.optimal_seconds)
+                self.max_fd_calls, self.candidate_time_limit, self.optimal_expansions,
+                self.relaxed_ground_limit, self.optimal_seconds)
 
     @staticmethod
     def _best_plan(plan_file: Path) -> tuple[tuple[GroundAction, ...], int | None] | None:
@@ -367,12 +483,11 @@ class FastDownwardPlanner:
         """The uncached answer, and whether it may be memoised.
 
         An answer may be memoised when its status does not depend on timing: a plan from a
-        search that ran to its end, or a proof that there is none. The candidates of an
-        unsolvable answer are memoised with it even if a subgoal call ran out of time: they
-        are suggestions, and repeating the calls would cost the whole time limit again.
+        search that ran to its end, the optimal search's decided by its expansions, or a proof
+        that there is none. The candidates of an unsolvable answer are memoised with it even if
+        a subgoal call hit its safety net (counted): they are suggestions, and repeating the
+        calls would cost their time again.
         """
-        deadline = start + limit
-
         def result(status: str, plan=None, candidates=(), message: str = "") -> PlanResult:
             return PlanResult(status, plan=plan, candidates=candidates,
                               seconds=time.perf_counter() - start, message=message)
@@ -380,44 +495,69 @@ class FastDownwardPlanner:
         if task.goal_reached(task.init):
             return result("solved", plan=(), message="the goal holds in the initial state"), True
         open_goals = [g for g in task.goal if not g.holds_in(task.init)]
-        stuck = lifted_unreachable(domain, task)
+        lifted = lifted_reachability(domain, task)
+        stuck = [g for g in open_goals if not lifted.achievable(g)]
         if len(stuck) == len(open_goals):
-            # No action can change any open goal literal: nothing to plan for, not even a part.
+            # No reachable action can change any open goal literal: nothing to plan for, not
+            # even a part.
             return result("unsolvable", message=self._unreachable_message(
-                stuck, "no action can change them")), True
+                stuck, "no reachable action can change them")), True
         reach = self._relaxed.analyse(domain, task)
+        if reach is None:
+            self.relaxed_skipped += 1
+            log.debug("relaxed_check_skipped", planner=PLANNER,
+                      ground_actions=self._relaxed.ground_actions(domain, task))
+            reach = lifted
         unreachable = [g for g in task.goal if not reach.achievable(g)]
         calls = 0
         if unreachable:
             status = "unsolvable"
             message = self._unreachable_message(unreachable, "unreachable even without deletes")
         else:
-            outcome = None
-            timing_free = True
-            if self.optimal_seconds > 0:
-                # A* runs to its end: a shortest plan, or a proof that there is none. If it
-                # runs out of its seconds, the configured search still gets the whole limit,
-                # and which search answered depends on timing.
-                outcome = self.run_fd(domain_text, task_text, self.optimal_seconds,
-                                      search=OPTIMAL_SEARCH)
-                calls += 1
-                if outcome.status not in ("solved", "unsolvable"):
-                    outcome, timing_free = None, False
-                    deadline = time.perf_counter() + limit
-            if outcome is None:
-                outcome = self.run_fd(domain_text, task_text, limit)
-                calls += 1
+            # The time limit bounds the answer, the checks above included.
+            left = max(_MIN_CALL_SECONDS, limit - (time.perf_counter() - start))
+            outcome, calls, deterministic = self._full_goal(domain_text, task_text, left)
             if outcome.status == "solved":
                 # Exit codes 1-3: an anytime search stopped at a limit, so the plan it had
                 # found by then depends on timing.
                 return (result("solved", plan=outcome.plan, message=outcome.message),
-                        timing_free and outcome.returncode == 0)
+                        deterministic and outcome.returncode == 0)
             status, message = outcome.status, outcome.message
-        candidates = self._candidates(domain, task, domain_text, reach, deadline, limit, calls,
+            if status == "timeout":
+                # A safety net fired (and was counted): the subgoals, in the same state space,
+                # are not searched.
+                return result(status, message=message), False
+        candidates = self._candidates(domain, task, domain_text, reach, limit, calls,
                                       full_goal_unsolvable=calls > 0 and status == "unsolvable")
         log.debug("plan_candidates", planner=PLANNER, count=len(candidates),
                   lengths=[len(c) for c in candidates])
         return result(status, candidates=candidates, message=message), status == "unsolvable"
+
+    def _full_goal(self, domain_text: str, task_text: str,
+                   limit: float) -> tuple[FdOutcome, int, bool]:
+        """Fast Downward's answer for the full goal, the calls it took, and whether the answer
+        is free of timing (no limit decided which search gave it)."""
+        calls = 0
+        deterministic = True
+        if self.optimal_expansions > 0 or self.optimal_seconds > 0:
+            # A* runs to its end: a shortest plan, or a proof that there is none. It is refused
+            # past its expansions (deterministic) or, as a safety net, its seconds.
+            seconds = self.optimal_seconds or OPTIMAL_SAFETY_SECONDS
+            optimal = self.run_fd(domain_text, task_text, seconds, search=OPTIMAL_SEARCH,
+                                  max_expansions=self.optimal_expansions or None)
+            calls += 1
+            if optimal.time_limit_hit:
+                self._limit_hit("optimal_search")
+            if optimal.status in ("solved", "unsolvable"):
+                return optimal, calls, not optimal.time_limit_hit
+            log.debug("optimal_search_refused", planner=PLANNER, status=optimal.status,
+                      expanded=optimal.expanded)
+            deterministic = optimal.status == "expansion_limit"
+        outcome = self.run_fd(domain_text, task_text, limit)
+        calls += 1
+        if outcome.time_limit_hit:
+            self._limit_hit("search")
+        return outcome, calls, deterministic and not outcome.time_limit_hit
 
     @staticmethod
     def _unreachable_message(literals: Sequence[Literal], reason: str) -> str:
@@ -426,7 +566,7 @@ class FastDownwardPlanner:
         return f"{len(literals)} goal literal(s) {reason}: {shown}{more}"
 
     def _candidates(self, domain: Domain, task: Task, domain_text: str,
-                    reach: RelaxedReachability, deadline: float, limit: float, calls: int,
+                    reach: RelaxedReachability | LiftedReachability, limit: float, calls: int,
                     full_goal_unsolvable: bool = False) -> tuple[Trajectory, ...]:
         """Plans for a greedily grown subset of the goal, the ``candidates`` longest first.
 
@@ -434,7 +574,9 @@ class FastDownwardPlanner:
         and adds at least one more: each candidate makes progress on the goal under the
         hypothesis. A literal is kept when the plan found so far, or else Fast Downward, reaches
         the subset with it added; literals the relaxation cannot reach are skipped unplanned.
-        The search stops at the first subgoal call that runs out of time.
+        The calls depend on Fast Downward's answers alone, never on the time left: each has its
+        own safety net, and one that hits it (counted) leaves its literal out, as a proof of
+        unsolvability would.
         """
         if self.candidates == 0:
             return ()
@@ -456,17 +598,11 @@ class FastDownwardPlanner:
                 continue
             if calls >= self.max_fd_calls:
                 break
-            remaining = deadline - time.perf_counter()
-            if remaining < _MIN_CALL_SECONDS:
-                break
             sub_task = attrs.evolve(task, goal=tuple(trial))
-            outcome = self.run_fd(domain_text, render_task(sub_task, domain),
-                                  min(remaining, per_call))
+            outcome = self.run_fd(domain_text, render_task(sub_task, domain), per_call)
             calls += 1
-            if outcome.status == "timeout":
-                # The subgoals share the hypothesis's state space: if one could not be searched
-                # in time, the others are unlikely to fare better, so stop spending time.
-                break
+            if outcome.time_limit_hit:
+                self._limit_hit("candidate_search")
             if outcome.status != "solved":
                 continue
             subset = trial

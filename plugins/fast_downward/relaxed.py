@@ -9,10 +9,16 @@ has a twin ``not p``; an add effect reaches ``p``, a delete effect reaches ``not
 nothing is ever lost. A negative precondition ``(not p)`` needs the twin, which holds initially
 when ``p`` does not. Reached sets only grow, so they over-approximate what real plans reach, and
 "unreachable" here is a proof that no plan exists.
+
+Grounding enumerates every combination of parameter values, millions for an action with six
+untyped parameters, so it runs only below a number of ground actions; above it the lifted
+check alone (predicates instead of atoms) stands in for it.
 """
 
 from __future__ import annotations
 
+import itertools
+import math
 from collections import OrderedDict
 from collections.abc import Callable, Iterable, Sequence
 from operator import itemgetter
@@ -20,7 +26,7 @@ from operator import itemgetter
 import attrs
 from attrs import frozen
 
-from psalm_core.grounding import enumerate_ground_actions
+from psalm_core.grounding import objects_by_type
 from psalm_core.types import ActionSchema, ActionSemantics, Atom, Domain, Literal, Task
 
 # Internally an atom is the tuple ``(predicate, *args)``: building attrs objects for every
@@ -166,19 +172,29 @@ class RelaxedAnalyser:
 
     The ground actions depend only on types and objects, fixed during a learning run, and the
     ground atoms of a schema only on its own semantics, which repeat from one sampled
-    hypothesis to the next; both are cached (LRU).
+    hypothesis to the next; both are cached (LRU). Only schemas with effects are grounded,
+    and only when they have at most ``ground_limit`` ground actions together.
     """
 
     cache_size: int = 256
+    ground_limit: int = 200_000
+    enumerated: int = attrs.field(default=0, init=False)  # ground actions built so far
     _arguments: OrderedDict = attrs.field(factory=OrderedDict, init=False, repr=False)
     _ground: OrderedDict = attrs.field(factory=OrderedDict, init=False, repr=False)
     _pruned: OrderedDict = attrs.field(factory=OrderedDict, init=False, repr=False)
 
-    def analyse(self, domain: Domain, task: Task) -> RelaxedReachability:
-        grounding = (tuple((a.name, a.parameters) for a in domain.actions),
-                     tuple(sorted(domain.types.items())), domain.constants, task.objects)
-        arguments = self._lookup(self._arguments, grounding,
-                                 lambda: _arguments_by_schema(domain, task))
+    def ground_actions(self, domain: Domain, task: Task) -> int:
+        """How many ground actions :meth:`analyse` would enumerate: the products of the
+        parameters' domains, over the schemas with effects."""
+        members = objects_by_type(domain, task)
+        return sum(math.prod(len(members.get(p.type, ())) for p in schema.parameters)
+                   for schema in domain.actions if schema.semantics.effects)
+
+    def analyse(self, domain: Domain, task: Task) -> RelaxedReachability | None:
+        """The relaxed reachability, or None when grounding would exceed ``ground_limit``."""
+        if self.ground_actions(domain, task) > self.ground_limit:
+            return None
+        grounding = (tuple(sorted(domain.types.items())), domain.constants, task.objects)
         init = frozenset(atom_key(a) for a in task.init)
         reachable_names = {literal_key(lit)[0] for a in domain.actions
                            for lit in a.semantics.effects}
@@ -187,9 +203,11 @@ class RelaxedAnalyser:
             if not schema.semantics.effects:
                 # NOTE: an action without effects changes nothing, relaxed or not.
                 continue
-            key = (grounding, schema.name, schema.semantics)
-            ground = self._lookup(self._ground, key, lambda s=schema: ground_schema(
-                s, s.semantics, arguments.get(s.name, ())))
+            arguments = self._lookup(self._arguments, (grounding, schema.parameters),
+                                     lambda s=schema: self._enumerate(s, domain, task))
+            key = (grounding, schema.name, schema.parameters, schema.semantics)
+            ground = self._lookup(self._ground, key, lambda s=schema, a=arguments: ground_schema(
+                s, s.semantics, a))
             static = frozenset(name for name in (literal_key(lit)[0]
                                                  for lit in schema.semantics.preconditions)
                                if name not in reachable_names)
@@ -198,6 +216,14 @@ class RelaxedAnalyser:
                                       lambda g=ground, st=static: drop_static(g, st, init))
             schemas.append(ground)
         return relaxed_fixpoint(init, schemas)
+
+    def _enumerate(self, schema: ActionSchema, domain: Domain,
+                   task: Task) -> tuple[tuple[str, ...], ...]:
+        members = objects_by_type(domain, task)
+        arguments = tuple(itertools.product(*(members.get(p.type, ())
+                                              for p in schema.parameters)))
+        self.enumerated += len(arguments)
+        return arguments
 
     def _lookup(self, cache: OrderedDict, key, make):
         value = cache.get(key)
@@ -211,21 +237,43 @@ class RelaxedAnalyser:
         return value
 
 
-def _arguments_by_schema(domain: Domain, task: Task) -> dict[str, tuple[tuple[str, ...], ...]]:
-    by_schema: dict[str, list[tuple[str, ...]]] = {}
-    for action in enumerate_ground_actions(domain, task):
-        by_schema.setdefault(action.name, []).append(action.args)
-    return {name: tuple(args) for name, args in by_schema.items()}
+@frozen
+class LiftedReachability:
+    """The delete relaxation on predicates instead of atoms: no grounding, coarser.
 
-
-def lifted_unreachable(domain: Domain, task: Task) -> list[Literal]:
-    """Goal literals no action could ever change, found without grounding.
-
-    A false positive goal literal whose predicate no action adds, or a true negative one
-    whose predicate no action deletes, keeps its initial value forever.
+    A predicate (or its twin) is available when some atom of it may hold: initially, or once
+    an action whose preconditions' predicates are all available adds (deletes) one. It
+    over-approximates :class:`RelaxedReachability`, so "unreachable" is again a proof.
     """
-    reachable_names = {literal_key(lit)[0] for a in domain.actions
-                       for lit in a.semantics.effects}
-    return [literal for literal in task.goal
-            if not literal.holds_in(task.init)
-            and literal_key(literal)[0] not in reachable_names]
+
+    init: frozenset[Atom]
+    changed: frozenset[str]  # predicates, and twins, that some reachable action makes true
+
+    def achievable(self, literal: Literal) -> bool:
+        """False only if no plan can make ``literal`` true (sound, not complete)."""
+        return literal_key(literal)[0] in self.changed or literal.holds_in(self.init)
+
+
+def lifted_reachability(domain: Domain, task: Task) -> LiftedReachability:
+    """The predicates and twins reachable actions change, found without grounding."""
+    names = {p.name for p in domain.predicates} | {
+        lit.atom.predicate for a in domain.actions
+        for lit in (*a.semantics.preconditions, *a.semantics.effects)}
+    available = {atom.predicate for atom in task.init}
+    holding = {atom.predicate for atom in task.init if not atom.args}
+    # An atom with arguments may be false initially (the check does not ask which): the twin
+    # of its predicate is available, as is that of a 0-ary predicate that does not hold.
+    available.update(_NOT + name for name in names if name not in holding)
+    changed: set[str] = set()
+    waiting = [a for a in domain.actions if a.semantics.effects]
+    progress = True
+    while progress:
+        progress = False
+        for action in list(waiting):
+            if all(literal_key(lit)[0] in available for lit in action.semantics.preconditions):
+                waiting.remove(action)
+                effects = {literal_key(lit)[0] for lit in action.semantics.effects}
+                changed |= effects
+                available |= effects
+                progress = True
+    return LiftedReachability(frozenset(task.init), frozenset(changed))
