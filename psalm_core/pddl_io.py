@@ -6,6 +6,13 @@ and column; the quirks are normalised on the tree, each with a warning that name
 normalised text is then parsed by the ``pddl`` package, whose objects are converted to psalm's
 value types. Writing renders psalm's types to plain typed STRIPS that Fast Downward and VAL accept.
 
+What is read: typed STRIPS with negative preconditions and equality, ``(= ?x ?y)`` and
+``(not (= ?x ?y))`` in preconditions and goals (never in effects), as ``Atom("=", (x, y))``;
+constants anywhere; keywords in any case; a UTF-8 byte order mark. Anything beyond (``or``,
+``imply``, ``forall``, ``exists``, ``when``, numeric fluents, ``:derived``, durative actions) is
+refused where it stands, with its line and column. A requirement that allows more is accepted,
+with a warning, while the domain uses none of it.
+
 Quirks normalised (all seen in the LLM+P benchmark set):
 - ``:types`` used without ``:typing`` (tyreworld);
 - a type declared with the reserved name ``object`` (grippers), renamed;
@@ -13,21 +20,24 @@ Quirks normalised (all seen in the LLM+P benchmark set):
 - ``(either a b)`` types (storage), replaced by the nearest common supertype;
 - constants used in actions but never declared (tyreworld's ``wrench jack pump``), declared,
   with their type taken from the first task that names them;
-- action costs (floortile), dropped: psalm learns STRIPS semantics.
+- action costs (floortile), dropped: psalm learns STRIPS semantics;
+- negative preconditions or equality used but not declared.
 """
 
 from __future__ import annotations
 
 import functools
 import re
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
+from typing import Self
 
 import attrs
 import structlog
 
 from psalm_core.errors import PddlError
 from psalm_core.types import (
+    NEGATION_REQUIREMENTS,
     ActionSchema,
     ActionSemantics,
     Atom,
@@ -51,7 +61,7 @@ class Symbol(str):
     line: int
     column: int
 
-    def __new__(cls, text: str, line: int = 0, column: int = 0) -> Symbol:
+    def __new__(cls, text: str, line: int = 0, column: int = 0) -> Self:
         token = super().__new__(cls, text)
         token.line = line
         token.column = column
@@ -65,8 +75,12 @@ class SList(list):
     column: int = 0
 
 
+_BYTE_ORDER_MARK = "\ufeff"
+
+
 def read_sexpr(text: str, file: str | None = None) -> SList:
     """Read one top-level S-expression, lower-casing names as PDDL is case-insensitive."""
+    text = text.removeprefix(_BYTE_ORDER_MARK)
     stack: list[SList] = []
     top: SList | None = None
     line, column = 1, 0
@@ -123,6 +137,15 @@ def read_sexpr(text: str, file: str | None = None) -> SList:
     return top
 
 
+def _lower_case(text: str) -> str:
+    """The text lower-cased character by character, so that positions stay where they were
+    (``str.lower`` lengthens a few characters, such as a dotted capital I)."""
+    lowered = text.lower()
+    if len(lowered) == len(text):
+        return lowered
+    return "".join(ch if len(ch.lower()) != 1 else ch.lower() for ch in text)
+
+
 def render_sexpr(node: object) -> str:
     if isinstance(node, list):
         return "(" + " ".join(render_sexpr(item) for item in node) + ")"
@@ -169,6 +192,124 @@ def _render_typed_list(pairs: Iterable[tuple[str, str]], keep_object: bool = Fal
     return out
 
 
+# --------------------------------------------------------------------------- supported fragment
+
+# What psalm reads: typed STRIPS with negative preconditions and equality; action costs are
+# read and dropped. Everything else is refused where it is used, with its position.
+SUPPORTED_REQUIREMENTS = (":strips", ":typing", ":negative-preconditions", ":equality",
+                          ":action-costs")
+# Accepted while the domain uses none of what they allow, with a warning.
+UNSUPPORTED_REQUIREMENTS = (
+    ":disjunctive-preconditions", ":existential-preconditions", ":universal-preconditions",
+    ":quantified-preconditions", ":conditional-effects", ":adl", ":fluents",
+    ":numeric-fluents", ":object-fluents", ":durative-actions", ":duration-inequalities",
+    ":continuous-effects", ":derived-predicates", ":timed-initial-literals", ":preferences",
+    ":constraints", ":non-deterministic")
+# Requirements that allow equality in a precondition (NEGATION_REQUIREMENTS: negated atoms).
+EQUALITY_REQUIREMENTS = frozenset({":equality", ":adl"})
+
+_PRECONDITION_SHAPE = ("expected a conjunction of literals: (and ...) of atoms, (not ATOM), "
+                       "(= ?x ?y) and (not (= ?x ?y))")
+_EFFECT_SHAPE = ("expected a conjunction of atoms and (not ATOM); (increase (total-cost) ...) "
+                 "is dropped")
+_CONSTRUCTS = {
+    "or": "a disjunction 'or' (:disjunctive-preconditions)",
+    "imply": "an implication 'imply' (:disjunctive-preconditions)",
+    "exists": "an existential 'exists' (:existential-preconditions)",
+    "forall": "a universal 'forall' (:universal-preconditions)",
+    "when": "a conditional effect 'when' (:conditional-effects)",
+    "oneof": "a non-deterministic effect 'oneof' (:non-deterministic)",
+    "preference": "a preference (:preferences)",
+}
+_NUMERIC = frozenset({"<", ">", "<=", ">=", "increase", "decrease", "assign", "scale-up",
+                      "scale-down", "+", "-", "*", "/"})
+_SECTIONS = (":requirements", ":types", ":constants", ":predicates", ":functions", ":action")
+_REFUSED_SECTIONS = {
+    ":derived": "derived predicates (:derived, :derived-predicates)",
+    ":durative-action": "durative actions (:durative-action, :durative-actions)",
+    ":constraints": "constraints (:constraints)",
+    ":process": "processes (PDDL+)",
+    ":event": "events (PDDL+)",
+}
+
+
+def _is_cost_increase(node: SList) -> bool:
+    return node[0] in ("increase", "decrease") and len(node) == 3 \
+        and isinstance(node[1], list) and list(node[1]) == ["total-cost"]
+
+
+def check_literals(node: object, where: str, file: str | None, *, effect: bool = False,
+                   functions: frozenset[str] = frozenset()) -> None:
+    """Refuse, at its position, anything in a precondition, goal or (``effect``) effect that is
+    not a conjunction of literals; ``functions`` are the declared numeric fluents."""
+    shape = _EFFECT_SHAPE if effect else _PRECONDITION_SHAPE
+    if not isinstance(node, list):
+        raise PddlError(f"expected a parenthesised formula in {where}, found {node!r}; {shape}",
+                        file=file, **_where(node))
+    if not node:
+        return
+    head = node[0]
+    if head == "and":
+        for item in node[1:]:
+            check_literals(item, where, file, effect=effect, functions=functions)
+        return
+    if effect and _is_cost_increase(node):
+        return
+    if head == "not":
+        if len(node) != 2:
+            raise PddlError(f"expected (not FORMULA) with one argument in {where}", file=file,
+                            **_where(head))
+        inner = node[1]
+        if isinstance(inner, list) and inner and inner[0] in ("and", "not", *_CONSTRUCTS):
+            raise PddlError(f"a negated formula (not ({inner[0]} ...)) in {where} is not "
+                            f"supported; {shape}", file=file, **_where(inner))
+        _check_atom(inner, where, file, effect, functions, shape)
+        return
+    _check_atom(node, where, file, effect, functions, shape)
+
+
+def _check_atom(node: object, where: str, file: str | None, effect: bool,
+                functions: frozenset[str], shape: str) -> None:
+    if not isinstance(node, list) or not node or isinstance(node[0], list):
+        raise PddlError(f"expected an atom like (p ?x) in {where}; {shape}", file=file,
+                        **_where(node))
+    head = node[0]
+    if head in _CONSTRUCTS:
+        construct = "a universal effect 'forall' (:conditional-effects)" \
+            if effect and head == "forall" else _CONSTRUCTS[head]
+        raise PddlError(f"{construct} in {where} is not supported; {shape}", file=file,
+                        **_where(head))
+    if head in _NUMERIC or head in functions or (
+            head == "=" and any(isinstance(arg, list) for arg in node[1:])):
+        raise PddlError(f"numeric fluents ({head} ...) in {where} are not supported "
+                        f"(:numeric-fluents); {shape}", file=file, **_where(head))
+    if head == "=":
+        if effect:
+            raise PddlError(f"an equality (= ...) cannot be an effect, in {where}; {shape}",
+                            file=file, **_where(head))
+        if len(node) != 3:
+            raise PddlError(f"expected (= ?x ?y) with two arguments in {where}", file=file,
+                            **_where(head))
+        return
+    for arg in node[1:]:
+        if isinstance(arg, list):
+            raise PddlError(f"expected a variable or a name as an argument of ({head} ...) in "
+                            f"{where}, found a parenthesised term", file=file, **_where(arg))
+
+
+def _tree_literals(formula: object, positive: bool = True) -> Iterator[tuple[bool, SList]]:
+    """(polarity, atom) of every literal of a conjunction that :func:`check_literals` passed."""
+    if not isinstance(formula, list) or not formula:
+        return
+    if formula[0] == "and":
+        for item in formula[1:]:
+            yield from _tree_literals(item, positive)
+    elif formula[0] == "not":
+        yield from _tree_literals(formula[1], not positive)
+    elif not _is_cost_increase(formula):
+        yield positive, formula
+
+
 # --------------------------------------------------------------------------- normalisation
 
 
@@ -183,6 +324,7 @@ class _Normaliser:
     undeclared_constants: list[str] = attrs.field(factory=list)
     quirks: list[str] = attrs.field(factory=list)
     requirements: list[str] = attrs.field(factory=list)
+    functions: frozenset[str] = frozenset()  # declared numeric fluents but total-cost
 
     def note(self, quirk: str, **data: object) -> None:
         if quirk not in self.quirks:
@@ -265,7 +407,7 @@ class _Normaliser:
     def strip_costs(self, formula: object) -> object:
         if not isinstance(formula, list) or not formula:
             return formula
-        if formula[0] in ("increase", "decrease"):
+        if _is_cost_increase(formula):
             return None
         kept = SList()
         kept.line, kept.column = formula.line, formula.column
@@ -276,22 +418,16 @@ class _Normaliser:
         return kept
 
     def collect_constants(self, formula: object, variables: set[str]) -> None:
-        if not isinstance(formula, list) or not formula:
-            return
-        if formula[0] in ("and", "not", "or", "imply"):
-            for item in formula[1:]:
-                self.collect_constants(item, variables)
-            return
-        for arg in formula[1:]:
-            if isinstance(arg, list):
-                self.collect_constants(arg, variables)
-            elif not arg.startswith("?") and arg not in self.declared_constants \
-                    and arg not in self.undeclared_constants:
-                self.undeclared_constants.append(str(arg))
+        for _, atom in _tree_literals(formula):
+            for arg in atom[1:]:
+                if not arg.startswith("?") and arg not in self.declared_constants \
+                        and arg not in self.undeclared_constants:
+                    self.undeclared_constants.append(str(arg))
 
     def fix_action(self, section: SList) -> SList:
         fixed = SList([section[0]])
         fixed.line, fixed.column = section.line, section.column
+        name = str(section[1]) if len(section) > 1 else "?"
         variables: set[str] = set()
         i = 1
         while i < len(section):
@@ -309,10 +445,13 @@ class _Normaliser:
                 continue
             if key in (":precondition", ":effect") and i + 1 < len(section):
                 body = section[i + 1]
-                if key == ":effect":
+                effect = key == ":effect"
+                check_literals(body, f"the {key[1:]} of {name}", self.file, effect=effect,
+                               functions=self.functions)
+                if effect:
                     stripped = self.strip_costs(body)
                     if stripped != body:
-                        self.note("action_costs", action=str(section[1]))
+                        self.note("action_costs", action=name)
                     body = stripped if stripped is not None else SList(["and"])
                 self.collect_constants(body, variables)
                 fixed.append(body)
@@ -321,20 +460,46 @@ class _Normaliser:
             i += 1
         return fixed
 
+    def read_functions(self, section: SList) -> None:
+        """Note the declared numeric fluents; only ``total-cost`` may be used (and dropped)."""
+        names = [str(item[0]) for item in section[1:] if isinstance(item, list) and item]
+        self.functions = frozenset(names) - {"total-cost"}
+        if "total-cost" in names:
+            self.note("action_costs")
+
+    def check_requirements(self, section: SList | None) -> list[str]:
+        """The declared requirements; one that PDDL does not define is an error."""
+        declared = list(section[1:]) if section is not None else []
+        for requirement in declared:
+            if isinstance(requirement, list) or (requirement not in SUPPORTED_REQUIREMENTS
+                                                 and requirement not in UNSUPPORTED_REQUIREMENTS):
+                raise PddlError(f"unknown requirement {render_sexpr(requirement)!r}; expected "
+                                f"PDDL requirements such as {', '.join(SUPPORTED_REQUIREMENTS)}",
+                                file=self.file, **_where(requirement))
+        return [str(requirement) for requirement in declared]
+
     def normalise_domain(self, tree: SList) -> SList:
         if len(tree) < 2 or tree[0] != "define" or not isinstance(tree[1], list) \
                 or len(tree[1]) != 2 or tree[1][0] != "domain":
             raise PddlError("expected (define (domain NAME) ...)", file=self.file,
                             **_where(tree))
-        sections = [s for s in tree[2:]]
+        sections = list(tree[2:])
         for section in sections:
             if not isinstance(section, list) or not section:
                 raise PddlError("expected a section such as (:predicates ...)", file=self.file,
                                 **_where(section))
+            head = section[0]
+            if head in _REFUSED_SECTIONS:
+                raise PddlError(f"{_REFUSED_SECTIONS[head]} are not supported; psalm learns "
+                                f"STRIPS actions, expected one of: {', '.join(_SECTIONS)}",
+                                file=self.file, **_where(head))
+            if head not in _SECTIONS:
+                raise PddlError(f"unexpected section {render_sexpr(head)!r}; expected one of: "
+                                f"{', '.join(_SECTIONS)}", file=self.file, **_where(head))
         keys = [str(s[0]) for s in sections]
         out = SList([tree[0], tree[1]])
         requirements = next((s for s in sections if s[0] == ":requirements"), None)
-        req_names = [str(r) for r in requirements[1:]] if requirements is not None else []
+        req_names = self.check_requirements(requirements)
         if ":types" in keys and ":typing" not in req_names:
             self.note("typing_not_declared")
             req_names.append(":typing")
@@ -344,6 +509,8 @@ class _Normaliser:
             if section[0] == ":constants":
                 self.declared_constants |= {n for n, _ in _parse_typed_list(section[1:],
                                                                              self.file)}
+            elif section[0] == ":functions":
+                self.read_functions(section)
         body: list[object] = []
         for section in sections:
             head = section[0]
@@ -369,30 +536,40 @@ class _Normaliser:
             else:
                 insert_at = 1 if body and body[0][0] == ":types" else 0
                 body.insert(insert_at, SList([":constants", *extra]))
-        if _has_negative_precondition(body) and ":negative-preconditions" not in req_names:
-            self.note("negative_preconditions_not_declared")
-            req_names.append(":negative-preconditions")
+        preconditions = [literal for section in body
+                         if isinstance(section, list) and section[0] == ":action"
+                         for literal in _tree_literals(_action_part(section, ":precondition"))]
+        used = set()
+        if any(not positive and atom[0] != "=" for positive, atom in preconditions):
+            used.add(":negative-preconditions")
+            if not NEGATION_REQUIREMENTS & set(req_names):
+                self.note("negative_preconditions_not_declared")
+                req_names.append(":negative-preconditions")
+        if any(atom[0] == "=" for _, atom in preconditions):
+            used.add(":equality")
+            if not EQUALITY_REQUIREMENTS & set(req_names):
+                self.note("equality_not_declared")
+                req_names.append(":equality")
+        unused = [r for r in req_names if r in UNSUPPORTED_REQUIREMENTS]
+        if unused:
+            self.note("unsupported_requirements_unused", requirements=unused)
+        if self.functions:
+            self.note("functions_dropped", functions=sorted(self.functions))
         self.requirements = list(req_names)
-        if req_names:
-            out.append(SList([":requirements", *req_names]))
+        # The pddl package is told what psalm supports and what the domain uses of it.
+        given = [r for r in req_names if r in SUPPORTED_REQUIREMENTS]
+        given += sorted(used - set(given))
+        if given:
+            out.append(SList([":requirements", *given]))
         out.extend(body)
         return out
 
 
-def _has_negative_precondition(sections: list[object]) -> bool:
-    def negated(node: object) -> bool:
-        if not isinstance(node, list) or not node:
-            return False
-        if node[0] == "not":
-            return True
-        return any(negated(item) for item in node[1:])
-
-    for section in sections:
-        if isinstance(section, list) and section and section[0] == ":action":
-            for i, item in enumerate(section):
-                if item == ":precondition" and i + 1 < len(section) and negated(section[i + 1]):
-                    return True
-    return False
+def _action_part(section: SList, key: str) -> object:
+    for i, item in enumerate(section[:-1]):
+        if item == key:
+            return section[i + 1]
+    return None
 
 
 # --------------------------------------------------------------------------- pddl package bridge
@@ -414,7 +591,7 @@ def _problem_parser():
 
 def _call_pddl(parser, text: str, file: str | None, exact_positions: bool):
     try:
-        return parser(text)
+        return parser(_lower_case(text))
     except Exception as exc:  # lark and pddl raise many kinds; each becomes one line
         line = getattr(exc, "line", None) if exact_positions else None
         column = getattr(exc, "column", None) if exact_positions else None
@@ -437,6 +614,7 @@ def _type_of(tags: Iterable[str], renames: dict[str, str]) -> str:
 
 def _formula_literals(formula, where: str, file: str | None) -> list[Literal]:
     from pddl.logic.base import And, Not
+    from pddl.logic.predicates import EqualTo
     from pddl.logic.predicates import Predicate as PddlPredicate
 
     if formula is None:
@@ -446,20 +624,20 @@ def _formula_literals(formula, where: str, file: str | None) -> list[Literal]:
         for operand in formula.operands:
             result.extend(_formula_literals(operand, where, file))
         return result
-    if isinstance(formula, Not) and isinstance(formula.argument, PddlPredicate):
+    if isinstance(formula, Not) and isinstance(formula.argument, (PddlPredicate, EqualTo)):
         return [Literal(_atom(formula.argument), positive=False)]
-    if isinstance(formula, PddlPredicate):
+    if isinstance(formula, (PddlPredicate, EqualTo)):
         return [Literal(_atom(formula), positive=True)]
     raise PddlError(f"unsupported formula in {where}: {formula}; psalm handles conjunctions of "
                     "literals", file=file)
 
 
 def _atom(predicate) -> Atom:
-    args = []
-    for term in predicate.terms:
-        text = str(term)
-        args.append(text.lower())
-    return Atom(str(predicate.name).lower(), tuple(args))
+    from pddl.logic.predicates import EqualTo
+
+    if isinstance(predicate, EqualTo):
+        return Atom("=", (str(predicate.left).lower(), str(predicate.right).lower()))
+    return Atom(str(predicate.name).lower(), tuple(str(term).lower() for term in predicate.terms))
 
 
 # --------------------------------------------------------------------------- public reading
@@ -504,6 +682,7 @@ def _blank_root_type(text: str) -> str:
 def parse_domain(text: str, file: str | None = None, description: str = "",
                  action_descriptions: dict[str, str] | None = None) -> Domain:
     """Parse domain text into a :class:`Domain`, normalising known quirks with warnings."""
+    text = text.removeprefix(_BYTE_ORDER_MARK)
     tree = read_sexpr(text, file)
     if not _declares_object_type(tree):
         text = _blank_root_type(text)
@@ -565,6 +744,7 @@ def _declaration_index(tree: SList, name: str, kind: str) -> int:
 
 def parse_task(text: str, domain: Domain, file: str | None = None) -> Task:
     """Parse problem text against ``domain`` (whose type renames and constants it follows)."""
+    text = text.removeprefix(_BYTE_ORDER_MARK)
     if "object" not in domain.renamed_types:
         text = _blank_root_type(text)
     tree = read_sexpr(text, file)
@@ -574,13 +754,26 @@ def parse_task(text: str, domain: Domain, file: str | None = None) -> Task:
     quirks: list[str] = []
     fixed = SList(tree[:2])
     constants = {c.name for c in domain.constants}
+    goal: list[Literal] = []
+    hidden_goal = False  # the pddl package reads no equality in a goal: psalm reads the goal
     for section in tree[2:]:
         if not isinstance(section, list) or not section:
             raise PddlError("expected a section such as (:init ...)", file=file,
                             **_where(section))
         head = section[0]
+        if head == ":constraints":
+            raise PddlError("constraints (:constraints) are not supported; expected the sections "
+                            ":domain, :objects, :init, :goal and :metric", file=file,
+                            **_where(head))
         if head == ":metric":
             quirks.append("action_costs")
+            continue
+        if head == ":goal":
+            goal = _goal_literals(section, file)
+            if any(lit.atom.is_equality for lit in goal):
+                hidden_goal = True
+                section = SList([head, SList(["and"])])
+            fixed.append(section)
             continue
         if head == ":init":
             kept = SList([head])
@@ -606,7 +799,7 @@ def parse_task(text: str, domain: Domain, file: str | None = None) -> Task:
         fixed.append(section)
     for quirk in sorted(set(quirks)):
         log.warning("pddl_quirk_normalised", file=file, quirk=quirk)
-    exact = not quirks
+    exact = not quirks and not hidden_goal
     source = text if exact else render_sexpr(fixed)
     parsed = _call_pddl(_problem_parser(), source, file, exact)
     objects = tuple(TypedName(str(o.name).lower(), _type_of(o.type_tags, domain.renamed_types))
@@ -615,11 +808,22 @@ def parse_task(text: str, domain: Domain, file: str | None = None) -> Task:
     for fact in parsed.init:
         literals = _formula_literals(fact, "the initial state", file)
         init.extend(lit.atom for lit in literals if lit.positive)
-    goal = _formula_literals(parsed.goal, "the goal", file)
     task = Task(name=str(parsed.name).lower(), domain_name=str(parsed.domain_name).lower(),
                 objects=objects, init=frozenset(init), goal=tuple(goal))
     _check_task(task, domain, file)
     return task
+
+
+def _goal_literals(section: SList, file: str | None) -> list[Literal]:
+    """The literals of ``(:goal FORMULA)``, read from the tree (the pddl package refuses
+    equality in a goal), each once, in the file's order."""
+    if len(section) != 2:
+        raise PddlError("expected (:goal FORMULA) with one formula", file=file,
+                        **_where(section))
+    check_literals(section[1], "the goal", file)
+    literals = (Literal(Atom(str(atom[0]), tuple(str(arg) for arg in atom[1:])), positive)
+                for positive, atom in _tree_literals(section[1]))
+    return list(dict.fromkeys(literals))
 
 
 def _check_task(task: Task, domain: Domain, file: str | None) -> None:
@@ -627,12 +831,13 @@ def _check_task(task: Task, domain: Domain, file: str | None) -> None:
     arity = {p.name: p.arity for p in domain.predicates}
     for where, atoms in (("initial state", task.init), ("goal", [g.atom for g in task.goal])):
         for atom in atoms:
-            if atom.predicate not in arity:
+            expected = 2 if atom.is_equality else arity.get(atom.predicate)
+            if expected is None:
                 raise PddlError(f"unknown predicate {atom.predicate!r} in the {where}; expected "
                                 f"one of: {', '.join(sorted(arity))}", file=file)
-            if len(atom.args) != arity[atom.predicate]:
+            if len(atom.args) != expected:
                 raise PddlError(f"{atom} in the {where} has {len(atom.args)} arguments; "
-                                f"expected {arity[atom.predicate]}", file=file)
+                                f"expected {expected}", file=file)
             for arg in atom.args:
                 if arg not in known:
                     raise PddlError(f"unknown object {arg!r} in {atom} of the {where}",
@@ -701,9 +906,12 @@ def _conjunction(literals: Iterable[Literal], indent: str) -> str:
 
 
 def render_domain(domain: Domain) -> str:
-    """Typed STRIPS PDDL with negative preconditions, as Fast Downward and VAL accept it."""
-    lines = [f"(define (domain {domain.name})",
-             "  (:requirements :strips :typing :negative-preconditions)"]
+    """Typed STRIPS PDDL with negative preconditions (and equality where a precondition uses
+    it), as Fast Downward and VAL accept it."""
+    equality = any(lit.atom.is_equality for action in domain.actions
+                   for lit in action.semantics.preconditions)
+    requirements = ":strips :typing :negative-preconditions" + (" :equality" if equality else "")
+    lines = [f"(define (domain {domain.name})", f"  (:requirements {requirements})"]
     if domain.types:
         by_parent: dict[str, list[str]] = {}
         for name, parent in domain.types.items():

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 import structlog
-from conftest import DOMAINS
+from conftest import DOMAINS, reference_root
 
 from psalm_core.errors import PddlError
 from psalm_core.pddl_io import (
@@ -15,6 +15,7 @@ from psalm_core.pddl_io import (
     render_domain,
     render_task,
 )
+from psalm_core.problems import load_domain_folder
 from psalm_core.types import Literal
 
 # Literal counts (preconditions, effects) as read from the reference files.
@@ -94,8 +95,8 @@ def test_grippers_object_type_is_renamed(reference):
 @pytest.mark.parametrize("text, line, column, expected", [
     ("(define (domain d)\n  (:predicates (p ?x)\n", 2, 3, "never closed"),
     ("(define (domain d))\n)", 2, 1, "unexpected ')'"),
-    ("(define (domain d)\n  (:predicates (p ?x))\n  (:action a :parameters (?x)\n"
-     "    :precondition (p ?x) :effekt (p ?x)))", 4, 26, "expected one of"),
+    (("(define (domain d)\n  (:predicates (p ?x))\n  (:action a :parameters (?x)\n"
+      "    :precondition (p ?x) :effekt (p ?x)))"), 4, 26, "expected one of"),
 ])
 def test_malformed_domain_reports_line_and_column(text, line, column, expected):
     with pytest.raises(PddlError) as info:
@@ -120,5 +121,36 @@ def test_unsupported_formula_is_named():
     text = ("(define (domain d) (:requirements :strips :disjunctive-preconditions)"
             " (:predicates (p) (q))\n (:action a :parameters () :precondition (or (p) (q))"
             " :effect (p)))")
-    with pytest.raises(PddlError, match="conjunctions of literals"):
+    with pytest.raises(PddlError) as caught:
         parse_domain(text, file="d.pddl")
+    assert (caught.value.line, caught.value.column) == (2, 43)
+    assert "'or' (:disjunctive-preconditions) in the precondition of a is not supported; " \
+           "expected a conjunction of literals" in caught.value.message
+
+
+def _benchmark_folders() -> list[str]:
+    root = reference_root()
+    if root is None:
+        return []
+    return [f"{kind}/{path.name}" for kind in ("llmp", "ipc-dev") if (root.parent / kind).is_dir()
+            for path in sorted((root.parent / kind).iterdir()) if path.is_dir()]
+
+
+@pytest.mark.parametrize("name", _benchmark_folders() or ["absent"])
+def test_every_benchmark_domain_and_task_loads_renders_and_reads_back(name, tmp_path):
+    if name == "absent":
+        pytest.skip("the benchmark sets in ../shared/benchmarks are not present")
+    folder = load_domain_folder(reference_root().parent / name)
+    (tmp_path / "domain.pddl").write_text(render_domain(folder.domain))
+    again = load_domain(tmp_path / "domain.pddl", description="")
+    assert again.semantics == folder.domain.semantics
+    assert again.predicates == folder.domain.predicates
+    assert dict(again.types) == dict(folder.domain.types)
+    assert again.constants == folder.domain.constants
+    assert [a.parameters for a in again.actions] == [a.parameters for a in folder.domain.actions]
+    assert len(folder.task_files) >= 10
+    for number in range(1, len(folder.task_files) + 1):
+        task = folder.task(number)
+        task_again = parse_task(render_task(task, folder.domain), again)
+        assert (task_again.objects, task_again.init) == (task.objects, task.init)
+        assert sorted(task_again.goal) == sorted(task.goal)  # written sorted
