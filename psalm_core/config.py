@@ -135,7 +135,7 @@ DEFAULT_CONFIG = "explore"
 # settling of candidate literals, plans held back until exploration has nothing to try.
 _EXPLORE = LearnConfig(name="explore", sampler="explore", generators=("settling",),
                        memory="settled",
-                       planner=ComponentSpec("fast_downward", {"optimal_seconds": 20}),
+                       planner=ComponentSpec("fast_downward", {"optimal_expansions": 100_000}),
                        prospection_steps=0, max_iterations=300, stop_when="settled")
 
 # Named configurations users can start from (``psalm learn --config NAME``).
