@@ -2,14 +2,17 @@
 
 The true domain is planned with the same planner and limit, so a learned domain is judged
 against what is achievable at all (floortile's true domain itself times out on most tasks).
-Answers of a registered planner are cached on disk per domain, task, planner and limit: the
-true domain is planned once, and so is a learned domain that several seeds arrive at.
+The limit is a task's whole planning budget for each domain: the planner's own checks and
+grounding count against it. Answers of a registered planner are cached on disk per domain,
+task, planner and limit: the true domain is planned once, and so is a learned domain that
+several seeds arrive at.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
@@ -19,7 +22,7 @@ import structlog
 
 from psalm_core.components import BuildContext
 from psalm_core.config import ComponentSpec, as_component, cache_root
-from psalm_core.errors import BackendError
+from psalm_core.errors import BackendError, ConfigError
 from psalm_core.loop import build_component
 from psalm_core.pddl_io import render_domain, render_task
 from psalm_core.problems import DomainFolder
@@ -27,6 +30,10 @@ from psalm_core.registry import Registry, default_registry
 from psalm_core.types import Domain, Feedback, Task
 
 log = structlog.get_logger(__name__)
+
+# Only the plan is judged: the candidate partial trajectories a learning run asks for when
+# there is none would cost subgoal searches beyond the task's limit.
+EVALUATION_PLANNER = ComponentSpec("fast_downward", {"candidates": 0})
 
 
 @attrs.frozen
@@ -71,10 +78,12 @@ def _cache_dir() -> Path:
 
 def _solve(planner: Any, environment_spec: Any, domain: Domain, true_domain: Domain,
            task: Task, time_limit: float, registry: Registry) -> TaskOutcome:
+    started = time.perf_counter()
     try:
         result = planner.plan(domain, task, time_limit)
     except BackendError as exc:
-        return TaskOutcome(task.name, False, "backend_error", None, 0.0, str(exc))
+        return TaskOutcome(task.name, False, "backend_error", None,
+                           time.perf_counter() - started, str(exc))
     if result.plan is None:
         return TaskOutcome(task.name, False, result.status, None, result.seconds, result.message)
     context = BuildContext(skeleton=true_domain.skeleton(), task=task, true_domain=true_domain)
@@ -126,9 +135,12 @@ def _cached_outcome(planner_spec: Any, planner: Any, environment_spec: Any, doma
 
 
 def evaluate(folder: DomainFolder, learned: Domain, *, time_limit: float = 30.0,
-             planner: Any = "fast_downward", environment: Any = "val", jobs: int = 2,
+             planner: Any = EVALUATION_PLANNER, environment: Any = "val", jobs: int = 2,
              learned_file: str = "", registry: Registry | None = None) -> EvaluationReport:
-    """Plan each task of ``folder`` with ``learned`` and with the true domain."""
+    """Plan each task of ``folder`` with ``learned`` and with the true domain, each within
+    ``time_limit`` seconds."""
+    if not time_limit > 0:
+        raise ConfigError(f"the evaluation time limit must be positive, got {time_limit!r}")
     registry = registry or default_registry()[1]
     planner_spec = as_component(planner)
     environment_spec = as_component(environment)
