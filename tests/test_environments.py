@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import collections
 import functools
+import itertools
 import os
 import random
 import stat
@@ -17,7 +18,13 @@ from psalm_plugins.val import ValEnvironment, default_validate_path
 
 from psalm_core.components import BuildContext, Environment
 from psalm_core.errors import BackendError, BackendUnavailableError, ConfigError, PsalmError
-from psalm_core.grounding import binding, enumerate_ground_actions, ground_effects, ground_literals
+from psalm_core.grounding import (
+    binding,
+    enumerate_ground_actions,
+    ground_effects,
+    ground_literals,
+    objects_by_type,
+)
 from psalm_core.pddl_io import (
     adopt_constant_types,
     load_domain,
@@ -97,9 +104,13 @@ class Operators:
     def __init__(self, domain: Domain, task: Task) -> None:
         self.task = task
         self.table = []
+        self.never: set[GroundAction] = set()  # a ground equality precondition is violated
         for action in enumerate_ground_actions(domain, task):
             schema = domain.action(action.name)
             pre = ground_literals(schema.semantics.preconditions, binding(schema, action))
+            if not all(p.holds_in(frozenset()) for p in pre if p.atom.is_equality):
+                self.never.add(action)
+            pre = [p for p in pre if not p.atom.is_equality]
             added, deleted = ground_effects(schema.semantics, schema, action)
             self.table.append((action, frozenset(p.atom for p in pre if p.positive),
                                frozenset(p.atom for p in pre if not p.positive), added, deleted))
@@ -107,7 +118,7 @@ class Operators:
 
     def applicable(self, state: frozenset[Atom]) -> list[GroundAction]:
         return [a for a, need, forbid, _, _ in self.table
-                if need <= state and state.isdisjoint(forbid)]
+                if need <= state and state.isdisjoint(forbid) and a not in self.never]
 
     def apply(self, state: frozenset[Atom], action: GroundAction) -> frozenset[Atom]:
         _, _, _, added, deleted = self.by_action[action]
@@ -150,6 +161,79 @@ class Operators:
         return None
 
 
+class JoinedOperators:
+    """Ground actions whose positive preconditions hold in a state, found by matching them
+    against the state's atoms, for tasks with too many ground actions to list (mprime's drink
+    alone has 21**7)."""
+
+    def __init__(self, domain: Domain, task: Task) -> None:
+        self.domain, self.task = domain, task
+        self.members = objects_by_type(domain, task)
+        self.types = {o.name: o.type for o in (*domain.constants, *task.objects)}
+
+    def matching(self, state: frozenset[Atom]) -> list[GroundAction]:
+        by_predicate = collections.defaultdict(list)
+        for fact in state:
+            by_predicate[fact.predicate].append(fact)
+        found = set()
+        for schema in self.domain.actions:
+            needed = [lit.atom for lit in schema.semantics.preconditions
+                      if lit.positive and not lit.atom.is_equality]
+            for bound in self._join(needed, by_predicate, {}):
+                free = [p for p in schema.parameters if p.name not in bound]
+                for values in itertools.product(*(self.members.get(p.type, ()) for p in free)):
+                    full = {**bound, **{p.name: value for p, value in zip(free, values)}}
+                    if all(self.domain.is_subtype(self.types[full[p.name]], p.type)
+                           for p in schema.parameters):
+                        found.add(GroundAction(schema.name,
+                                               tuple(full[v] for v in schema.variables)))
+        return sorted(found)
+
+    def _join(self, atoms: list[Atom], by_predicate, bound: dict[str, str]):
+        if not atoms:
+            yield bound
+            return
+        for fact in by_predicate[atoms[0].predicate]:
+            extended = dict(bound)
+            if all(extended.setdefault(arg, value) == value if arg.startswith("?")
+                   else arg == value for arg, value in zip(atoms[0].args, fact.args)):
+                yield from self._join(atoms[1:], by_predicate, extended)
+
+    def applies(self, action: GroundAction, state: frozenset[Atom]) -> bool:
+        schema = self.domain.action(action.name)
+        return all(lit.holds_in(state) for lit in
+                   ground_literals(schema.semantics.preconditions, binding(schema, action)))
+
+    def apply(self, state: frozenset[Atom], action: GroundAction) -> frozenset[Atom]:
+        schema = self.domain.action(action.name)
+        added, deleted = ground_effects(schema.semantics, schema, action)
+        return (state - deleted) | added
+
+    def random_action(self, rng: random.Random) -> GroundAction:
+        schema = rng.choice(self.domain.actions)
+        return GroundAction(schema.name, tuple(rng.choice(self.members[p.type])
+                                               for p in schema.parameters))
+
+    def random_plans(self, rng: random.Random, count: int) -> list[list[GroundAction]]:
+        """Random actions, walks over applicable actions, and walks that end in actions whose
+        positive preconditions hold but not the others (equality, say), in turn."""
+        plans = []
+        for k in range(count):
+            length = rng.randint(1, 15)
+            walk = {0: 0, 1: length, 2: rng.randint(0, length - 1)}[k % 3]
+            state, plan = frozenset(self.task.init), []
+            for step in range(length):
+                matching = self.matching(state) if k % 3 else []
+                applicable = [a for a in matching if self.applies(a, state)]
+                near = [a for a in matching if a not in applicable]
+                options = applicable if step < walk else near
+                action = rng.choice(options) if options else self.random_action(rng)
+                plan.append(action)
+                state = self.apply(state, action)
+            plans.append(plan)
+        return plans
+
+
 # --------------------------------------------------------------------------- cross-check
 
 
@@ -182,6 +266,58 @@ def test_val_and_simulator_agree_on_random_plans(name: str) -> None:
     assert outcomes["long prefix"] >= 5 and outcomes["failed late"] >= 1, outcomes
     if search:
         assert outcomes["goal"] >= 1, outcomes
+
+
+IPC_DEV = BENCHMARKS.parent / "ipc-dev"
+# Fast Downward's plans for p01 of the ipc-dev domains that need no full grounding here.
+IPC_DEV_PLANS = {
+    "mprime": "(overcome abrasion rest pork uranus venus) (feast rest pork lamb alsace quebec) "
+              "(feast rest lamb flounder surrey pennsylvania) "
+              "(feast rest flounder rice pennsylvania alsace) "
+              "(succumb abrasion rest rice uranus venus)",
+    "pipesworld-notankage": "(pop-unitarypipe s13 b1 a1 a3 b5 lco oca1) "
+                            "(push-unitarypipe s12 b5 a1 a2 b4 oca1 lco) "
+                            "(push-unitarypipe s13 b2 a1 a3 b1 gasoleo lco) "
+                            "(push-unitarypipe s12 b0 a1 a2 b5 oc1b oca1) "
+                            "(push-unitarypipe s13 b3 a1 a3 b2 rat-a gasoleo)",
+}
+
+
+@functools.cache
+def ipc_dev_problem(name: str) -> tuple[Domain, Task]:
+    if not (IPC_DEV / name).is_dir():
+        pytest.skip(f"the ipc-dev benchmark set is not at {IPC_DEV}")
+    domain = load_domain(IPC_DEV / name / "domain.pddl")
+    return domain, load_task(IPC_DEV / name / "p01.pddl", domain)
+
+
+@pytest.mark.parametrize("name", sorted(IPC_DEV_PLANS))
+def test_val_and_simulator_agree_on_ipc_dev_plans(name: str) -> None:
+    """mprime's drink needs (not (= ?n1 ?n2)); pipesworld's products are domain constants."""
+    domain, task = ipc_dev_problem(name)
+    val, sim = ValEnvironment(domain, task), SimulatorEnvironment(domain, task)
+    rng = random.Random(f"psalm-{name}")
+    solution = plan_of(IPC_DEV_PLANS[name])
+    plans = [[], solution, solution[:-1]] + JoinedOperators(domain, task).random_plans(
+        rng, RANDOM_PLANS)
+    outcomes = collections.Counter()
+    for plan in plans:
+        expected, actual = val.execute(plan), sim.execute(plan)
+        assert actual == expected, [str(a) for a in plan]
+        failure = expected.failure
+        outcomes["failed" if failure else "executed"] += 1
+        outcomes["goal"] += expected.goal_reached
+        outcomes["long prefix"] += len(expected.transitions) >= 5
+        if failure is not None and any(lit.atom.is_equality for lit in failure.unsatisfied):
+            outcomes["equality failed"] += 1
+            outcomes["only equality failed"] += len(failure.unsatisfied) == 1
+    assert outcomes["goal"] == 1, outcomes
+    assert outcomes["failed"] >= 5 and outcomes["executed"] >= 5, outcomes
+    assert outcomes["long prefix"] >= 5, outcomes
+    if name == "mprime":
+        assert outcomes["only equality failed"] >= 3, outcomes
+    else:
+        assert outcomes["equality failed"] == 0, outcomes
 
 
 def test_known_blocksworld_plan_reaches_the_goal() -> None:
@@ -336,6 +472,103 @@ def test_val_and_simulator_agree_on_the_quirks_domain():
         assert sim.execute(plan) == val.execute(plan), [str(a) for a in plan]
 
 
+EQUALITY_DOMAIN = """
+(define (domain equality)
+  (:requirements :strips :typing :equality)
+  (:types place)
+  (:constants home - place)
+  (:predicates (at ?p - place) (visited ?p - place) (rested ?p - place))
+  (:action go :parameters (?from - place ?to - place)
+    :precondition (and (at ?from) (not (= ?from ?to)))
+    :effect (and (at ?to) (visited ?to) (not (at ?from))))
+  (:action rest :parameters (?here - place ?there - place)
+    :precondition (and (at ?here) (= ?here ?there))
+    :effect (rested ?there))
+  (:action leave-home :parameters (?to - place)
+    :precondition (and (at home) (not (= ?to home)) (not (= home ?to)))
+    :effect (and (at ?to) (visited home) (not (at home)))))
+"""
+EQUALITY_TASK = """
+(define (problem equality-1) (:domain equality)
+  (:objects a b - place)
+  (:init (at home))
+  (:goal (and (visited home) (rested a) (rested b) (not (= a b)))))
+"""
+
+
+def equal(x: str, y: str, positive: bool = True) -> Literal:
+    return Literal(Atom("=", (x, y)), positive)
+
+
+@functools.cache
+def equality_environments(goal: str | None = None) -> tuple[ValEnvironment, SimulatorEnvironment]:
+    domain = parse_domain(EQUALITY_DOMAIN)
+    text = EQUALITY_TASK if goal is None else EQUALITY_TASK.replace(
+        "(and (visited home) (rested a) (rested b) (not (= a b)))", goal)
+    task = parse_task(text, domain)
+    return ValEnvironment(domain, task), SimulatorEnvironment(domain, task)
+
+
+@pytest.mark.parametrize("env_index", [0, 1], ids=["val", "simulator"])
+class TestEqualityAsVal:
+    """VAL advises "(Set (= a a) to false)" for a violated (not (= ?x ?y)): (not (= a a))."""
+
+    def test_violated_inequality_alone(self, env_index):
+        env = equality_environments()[env_index]
+        failure = env.execute(plan_of("(go home home)")).failure
+        assert failure.step == 0 and failure.unsatisfied == (equal("home", "home", False),)
+
+    def test_violated_inequality_beside_an_atom(self, env_index):
+        env = equality_environments()[env_index]
+        failure = env.execute(plan_of("(go a a)")).failure
+        assert set(failure.unsatisfied) == {lit("(at a)"), equal("a", "a", False)}
+
+    def test_violated_equality(self, env_index):
+        env = equality_environments()[env_index]
+        feedback = env.execute(plan_of("(leave-home a) (rest a b)"))
+        assert len(feedback.transitions) == 1
+        assert feedback.failure.unsatisfied == (equal("a", "b"),)
+
+    def test_inequalities_with_a_constant_ground_to_one_literal(self, env_index):
+        env = equality_environments()[env_index]
+        failure = env.execute(plan_of("(leave-home home)")).failure
+        assert failure.unsatisfied == (equal("home", "home", False),)
+
+    def test_plan_that_keeps_every_equality_reaches_the_goal(self, env_index):
+        env = equality_environments()[env_index]
+        feedback = env.execute(plan_of("(leave-home a) (rest a a) (go a b) (rest b b)"))
+        assert feedback.goal_reached and feedback.failure is None
+        assert feedback.transitions[1].added == {atom("(rested a)")}
+        assert feedback.transitions[2].deleted == {atom("(at a)")}
+
+    def test_equality_goals_are_reported_like_any_other(self, env_index):
+        env = equality_environments("(and (rested a) (= a b) (not (= a a)))")[env_index]
+        assert set(env.execute([]).unsatisfied_goals) == {
+            lit("(rested a)"), equal("a", "b"), equal("a", "a", False)}
+        rested = env.execute(plan_of("(leave-home a) (rest a a)"))
+        assert set(rested.unsatisfied_goals) == {equal("a", "b"), equal("a", "a", False)}
+        assert not rested.goal_reached
+
+
+def test_val_and_simulator_agree_on_the_equality_domain():
+    val, sim = equality_environments()
+    operators = Operators(val.domain, val.task)
+    # (go x x), (rest x y) for x != y, and (leave-home home), of three places
+    assert len(operators.never) == 3 + 6 + 1
+    plans = operators.random_plans(random.Random("equality"), 60)
+    solution = operators.shortest_plan()
+    assert len(solution) == 4
+    outcomes = collections.Counter()
+    for plan in [*plans, solution]:
+        expected = val.execute(plan)
+        assert sim.execute(plan) == expected, [str(a) for a in plan]
+        failure = expected.failure
+        outcomes["goal"] += expected.goal_reached
+        outcomes["equality failed"] += failure is not None and any(
+            lit.atom.is_equality for lit in failure.unsatisfied)
+    assert outcomes["goal"] >= 1 and outcomes["equality failed"] >= 10, outcomes
+
+
 # --------------------------------------------------------------------------- malformed steps
 
 MALFORMED = {
@@ -371,7 +604,6 @@ def test_malformed_step_fails_identically_before_anything_runs(case, tmp_path):
 
 
 def test_wrongly_typed_step_fails_identically():
-    domain, task = problem("tyreworld", "p01")
     plan = [GroundAction("open", ("boot",)), GroundAction("fetch", ("boot", "boot"))]
     val, sim = environments("tyreworld", "p01")
     messages = []

@@ -4,7 +4,9 @@ It applies the STRIPS semantics of :mod:`psalm_core.grounding` and reports what 
 every ground add and delete effect of a successful action (no-op effects too, since VAL lists
 every effect it applies), every unsatisfied precondition literal of the failing action, and,
 when the whole plan executed, the goal literals that do not hold. Each ground action is compiled
-once into frozensets of atoms; an execution is then a few set operations per step.
+once into frozensets of atoms; an execution is then a few set operations per step. Equality
+literals are decided when the action is compiled, and reported as VAL reports them: a violated
+``(not (= ?x ?y))`` of ``(drink a a)`` as ``(not (= a a))``.
 """
 
 from __future__ import annotations
@@ -35,6 +37,23 @@ class _CompiledAction:
     transition: Transition
 
 
+def _required_and_forbidden(
+        literals: tuple[Literal, ...]) -> tuple[frozenset[Atom], frozenset[Atom]]:
+    """The atoms that must hold and those that must not, for literals over ground atoms.
+
+    An equality literal is decided here, once: one that holds is left out, and one that does
+    not goes into the required set, where it always fails, since no state holds an equality.
+    """
+    required, forbidden = set(), set()
+    for lit in literals:
+        if lit.atom.is_equality:
+            if not lit.holds_in(frozenset()):
+                required.add(lit.atom)
+        else:
+            (required if lit.positive else forbidden).add(lit.atom)
+    return frozenset(required), frozenset(forbidden)
+
+
 def canonical(literals) -> tuple[Literal, ...]:
     """Literals without repeats in a fixed order; both environments report them this way."""
     return tuple(sorted(set(literals)))
@@ -60,8 +79,7 @@ class SimulatorEnvironment:
         self._checker = PlanChecker(self.domain, self.task)
         self._init = frozenset(self._intern(atom) for atom in self.task.init)
         self._goal = self._literals(self.task.goal)
-        self._goal_true = frozenset(lit.atom for lit in self._goal if lit.positive)
-        self._goal_false = frozenset(lit.atom for lit in self._goal if not lit.positive)
+        self._goal_true, self._goal_false = _required_and_forbidden(self._goal)
 
     def execute(self, plan: Sequence[GroundAction]) -> Feedback:
         """Execute ``plan`` open loop from the initial state; stop at the first failing action."""
@@ -109,11 +127,7 @@ class SimulatorEnvironment:
         added, deleted = ground_effects(schema.semantics, schema, action)
         transition = Transition(action, frozenset(map(self._intern, added)),
                                 frozenset(map(self._intern, deleted)))
-        compiled = _CompiledAction(
-            required=frozenset(lit.atom for lit in preconditions if lit.positive),
-            forbidden=frozenset(lit.atom for lit in preconditions if not lit.positive),
-            preconditions=preconditions,
-            transition=transition,
-        )
+        required, forbidden = _required_and_forbidden(preconditions)
+        compiled = _CompiledAction(required, forbidden, preconditions, transition)
         self._compiled[action] = compiled
         return compiled

@@ -51,6 +51,10 @@ _FAILED = "Plan failed because of unsatisfied precondition in:"
 _EXECUTED = "Plan executed successfully - checking goal"
 _PRECONDITION_ADVICE = re.compile(r"^(\(.*\)) has an unsatisfied precondition at time (\d+)$")
 _GOAL_ADVICE = "The goal is not satisfied"
+# NOTE: VAL advises equality literals as it does any other: a violated (not (= ?x ?y)) of
+# (drink a a) is "(Set (= a a) to false)", a violated (= ?x ?y) of (same a b) is
+# "(Set (= a b) to true)", arguments in the action's order, and goals alike; they become
+# Literal(Atom("=", ("a", "a")), positive=False) and so on, as the simulator reports them.
 _SET = re.compile(r"^(?:and )?\(Set (\(.*\)) to (true|false)\)$")
 
 
