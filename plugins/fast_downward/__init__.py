@@ -19,7 +19,7 @@ from psalm_core.components import BuildContext
 from psalm_core.config import check_parameters
 from psalm_core.hookspecs import Register, hookimpl
 
-__all__ = ["FastDownwardPlanner", "FdOutcome", "PARAMETERS", "factory", "find_driver",
+__all__ = ["PARAMETERS", "FastDownwardPlanner", "FdOutcome", "factory", "find_driver",
            "parse_plan", "psalm_register_planners"]
 
 PARAMETERS: tuple[str, ...] = tuple(a.name for a in attrs.fields(FastDownwardPlanner) if a.init)

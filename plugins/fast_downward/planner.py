@@ -99,7 +99,7 @@ def find_driver() -> Path:
     if spec is None or not spec.submodule_search_locations:
         raise BackendUnavailableError(
             "Fast Downward is not installed: install the PyPI wheel up-fast-downward")
-    driver = Path(list(spec.submodule_search_locations)[0]) / "downward" / "fast-downward.py"
+    driver = Path(next(iter(spec.submodule_search_locations))) / "downward" / "fast-downward.py"
     if not driver.is_file():
         raise BackendUnavailableError(f"the up-fast-downward wheel has no driver at {driver}")
     return driver
