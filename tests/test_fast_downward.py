@@ -321,6 +321,32 @@ def test_lifted_check_stands_in_for_the_grounded_one():
     assert result.candidates == expected.candidates and len(result.candidates) >= 1
 
 
+MOVE_DOMAIN = """(define (domain hop) (:requirements :strips :equality :negative-preconditions)
+  (:predicates (at ?x) (stayed ?x))
+  (:action hop :parameters (?x ?y) :precondition (and (at ?x) (not (= ?x ?y)))
+    :effect (and (at ?y) (not (at ?x))))
+  (:action stay :parameters (?x ?y) :precondition (and (at ?x) (= ?x ?y))
+    :effect (stayed ?y)))"""
+MOVE_TASK = """(define (problem hop-1) (:domain hop) (:objects a b c)
+  (:init (at a)) (:goal (and (at c) (stayed c) (not (= a c)))))"""
+
+
+def test_relaxed_checks_read_equality_from_the_arguments():
+    domain = parse_domain(MOVE_DOMAIN)
+    task = parse_task(MOVE_TASK, domain)
+    for reach in (RelaxedAnalyser().analyse(domain, task), lifted_reachability(domain, task)):
+        assert all(reach.achievable(goal) for goal in task.goal)
+    assert not RelaxedAnalyser().analyse(domain, task).achievable(Literal.of("=", "a", "c"))
+    result = FastDownwardPlanner().plan(domain, task, 10)
+    assert [str(a) for a in result.plan] == ["(hop a c)", "(stay c c)"]
+    # With (= ?x ?y) instead, hop goes nowhere: c is out of reach once the arguments are read.
+    hop = domain.action("hop").semantics
+    stuck = domain.with_semantics(Semantics({**domain.semantics.by_action, "hop": attrs.evolve(
+        hop, preconditions={Literal.of("at", "?x"), Literal.of("=", "?x", "?y")})}))
+    reach = RelaxedAnalyser().analyse(stuck, task)
+    assert [str(g) for g in task.goal if not reach.achievable(g)] == ["(at c)", "(stayed c)"]
+
+
 @needs_benchmarks
 def test_relaxed_check_tracks_negative_preconditions():
     # pickup now needs the arm not to be empty, and no action deletes (arm-empty) any more:

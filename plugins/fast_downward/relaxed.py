@@ -71,6 +71,8 @@ class RelaxedReachability:
 
     def achievable(self, literal: Literal) -> bool:
         """False only if no plan can make ``literal`` true (sound, not complete)."""
+        if literal.atom.is_equality:
+            return literal.holds_in(frozenset())
         key = literal_key(literal)
         return key in self.reached or _holds_initially(key, self.init)
 
@@ -95,13 +97,23 @@ def _builder(name: str, args: Iterable[str], schema: ActionSchema) -> _Builder:
 
 def ground_schema(schema: ActionSchema, semantics: ActionSemantics,
                   arguments: Sequence[tuple[str, ...]]) -> GroundSchema:
-    """The relaxed preconditions and effects of every ground action of one schema."""
+    """The relaxed preconditions and effects of every ground action of one schema.
+
+    Equality preconditions hold by the arguments alone: the actions they rule out are left
+    out, and they are not preconditions of the others.
+    """
     def builders(literals: Iterable[Literal]) -> list[_Builder]:
         keys = sorted({(lit.atom.predicate if lit.positive else _NOT + lit.atom.predicate,
                         lit.atom.args) for lit in literals})
         return [_builder(name, args, schema) for name, args in keys]
 
-    pre = builders(semantics.preconditions)
+    equalities = [(_builder("=", lit.atom.args, schema), lit.positive)
+                  for lit in semantics.preconditions if lit.atom.is_equality]
+    if equalities:
+        arguments = [args for args in arguments
+                     if all((key[1] == key[2]) == positive
+                            for key, positive in ((b(args), pos) for b, pos in equalities))]
+    pre = builders(lit for lit in semantics.preconditions if not lit.atom.is_equality)
     eff = builders(semantics.effects)
     preconditions = tuple(tuple(b(args) for b in pre) for args in arguments)
     twins = frozenset(atom for atoms in preconditions for atom in atoms
@@ -209,7 +221,8 @@ class RelaxedAnalyser:
             ground = self._lookup(self._ground, key, lambda s=schema, a=arguments: ground_schema(
                 s, s.semantics, a))
             static = frozenset(name for name in (literal_key(lit)[0]
-                                                 for lit in schema.semantics.preconditions)
+                                                 for lit in schema.semantics.preconditions
+                                                 if not lit.atom.is_equality)
                                if name not in reachable_names)
             if static:
                 ground = self._lookup(self._pruned, (key, static, init),
@@ -270,7 +283,9 @@ def lifted_reachability(domain: Domain, task: Task) -> LiftedReachability:
     while progress:
         progress = False
         for action in list(waiting):
-            if all(literal_key(lit)[0] in available for lit in action.semantics.preconditions):
+            # NOTE: equality preconditions are left to the grounded check.
+            if all(lit.atom.is_equality or literal_key(lit)[0] in available
+                   for lit in action.semantics.preconditions):
                 waiting.remove(action)
                 effects = {literal_key(lit)[0] for lit in action.semantics.effects}
                 changed |= effects
