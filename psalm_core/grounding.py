@@ -173,46 +173,86 @@ def enumerate_ground_actions(domain: Domain, task: Task) -> Iterator[GroundActio
             yield GroundAction(schema.name, args)
 
 
-def facts_by_predicate(state: Iterable[Atom]) -> dict[str, list[tuple[str, ...]]]:
-    """A state's atoms grouped by predicate: what :func:`matching_groundings` joins over."""
-    found: dict[str, list[tuple[str, ...]]] = {}
-    for atom in state:
-        found.setdefault(atom.predicate, []).append(atom.args)
-    # Sorted: a frozenset's order follows string hashing, which changes from process to process.
-    return {predicate: sorted(args) for predicate, args in found.items()}
+@frozen
+class FactIndex:
+    """A state's atoms by predicate, and by predicate, argument position and value: what
+    :func:`matching_groundings` joins over."""
+
+    by_predicate: Mapping[str, tuple[tuple[str, ...], ...]]
+    by_value: Mapping[tuple[str, int, str], tuple[tuple[str, ...], ...]]
+
+    def matching(self, predicate: str, bound: Sequence[tuple[int, str]]
+                 ) -> tuple[tuple[str, ...], ...]:
+        """The facts of ``predicate`` that may match these (position, value) pairs: the
+        shortest list among those the pairs select (every pair is still to be checked)."""
+        best = self.by_predicate.get(predicate, ())
+        for position, value in bound:
+            found = self.by_value.get((predicate, position, value), ())
+            if len(found) < len(best):
+                best = found
+                if not best:
+                    break
+        return best
+
+
+def facts_by_predicate(state: Iterable[Atom] | Iterable[tuple[str, ...]]) -> FactIndex:
+    """Index a state (atoms, or ``(predicate, *args)`` tuples) for :func:`matching_groundings`.
+
+    Lists are sorted: a frozenset's order follows string hashing, which changes from process
+    to process, and joins must not.
+    """
+    by_predicate: dict[str, list[tuple[str, ...]]] = {}
+    for item in state:
+        if isinstance(item, Atom):
+            by_predicate.setdefault(item.predicate, []).append(item.args)
+        else:
+            by_predicate.setdefault(item[0], []).append(tuple(item[1:]))
+    by_value: dict[tuple[str, int, str], list[tuple[str, ...]]] = {}
+    for predicate, items in by_predicate.items():
+        items.sort()
+        for args in items:
+            for position, value in enumerate(args):
+                by_value.setdefault((predicate, position, value), []).append(args)
+    return FactIndex({p: tuple(items) for p, items in by_predicate.items()},
+                     {k: tuple(items) for k, items in by_value.items()})
 
 
 def matching_groundings(schema: ActionSchema, groundings: ActionGroundings,
-                        required: Sequence[Atom], facts: Mapping[str, Sequence[tuple[str, ...]]],
+                        required: Sequence[Atom], facts: FactIndex,
                         limit: int | None = None) -> list[int]:
     """The numbers of the groundings under which every atom of ``required`` (over the action's
     parameters and constants) is among ``facts``, ascending; at most ``limit`` of them.
 
-    A join, as a planner's grounder does it: each atom binds parameters from the facts that
-    match it, and only the parameters no atom mentions range over their whole pool. Its cost
-    follows the matching facts, not the product of the parameters' pools.
+    A join, as a planner's grounder does it: the atom with the fewest matching facts binds
+    parameters first, and only the parameters no atom mentions range over their whole pool.
+    Its cost follows the matching facts, not the product of the parameters' pools.
     """
     slot = {var: k for k, var in enumerate(schema.variables)}
-    patterns = []
-    for atom in required:
-        if atom.predicate == "=":
-            continue
-        options = facts.get(atom.predicate, ())
-        patterns.append((len(options), atom.predicate,
-                         tuple((True, slot[a]) if a in slot else (False, a) for a in atom.args)))
-    patterns.sort(key=lambda item: item[0])
+    patterns = [(atom.predicate,
+                 tuple((True, slot[a]) if a in slot else (False, a) for a in atom.args))
+                for atom in required if atom.predicate != "="]
     found: list[int] = []
     binding: dict[int, str] = {}
+    positions = groundings.positions
 
-    def extend(depth: int) -> bool:
-        if depth == len(patterns):
+    def candidates(pattern) -> tuple[tuple[str, ...], ...]:
+        predicate, recipe = pattern
+        bound = [(k, binding[x] if is_slot else x) for k, (is_slot, x) in enumerate(recipe)
+                 if not is_slot or x in binding]
+        return facts.matching(predicate, bound)
+
+    def extend(left: list) -> bool:
+        if not left:
             for number in groundings.numbers(binding):
                 found.append(number)
                 if limit is not None and len(found) >= limit:
                     return False
             return True
-        _, predicate, recipe = patterns[depth]
-        for args in facts.get(predicate, ()):
+        options = [(candidates(pattern), i) for i, pattern in enumerate(left)]
+        matches, chosen = min(options, key=lambda item: (len(item[0]), item[1]))
+        recipe = left[chosen][1]
+        rest = left[:chosen] + left[chosen + 1:]
+        for args in matches:
             if len(args) != len(recipe):
                 continue
             added = []
@@ -226,21 +266,20 @@ def matching_groundings(schema: ActionSchema, groundings: ActionGroundings,
                     if binding[key] != value:
                         fits = False
                         break
-                elif value in groundings.positions[key]:
+                elif value in positions[key]:
                     binding[key] = value
                     added.append(key)
                 else:
                     fits = False
                     break
-            if fits and not extend(depth + 1):
-                for key in added:
-                    del binding[key]
-                return False
+            going = not fits or extend(rest)
             for key in added:
                 del binding[key]
+            if not going:
+                return False
         return True
 
-    extend(0)
+    extend(patterns)
     return sorted(set(found))
 
 

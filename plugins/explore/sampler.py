@@ -68,7 +68,13 @@ from psalm_plugins.settled.candidates import candidate_atoms, parse_literal
 from psalm_plugins.settled.status import view_statuses
 
 from psalm_core.components import LearnerView
-from psalm_core.grounding import ActionGroundings, GroundingIndex, matching_groundings
+from psalm_core.grounding import (
+    ActionGroundings,
+    FactIndex,
+    GroundingIndex,
+    facts_by_predicate,
+    matching_groundings,
+)
 from psalm_core.types import (
     ActionStatuses,
     GroundAction,
@@ -103,6 +109,11 @@ _QUERY_LIMIT = 20_000
 _STRIDE_LIMIT = 1 << 20
 
 
+# Actions with at most this many groundings number every candidate atom of a grounding they
+# score (see _Schema.numbered).
+_NUMBERED_LIMIT = 100_000
+
+
 def _bounded(cache: dict) -> dict:
     if len(cache) > _CACHE_ENTRIES:
         cache.clear()
@@ -121,6 +132,10 @@ class _Schema:
         self.model = model
         self.space = space
         self.count = space.count
+        # With few groundings every candidate atom of a grounding scored is numbered at once
+        # (the order atoms are numbered in decides the order states are read in, and so how
+        # ties break); with many, only the atoms a step needs are.
+        self.numbered = space.count <= _NUMBERED_LIMIT
         self.atoms = list(candidate_atoms(domain, schema))
         self.recipes = [(a.predicate, _recipe(a.args, self.variables)) for a in self.atoms]
         self.literal_bit: dict[str, tuple[int, bool]] = {}
@@ -128,7 +143,7 @@ class _Schema:
             self.literal_bit[f"{atom}"] = (i, True)
             self.literal_bit[f"(not {atom})"] = (i, False)
         self._ground_atoms: dict[int, tuple[int, ...]] = {}
-        self._unique: dict[int, int] = {}
+        self._unique: dict[tuple, int] = {}
         self._triggers: dict[int, int | None] = {}
         self._entries: dict[tuple[int, int], list[int] | None] = {}
         self._effects: dict[int, tuple[frozenset[int], frozenset[int]]] = {}
@@ -192,29 +207,40 @@ class _Schema:
 
     def unique(self, g: int) -> int:
         """Candidates whose grounding no other candidate shares: an error that reports a
-        shared grounding leaves open which of them is the precondition."""
-        found = self._unique.get(g)
+        shared grounding leaves open which of them is the precondition.
+
+        Which candidates share a ground atom depends only on which arguments are equal (to
+        each other or to a constant), so it is computed once per such pattern."""
+        args = self.space.args(g)
+        if self.numbered:
+            self.ground_atoms(g)  # atoms are numbered in the order they are met
+        pattern = tuple(args.index(a) if a not in self.model.constants else a for a in args)
+        found = self._unique.get(pattern)
         if found is None:
-            atoms = self.ground_atoms(g)
-            counts: dict[int, int] = {}
-            for atom in atoms:
-                counts[atom] = counts.get(atom, 0) + 1
-            found = sum(1 << i for i, atom in enumerate(atoms) if counts[atom] == 1)
-            _bounded(self._unique)[g] = found
+            keys = [(p, *(args[x] if var else x for var, x in r)) for p, r in self.recipes]
+            counts: dict[tuple, int] = {}
+            for key in keys:
+                counts[key] = counts.get(key, 0) + 1
+            found = sum(1 << i for i, key in enumerate(keys) if counts[key] == 1)
+            self._unique[pattern] = found
         return found
 
     def truth(self, g: int, state: frozenset[int], indices: list[int] | None = None) -> int:
         """Bits of the candidate atoms (of ``indices``, else all) that hold in ``state``."""
-        atoms = self.ground_atoms(g)
         bits = 0
-        if indices is None:
-            for i, atom in enumerate(atoms):
-                if atom in state:
-                    bits |= 1 << i
-        else:
-            for i in indices:
+        if self.numbered:
+            atoms = self.ground_atoms(g)
+            for i in (range(len(atoms)) if indices is None else indices):
                 if atoms[i] in state:
                     bits |= 1 << i
+            return bits
+        args = self.space.args(g)
+        facts = self.model.state_keys(state)
+        recipes = self.recipes
+        for i in (range(len(recipes)) if indices is None else indices):
+            p, r = recipes[i]
+            if (p, *(args[x] if var else x for var, x in r)) in facts:
+                bits |= 1 << i
         return bits
 
     def condition(self, g: int, required: int, forbidden: int
@@ -392,7 +418,8 @@ class _Model:
         self.keys: list[tuple] = []
         self.nullary: list[int] = []
         self.by_object: dict[str, list[tuple[int, tuple[str, ...]]]] = {}
-        self._facts: dict[frozenset[int], dict] = {}
+        self._facts: dict[frozenset[int], FactIndex] = {}
+        self._keys: dict[frozenset[int], frozenset[tuple]] = {}
         domain = index.domain
         self.constants = {c.name for c in domain.constants}
         self.schemas = {s.name: _Schema(self, s, domain, index.by_action[s.name])
@@ -416,16 +443,25 @@ class _Model:
                 self.by_object.setdefault(arg, []).append((found, args))
         return found
 
-    def facts(self, state: frozenset[int]) -> dict[str, list[tuple[str, ...]]]:
-        """The state's atoms grouped by predicate, sorted (for joins)."""
+    def state_keys(self, state: frozenset[int]) -> frozenset[tuple]:
+        """The state's atoms as ``(predicate, *args)`` tuples: candidates are tested against
+        it without numbering every ground atom they could have."""
+        found = self._keys.get(state)
+        if found is None:
+            keys = self.keys
+            found = frozenset(keys[atom] for atom in state)
+            if len(self._keys) > 4096:
+                self._keys.clear()
+            self._keys[state] = found
+        return found
+
+    def facts(self, state: frozenset[int]) -> FactIndex:
+        """The state's atoms indexed for joins."""
         found = self._facts.get(state)
         if found is None:
-            grouped: dict[str, list[tuple[str, ...]]] = {}
-            for atom in state:
-                key = self.keys[atom]
-                grouped.setdefault(key[0], []).append(key[1:])
-            found = {predicate: sorted(items) for predicate, items in grouped.items()}
-            if len(self._facts) > 4096:
+            keys = self.keys
+            found = facts_by_predicate(keys[atom] for atom in state)
+            if len(self._facts) > 1024:
                 self._facts.clear()
             self._facts[state] = found
         return found
@@ -885,6 +921,9 @@ class ExploreSampler:
                 pool.update((offset + k * 7919) % count for k in range(self.probe_samples))
             else:
                 pool.update(rng.randrange(count) for _ in range(self.probe_samples))
+        if not s.numbered and len(pool) > 4 * self.probe_samples:
+            # Many groundings may succeed here: score a random share of them.
+            pool = set(rng.sample(sorted(pool), 4 * self.probe_samples))
         return pool
 
     def _best_probe(self, model: _Model, masks, state: frozenset[int],
