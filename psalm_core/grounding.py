@@ -102,6 +102,33 @@ class ActionGroundings:
         for digits in itertools.product(*(range(size) for size, _ in free)):
             yield base + sum(d * stride for d, (_, stride) in zip(digits, free))
 
+    def spread(self, fixed: Mapping[int, str], count: int) -> list[int]:
+        """At most ``count`` numbers of the groundings with these fixed arguments, spread
+        evenly over them (all of them when they are fewer), ascending."""
+        base = 0
+        free = []
+        for k, pool in enumerate(self.pools):
+            if k in fixed:
+                position = self.positions[k].get(fixed[k])
+                if position is None:
+                    return []
+                base += position * self.strides[k]
+            else:
+                free.append((len(pool), self.strides[k]))
+        total = 1
+        for size, _ in free:
+            total *= size
+        if total <= count:
+            return list(self.numbers(fixed))
+        found = []
+        for j in range(count):
+            rest, number = j * total // count, base
+            for size, stride in reversed(free):
+                rest, digit = divmod(rest, size)
+                number += digit * stride
+            found.append(number)
+        return sorted(found)
+
     def count_with(self, fixed_positions: Iterable[int]) -> int:
         """How many groundings share the arguments at these positions."""
         fixed = set(fixed_positions)

@@ -37,6 +37,7 @@ from psalm_core.components import (
     BuildContext,
     FailedTrajectory,
     LearnerView,
+    ReportsTimeLimits,
 )
 from psalm_core.config import ComponentSpec, LearnConfig
 from psalm_core.errors import BackendError, BudgetExhaustedError, ConfigError, PsalmError
@@ -530,7 +531,22 @@ class Learner:
             extra_literals=extra_literals(learned, s.true_domain.semantics)
             if s.true_domain is not None else {},
             undecided=undecided, continued_from=s.continued_from,
-            goal_seen_at=list(s.goal_seen_at) if s.goal_seen_at else None)
+            goal_seen_at=list(s.goal_seen_at) if s.goal_seen_at else None,
+            time_limits_hit=self.time_limits_hit())
+
+    def time_limits_hit(self) -> dict[str, int]:
+        """The wall-clock safety nets that fired in this run, by component kind and name."""
+        c = self.state.components
+        found: dict[str, int] = {}
+        for kind, component in (("environment", c.environment), ("planner", c.planner),
+                                ("sampler", c.sampler), ("memory", c.memory),
+                                *(("generator", g) for g in c.generators)):
+            if isinstance(component, ReportsTimeLimits):
+                for name, count in component.time_limits_hit().items():
+                    if count:
+                        key = f"{kind}.{name}"
+                        found[key] = found.get(key, 0) + int(count)
+        return dict(sorted(found.items()))
 
     def _save_state(self) -> None:
         try:

@@ -218,6 +218,12 @@ class Domain:
             return True
         return bool(NEGATION_REQUIREMENTS & set(self.requirements))
 
+    @property
+    def allows_equality(self) -> bool:
+        """True where the declared requirements allow ``(= ?x ?y)`` in a precondition
+        (``:equality`` or ``:adl``); a domain built in code declares none."""
+        return bool(self.requirements) and bool({":equality", ":adl"} & set(self.requirements))
+
     def action(self, name: str) -> ActionSchema:
         for schema in self.actions:
             if schema.name == name:

@@ -307,7 +307,8 @@ def test_the_declared_requirements_say_whether_negative_preconditions_are_candid
     assert "(not (holding ?x))" in {str(x) for x in candidate_literals(skeleton, stack)}
     memory = SettledMemory(skeleton)
     pre = memory.statuses()["stack"].preconditions
-    assert len(pre) == (22 if allowed else 11)
+    # :adl allows equality too: (= ?x ?y) and (not (= ?x ?y)) for stack's two blocks.
+    assert len(pre) == (22 if allowed else 11) + (2 if ":adl" in requirements else 0)
     # A domain built in code says nothing: negatives stay candidates.
     assert attrs.evolve(skeleton, requirements=None).allows_negative_preconditions
 

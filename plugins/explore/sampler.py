@@ -56,6 +56,7 @@ from __future__ import annotations
 
 import functools
 import itertools
+import operator
 import random
 import time
 from collections import deque
@@ -64,7 +65,7 @@ from collections.abc import Mapping
 import attrs
 import structlog
 from psalm_plugins.explore.schedule import Step, cheapest_schedule, prune_endings
-from psalm_plugins.settled.candidates import candidate_atoms, parse_literal
+from psalm_plugins.settled.candidates import candidate_atoms, equality_atoms, parse_literal
 from psalm_plugins.settled.status import view_statuses
 
 from psalm_core.components import LearnerView
@@ -104,6 +105,8 @@ _ENTRY_LIMIT = 5_000
 # Groundings an unconstrained query lists at most (an action whose preconditions bind few of
 # its parameters).
 _QUERY_LIMIT = 20_000
+# Groundings taken from those that share an atom, where they are too many to list.
+_SPREAD = 16
 # Up to this many groundings, probes are sampled at a fixed stride from a random offset; above
 # it, each sample is drawn on its own (a stride would keep the first parameters fixed).
 _STRIDE_LIMIT = 1 << 20
@@ -136,16 +139,20 @@ class _Schema:
         # (the order atoms are numbered in decides the order states are read in, and so how
         # ties break); with many, only the atoms a step needs are.
         self.numbered = space.count <= _NUMBERED_LIMIT
-        self.atoms = list(candidate_atoms(domain, schema))
+        self.atoms = [*candidate_atoms(domain, schema), *equality_atoms(domain, schema)]
         self.recipes = [(a.predicate, _recipe(a.args, self.variables)) for a in self.atoms]
         self.literal_bit: dict[str, tuple[int, bool]] = {}
         for i, atom in enumerate(self.atoms):
             self.literal_bit[f"{atom}"] = (i, True)
             self.literal_bit[f"(not {atom})"] = (i, False)
         self._ground_atoms: dict[int, tuple[int, ...]] = {}
+        self._args: dict[int, tuple[str, ...]] = {}
+        self._truths: dict[tuple[int, frozenset[int]], tuple] = {}
+        self._test_cache: dict[tuple, tuple] = {}
         self._unique: dict[tuple, int] = {}
         self._triggers: dict[int, int | None] = {}
         self._entries: dict[tuple[int, int], list[int] | None] = {}
+        self._spread: dict[tuple[int, int], list[int]] = {}
         self._effects: dict[int, tuple[frozenset[int], frozenset[int]]] = {}
         self._conditions: dict[tuple[int, int], dict] = {}
         # Filled from the statuses on every proposal.
@@ -162,7 +169,10 @@ class _Schema:
         self.xp = self.xn = 0
 
     def args(self, g: int) -> tuple[str, ...]:
-        return self.space.args(g)
+        found = self._args.get(g)
+        if found is None:
+            found = _bounded(self._args)[g] = self.space.args(g)
+        return found
 
     def index_of(self, args: tuple[str, ...]) -> int:
         return self.space.number(args)
@@ -181,6 +191,9 @@ class _Schema:
             self._unique.clear()
             self._triggers.clear()
             self._entries.clear()
+            self._spread.clear()
+            self._truths.clear()
+            self._test_cache.clear()
             self._conditions.clear()
         return self.literal_bit[text] if text in self.literal_bit else (
             self.literal_bit[f"{atom}"][0], literal.positive)
@@ -211,7 +224,7 @@ class _Schema:
 
         Which candidates share a ground atom depends only on which arguments are equal (to
         each other or to a constant), so it is computed once per such pattern."""
-        args = self.space.args(g)
+        args = self.args(g)
         if self.numbered:
             self.ground_atoms(g)  # atoms are numbered in the order they are met
         pattern = tuple(args.index(a) if a not in self.model.constants else a for a in args)
@@ -234,14 +247,54 @@ class _Schema:
                 if atoms[i] in state:
                     bits |= 1 << i
             return bits
-        args = self.space.args(g)
-        facts = self.model.state_keys(state)
-        recipes = self.recipes
-        for i in (range(len(recipes)) if indices is None else indices):
-            p, r = recipes[i]
-            if (p, *(args[x] if var else x for var, x in r)) in facts:
-                bits |= 1 << i
+        args = self.args(g)
+        for bit, getter, values in self._tests(state, indices):
+            if (getter(args) if getter is not None else ()) in values:
+                bits |= bit
         return bits
+
+    def _tests(self, state: frozenset[int], indices: list[int] | None) -> tuple:
+        """(bit, getter, true values) for each candidate of ``indices`` in ``state``."""
+        key = (state, None if indices is None else tuple(indices))
+        found = self._test_cache.get(key)
+        if found is None:
+            found = tuple((1 << i, *self._true_values(i, state))
+                          for i in (range(len(self.recipes)) if indices is None else indices))
+            if len(self._test_cache) > 4096:
+                self._test_cache.clear()
+            self._test_cache[key] = found
+        return found
+
+    def _true_values(self, i: int, state: frozenset[int]):
+        """How to read candidate ``i``'s arguments off a grounding's (an itemgetter over its
+        parameter positions), and the values that make it true in ``state``."""
+        key = (i, state)
+        found = self._truths.get(key)
+        if found is None:
+            predicate, recipe = self.recipes[i]
+            positions = [x for var, x in recipe if var]
+            getter = operator.itemgetter(*positions) if positions else None
+            values = set()
+            keys = self.model.keys
+            for atom in state:
+                fact = keys[atom]
+                if fact[0] != predicate or len(fact) - 1 != len(recipe):
+                    continue
+                bound: dict[int, str] = {}
+                for (var, x), value in zip(recipe, fact[1:]):
+                    if not var:
+                        if x != value:
+                            break
+                    elif bound.setdefault(x, value) != value:
+                        break
+                else:
+                    picked = tuple(value for (var, _), value in zip(recipe, fact[1:]) if var)
+                    values.add(picked[0] if len(picked) == 1 else picked)
+            found = (getter, frozenset(values))
+            if len(self._truths) > 20_000:
+                self._truths.clear()
+            self._truths[key] = found
+        return found
 
     def condition(self, g: int, required: int, forbidden: int
                   ) -> tuple[frozenset[int], frozenset[int]]:
@@ -360,14 +413,17 @@ class _Schema:
                                    self.model.facts(state), limit=_QUERY_LIMIT)
 
     def negative_hits(self, mask: int, atom: int) -> list[int]:
-        """Groundings in which some candidate of ``mask`` grounds to ``atom`` (at most
-        ``_ENTRY_LIMIT`` per candidate)."""
+        """Groundings in which some candidate of ``mask`` grounds to ``atom`` (where they are
+        more than ``_ENTRY_LIMIT``, a few spread over them)."""
         found: list[int] = []
         for i in _indices(mask):
             groundings = self.entry(i, atom)
             if groundings is None:
-                fixed = self._fixed(i, atom)
-                groundings = list(itertools.islice(self.space.numbers(fixed), _ENTRY_LIMIT))
+                key = (i, atom)
+                groundings = self._spread.get(key)
+                if groundings is None:
+                    groundings = self.space.spread(self._fixed(i, atom), _SPREAD)
+                    _bounded(self._spread)[key] = groundings
             found.extend(groundings)
         return found
 
@@ -427,7 +483,13 @@ class _Model:
         self.order = [self.schemas[s.name] for s in domain.actions]
         # Sorted: atom ids follow the order they are first met in, which must not depend on
         # string hashing, or ties between probes would break differently in every process.
-        self.init = frozenset(self.atom_id(a.predicate, a.args) for a in sorted(index.task.init))
+        init = [self.atom_id(a.predicate, a.args) for a in sorted(index.task.init)]
+        if any(atom.is_equality for s in self.order for atom in s.atoms):
+            # Equality holds of each object with itself, in every state: as atoms no action
+            # changes, it is read like any other candidate.
+            objects = sorted({o.name for o in (*domain.constants, *index.task.objects)})
+            init += [self.atom_id("=", (o, o)) for o in objects]
+        self.init = frozenset(init)
         self.goal = frozenset(self.atom_id(lit.atom.predicate, lit.atom.args)
                               for lit in index.task.goal if lit.positive)
 
@@ -471,9 +533,10 @@ class _Model:
         the domain's constants only."""
         allowed = set(args) | self.constants
         found = set(self.nullary)
+        keys = self.keys
         for arg in set(args):
             for atom, atom_args in self.by_object.get(arg, ()):
-                if allowed.issuperset(atom_args):
+                if allowed.issuperset(atom_args) and keys[atom][0] != "=":
                     found.add(atom)
         return frozenset(found)
 
@@ -570,6 +633,9 @@ class ExploreSampler:
     :param schedule_unknown: actions whose effects may still be unknown for that; their
         steps end an execution in the program.
     :param schedule_longest: steps per execution in the program.
+    :param search_work: groundings scored per search, at most: once a probe is found, the
+        search stops after this many (a count, so that the same inputs give the same probe
+        on any machine).
     :param lean: a probe that must fail (a confirmed precondition is false) is scored on the
         positive candidates it decides only. Negative candidates are then decided by probes
         that may succeed, so those implied by the confirmed preconditions (false wherever
@@ -593,6 +659,7 @@ class ExploreSampler:
     schedule_unknown: int = 1
     schedule_longest: int = 14
     schedule_doubt: float = 1.0
+    search_work: int = 200_000
     _model: _Model | None = attrs.field(default=None, repr=False)
     # Lean's last phase: the open literals proven implied (per action), None before it.
     _implied: dict[str, list[str]] | None = attrs.field(default=None, repr=False)
@@ -604,11 +671,12 @@ class ExploreSampler:
     # confirmed one takes steps out of the graph), and not after _SCHEDULE_ATTEMPTS times.
     _schedule_too_big: int = attrs.field(default=0, repr=False)
     _schedule_confirmed: int = attrs.field(default=-1, repr=False)
+    _scored: int = attrs.field(default=0, repr=False)
 
     # NOTE: the compiled model is a cache; the run state is pickled after every iteration, so
     # it is left out and rebuilt on the first proposal after a resume.
     def __getstate__(self) -> dict:
-        return saved_state(self, leave_out=("_model",))
+        return saved_state(self, leave_out=("_model", "_scored"))
 
     def __setstate__(self, state: dict) -> None:
         restore_state(self, state)
@@ -823,10 +891,14 @@ class ExploreSampler:
         seen = {(start, unknown)}
         queue = deque([(start, unknown, [])])
         expanded = 0
+        self._scored = 0
         while queue:
             state, unsure, path = queue.popleft()
             depth = len(path)
             if best is not None and ceiling / (depth + 1) <= best_value:
+                break
+            if best is not None and self._scored > self.search_work:
+                log.debug("explore_search_work_spent", scored=self._scored, depth=depth)
                 break
             if depth > skip and (not first or self._worth_probing(model, masks, state)):
                 probe = self._best_probe(model, masks, state, unsure, tried, rng)
@@ -937,6 +1009,7 @@ class ExploreSampler:
             if not (op or on) and s.known:
                 continue
             pool = self._probe_pool(s, op, on, state, unknown, rng)
+            self._scored += len(pool)
             indices = _indices(op | on | s.cp | s.cn | s.hp | s.hn)
             for g in pool:
                 truth = s.truth(g, state, indices)

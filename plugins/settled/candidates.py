@@ -8,6 +8,11 @@ declares ``:negative-preconditions``; a domain declaring only ``:strips`` and ``
 positive ones alone). Literals that repeat a term, such as ``(on ?x ?x)``,
 are left out: none of the benchmark domains uses one, and with them every action would carry a
 set of literals that no execution can ever decide.
+
+Where the domain declares ``:equality``, ``(= ?x ?y)`` over two terms whose types can hold the
+same object is a precondition candidate in both polarities (``(not (= ?x ?y))`` needs no
+``:negative-preconditions``), written with its terms in the action's order, parameters before
+constants. Equality is never an effect.
 """
 
 from __future__ import annotations
@@ -21,8 +26,7 @@ from psalm_core.types import ActionSchema, Atom, Domain, Literal
 
 def candidate_atoms(domain: Domain, schema: ActionSchema) -> tuple[Atom, ...]:
     """Every atom over the action's parameters and the domain's constants, sorted."""
-    terms = [(p.name, p.type) for p in schema.parameters]
-    terms += [(c.name, c.type) for c in domain.constants]
+    terms = _terms(domain, schema)
     found: list[Atom] = []
     for predicate in domain.predicates:
         pools = [[name for name, type_name in terms if domain.is_subtype(type_name, p.type)]
@@ -33,8 +37,43 @@ def candidate_atoms(domain: Domain, schema: ActionSchema) -> tuple[Atom, ...]:
     return tuple(sorted(set(found)))
 
 
+def _terms(domain: Domain, schema: ActionSchema) -> list[tuple[str, str]]:
+    return [(p.name, p.type) for p in schema.parameters] + [(c.name, c.type)
+                                                            for c in domain.constants]
+
+
+def equality_atoms(domain: Domain, schema: ActionSchema) -> tuple[Atom, ...]:
+    """``(= s t)`` for two distinct terms, not both constants, of types that can hold the same
+    object; none unless the domain's requirements allow equality."""
+    if not domain.allows_equality:
+        return ()
+    terms = _terms(domain, schema)
+    variables = len(schema.parameters)
+    found = []
+    for i in range(variables):
+        first, first_type = terms[i]
+        for second, second_type in terms[i + 1:]:
+            if domain.is_subtype(first_type, second_type) or \
+                    domain.is_subtype(second_type, first_type):
+                found.append(Atom("=", (first, second)))
+    return tuple(found)
+
+
+def canonical_equality(atom: Atom, schema: ActionSchema, constants: tuple[str, ...]
+                       ) -> Atom | None:
+    """An equality over the action's terms in candidate order; None where both terms are the
+    same (always true)."""
+    first, second = atom.args
+    if first == second:
+        return None
+    order = {name: i for i, name in enumerate((*schema.variables, *constants))}
+    if order.get(first, len(order)) > order.get(second, len(order)):
+        first, second = second, first
+    return Atom("=", (first, second))
+
+
 def candidate_literals(domain: Domain, schema: ActionSchema) -> tuple[Literal, ...]:
-    """Both polarities of every candidate atom."""
+    """Both polarities of every candidate atom (the effect candidates)."""
     return tuple(Literal(atom, positive) for atom in candidate_atoms(domain, schema)
                  for positive in (True, False))
 
@@ -42,9 +81,11 @@ def candidate_literals(domain: Domain, schema: ActionSchema) -> tuple[Literal, .
 def precondition_candidates(domain: Domain, schema: ActionSchema) -> tuple[Literal, ...]:
     """The candidate literals a precondition may hold: negative ones only where the domain's
     requirements allow them. An error that reports a negative one anyway widens the set."""
+    equalities = tuple(Literal(atom, positive) for atom in equality_atoms(domain, schema)
+                       for positive in (True, False))
     if domain.allows_negative_preconditions:
-        return candidate_literals(domain, schema)
-    return tuple(Literal(atom, True) for atom in candidate_atoms(domain, schema))
+        return candidate_literals(domain, schema) + equalities
+    return tuple(Literal(atom, True) for atom in candidate_atoms(domain, schema)) + equalities
 
 
 @functools.lru_cache(maxsize=262144)

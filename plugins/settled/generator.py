@@ -27,6 +27,7 @@ import attrs
 import structlog
 from psalm_plugins.settled.candidates import (
     candidate_literals,
+    canonical_equality,
     literal_text,
     parse_literal,
     precondition_candidates,
@@ -126,8 +127,11 @@ class ActionBook:
         return dict(zip(self.schema.variables, action.args))
 
     def _lift(self, literal: Literal, action: GroundAction) -> frozenset[Literal]:
-        return frozenset(Literal(atom, literal.positive)
-                         for atom in lift_atom(literal.atom, self.schema, action, self.constants))
+        atoms = lift_atom(literal.atom, self.schema, action, self.constants)
+        if literal.atom.is_equality:
+            atoms = [found for atom in atoms
+                     if (found := canonical_equality(atom, self.schema, self.constants))]
+        return frozenset(Literal(atom, literal.positive) for atom in atoms)
 
     # ------------------------------------------------------------------ rules
 

@@ -1,30 +1,48 @@
-"""Which open literals no execution can ever decide: proofs over the states reachable from the
-task's initial state.
+"""Which open literals no execution can ever decide: proofs over the task's groundings and the
+states reachable from its initial state.
 
-A precondition candidate is decided only by executing its action in a state where its grounding
-is false. So a negative candidate ``(not p ...)`` stays open for good when no reachable state
+A precondition candidate is decided only by executing its action under a grounding that makes
+it false. So a negative candidate ``(not p ...)`` stays open for good when no reachable state
 holds any of its groundings, and a positive one when every reachable state holds all of them.
+The groundings of a literal are those of its own parameters (their typed object pools), never
+the product of all the action's parameters. An equality decides by its arguments alone:
+``(= ?x ?y)`` can be false where the two pools hold two objects, ``(not (= ?x ?y))`` where
+they share one.
+
 The reachable states are over-approximated with what is known: the confirmed preconditions
 (a subset of the true ones) and the effects settled so far. When every action's effects are
-known exactly, the states are enumerated within a budget; otherwise (or past the budget) a
-delete-relaxed fixpoint bounds the atoms that can ever hold, and the atoms that no action can
-delete bound those that always hold.
+known exactly, the states are enumerated, each successor found by joining the confirmed
+preconditions with the state's facts, within a budget of states and joined groundings;
+otherwise (or past the budget) a delete-relaxed fixpoint, lifted the same way, bounds the
+atoms that can ever hold, and the atoms that no action can delete bound those that always
+hold. An action never executed successfully could change any atom over its arguments and the
+domain's constants. Budgets count work, never seconds, so a proof does not depend on the
+machine.
+
+Two candidates that ground to the same atom under every grounding of the task (their
+parameters' pools hold one and the same object) can never be told apart:
+:func:`indistinguishable` finds them.
 """
 
 from __future__ import annotations
 
-import time
 from collections import deque
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping, Sequence
 
 import attrs
 from psalm_plugins.settled.candidates import parse_literal
 
-from psalm_core.grounding import enumerate_ground_actions
-from psalm_core.types import Atom, Domain, GroundAction, Literal, LiteralStatus, Task
+from psalm_core.grounding import (
+    GroundingIndex,
+    facts_by_predicate,
+    matching_groundings,
+    objects_by_type,
+)
+from psalm_core.types import ActionSchema, Atom, Domain, Literal, LiteralStatus, Task
 
 MAX_STATES = 20_000
-MAX_SECONDS = 5.0
+# Groundings that joins may list over a whole proof; past it, no proof that needs them.
+MAX_GROUNDINGS = 2_000_000
 
 
 def _ground(atom: Atom, bind: Mapping[str, str]) -> Atom:
@@ -33,57 +51,158 @@ def _ground(atom: Atom, bind: Mapping[str, str]) -> Atom:
 
 @attrs.frozen
 class Reachable:
-    """What both proofs start from: the ground actions by name, and every reachable state
-    (None when some effects are not settled exactly, or past the budget)."""
+    """What the proofs start from: the task's groundings, and every reachable state (None
+    when some effects are not settled exactly, or past the budget)."""
 
-    grounded: dict[str, list[GroundAction]]
+    index: GroundingIndex
     states: list[frozenset[Atom]] | None
 
 
+class _Budget:
+    def __init__(self, groundings: int) -> None:
+        self.left = groundings
+
+    def spend(self, count: int) -> bool:
+        self.left -= count
+        return self.left >= 0
+
+
+def _applicable(schema: ActionSchema, index: GroundingIndex, book, facts, state, budget,
+                relaxed: bool = False) -> list[tuple[str, ...]] | None:
+    """The argument tuples under which the action's confirmed preconditions hold in
+    ``state`` (in the delete relaxation: its positive ones and equalities); None past the
+    budget."""
+    groundings = index.by_action[schema.name]
+    required = [lit.atom for lit in book.pre_confirmed if lit.positive]
+    numbers = matching_groundings(schema, groundings, required, facts,
+                                  limit=max(budget.left, 0) + 1)
+    if not budget.spend(len(numbers)):
+        return None
+    checked = [lit for lit in book.pre_confirmed
+               if not relaxed or lit.atom.is_equality or lit.positive]
+    found = []
+    for number in numbers:
+        args = groundings.args(number)
+        bind = dict(zip(schema.variables, args))
+        if all(lit.substitute(bind).holds_in(state) for lit in checked):
+            found.append(args)
+    return found
+
+
 def reachable(domain: Domain, task: Task, books: Mapping[str, object],
-              max_states: int = MAX_STATES, max_seconds: float = MAX_SECONDS) -> Reachable:
-    grounded: dict[str, list[GroundAction]] = {}
-    for action in enumerate_ground_actions(domain, task):
-        grounded.setdefault(action.name, []).append(action)
+              max_states: int = MAX_STATES, max_groundings: int = MAX_GROUNDINGS) -> Reachable:
+    index = GroundingIndex.build(domain, task)
     exact = {name: _effects(book) for name, book in books.items()}
     states = None
     if all(effects is not None for effects in exact.values()):
-        compiled = _compile(books, grounded, lambda name, book: exact[name])
-        states = _states(task, compiled, max_states, max_seconds)
-    return Reachable(grounded, states)
+        states = _states(domain, task, index, books, exact, max_states,
+                         _Budget(max_groundings))
+    return Reachable(index, states)
+
+
+def _states(domain: Domain, task: Task, index: GroundingIndex, books, exact, max_states: int,
+            budget: _Budget) -> list[frozenset[Atom]] | None:
+    """Every state reachable with the settled effects, or None past the budget."""
+    start = frozenset(task.init)
+    seen = {start}
+    order = [start]
+    queue = deque([start])
+    schemas = [(domain.action(name), book) for name, book in books.items()]
+    while queue:
+        state = queue.popleft()
+        facts = facts_by_predicate(state)
+        for schema, book in schemas:
+            applicable = _applicable(schema, index, book, facts, state, budget)
+            if applicable is None:
+                return None
+            adds, deletes = exact[schema.name]
+            for args in applicable:
+                bind = dict(zip(schema.variables, args))
+                nxt = (state - {_ground(a, bind) for a in deletes}) | {_ground(a, bind)
+                                                                       for a in adds}
+                if nxt not in seen:
+                    if len(seen) >= max_states:
+                        return None
+                    seen.add(nxt)
+                    order.append(nxt)
+                    queue.append(nxt)
+    return order
+
+
+def _instances(literal: Literal, schema: ActionSchema, pools: Mapping[str, Sequence[str]]
+               ) -> Iterable[Atom]:
+    """The ground atoms of a literal over its own parameters' pools."""
+    import itertools
+
+    variables = sorted({a for a in literal.atom.args if a in pools})
+    for values in itertools.product(*(pools[v] for v in variables)):
+        yield _ground(literal.atom, dict(zip(variables, values)))
+
+
+def _pools(domain: Domain, task: Task, schema: ActionSchema) -> dict[str, tuple[str, ...]]:
+    members = objects_by_type(domain, task)
+    return {p.name: members.get(p.type, ()) for p in schema.parameters}
 
 
 def never_falsifiable(domain: Domain, task: Task, books: Mapping[str, object],
-                      reach: Reachable | None = None) -> dict[str, set[Literal]]:
+                      reach: Reachable | None = None, max_instances: int = MAX_GROUNDINGS
+                      ) -> dict[str, set[Literal]]:
     """Per action, the open precondition candidates proven never false in a reachable state.
 
-    ``books`` maps action names to :class:`~psalm_plugins.settled.generator.ActionBook`;
-    ``reach`` is :func:`reachable` of the same books, computed here when not given.
+    ``books`` maps action names to :class:`~psalm_plugins.settled.generator.ActionBook` (or
+    :class:`StatusBook`); ``reach`` is :func:`reachable` of the same books.
     """
     reach = reach or reachable(domain, task, books)
-    grounded = reach.grounded
     if reach.states is not None:
         union: set[Atom] | None = set().union(*reach.states)
         always: set[Atom] | None = set(reach.states[0]).intersection(*reach.states)
     else:
-        union, always = _relaxed(task, books, grounded)
+        union, always = _relaxed(domain, task, reach.index, books)
     proven: dict[str, set[Literal]] = {}
+    budget = _Budget(max_instances)
     for name, book in books.items():
         schema = book.schema
-        binds = [dict(zip(schema.variables, g.args)) for g in grounded.get(name, ())]
-        for literal in book.pre_open():
-            atoms = [_ground(literal.atom, b) for b in binds]
-            if literal.positive:
-                safe = always is not None and all(a in always for a in atoms)
+        if not reach.index.by_action[name].count:
+            continue
+        pools = _pools(domain, task, schema)
+        for literal in sorted(book.pre_open()):
+            if literal.atom.is_equality:
+                safe = not _equality_falsifiable(literal, pools)
+            elif literal.positive:
+                if always is None:
+                    continue
+                safe = True
+                for atom in _instances(literal, schema, pools):
+                    if not budget.spend(1):
+                        return proven
+                    if atom not in always:
+                        safe = False
+                        break
             else:
-                safe = union is not None and not any(a in union for a in atoms)
+                if union is None:
+                    continue
+                safe = True
+                for atom in _instances(literal, schema, pools):
+                    if not budget.spend(1):
+                        return proven
+                    if atom in union:
+                        safe = False
+                        break
             if safe:
                 proven.setdefault(name, set()).add(literal)
     return proven
 
 
+def _equality_falsifiable(literal: Literal, pools: Mapping[str, Sequence[str]]) -> bool:
+    """Some grounding makes the equality literal false."""
+    first, second = ((pools[a] if a in pools else (a,)) for a in literal.atom.args)
+    if literal.positive:  # false where the two differ
+        return len(set(first) | set(second)) > 1 and bool(first) and bool(second)
+    return bool(set(first) & set(second))  # false where the two are one object
+
+
 def implied_by_confirmed(domain: Domain, task: Task, books: Mapping[str, object],
-                         reach: Reachable | None = None, max_seconds: float = MAX_SECONDS
+                         reach: Reachable | None = None, max_groundings: int = MAX_GROUNDINGS
                          ) -> dict[str, set[Literal]]:
     """Per action, the open precondition candidates that hold wherever its confirmed
     preconditions hold, in every state reachable from the task's initial state.
@@ -94,64 +213,50 @@ def implied_by_confirmed(domain: Domain, task: Task, books: Mapping[str, object]
     budget; otherwise nothing is proven. ``reach`` is :func:`reachable` of the same books.
     """
     reach = reach or reachable(domain, task, books)
-    grounded, states = reach.grounded, reach.states
+    states = reach.states
     if states is None:
         return {}
-    deadline = time.perf_counter() + max_seconds
+    budget = _Budget(max_groundings)
     proven: dict[str, set[Literal]] = {}
     for name, book in books.items():
         open_literals = sorted(book.pre_open())
         if not open_literals:
             continue
-        required = [lit.atom for lit in book.pre_confirmed if lit.positive]
-        forbidden = [lit.atom for lit in book.pre_confirmed if not lit.positive]
+        schema = book.schema
         falsified: set[Literal] = set()
-        for action in grounded.get(name, ()):
-            if time.perf_counter() > deadline:
+        for state in states:
+            applicable = _applicable(schema, reach.index, book, facts_by_predicate(state), state,
+                                     budget)
+            if applicable is None:
                 return {}
-            bind = dict(zip(book.schema.variables, action.args))
-            need = frozenset(_ground(a, bind) for a in required)
-            avoid = frozenset(_ground(a, bind) for a in forbidden)
-            ground = [(lit, _ground(lit.atom, bind)) for lit in open_literals
-                      if lit not in falsified]
-            if not ground:
+            for args in applicable:
+                bind = dict(zip(schema.variables, args))
+                for lit in open_literals:
+                    if lit not in falsified and not lit.substitute(bind).holds_in(state):
+                        falsified.add(lit)
+            if len(falsified) == len(open_literals):
                 break
-            for state in states:
-                if need <= state and avoid.isdisjoint(state):
-                    for lit, atom in ground:
-                        if (atom in state) != lit.positive:
-                            falsified.add(lit)
         implied = set(open_literals) - falsified
         if implied:
             proven[name] = implied
     return proven
 
 
-def _states(task: Task, compiled, max_states: int, max_seconds: float
-            ) -> list[frozenset[Atom]] | None:
-    """Every state reachable with the compiled actions, or None past the budget."""
-    by_trigger: dict[Atom | None, list] = {}
-    for item in compiled:
-        trigger = min(item[0]) if item[0] else None
-        by_trigger.setdefault(trigger, []).append(item)
-    start = frozenset(task.init)
-    seen = {start}
-    queue = deque([start])
-    deadline = time.perf_counter() + max_seconds
-    while queue:
-        if len(seen) > max_states or time.perf_counter() > deadline:
-            return None
-        state = queue.popleft()
-        pool = list(by_trigger.get(None, ()))
-        for atom in state:
-            pool.extend(by_trigger.get(atom, ()))
-        for required, forbidden, adds, deletes in pool:
-            if required <= state and state.isdisjoint(forbidden):
-                nxt = (state - deletes) | adds
-                if nxt not in seen:
-                    seen.add(nxt)
-                    queue.append(nxt)
-    return list(seen)
+def indistinguishable(domain: Domain, task: Task, schema: ActionSchema, first: Literal,
+                      second: Literal) -> bool:
+    """The two literals ground to the same fact under every grounding of the action in this
+    task: each pair of terms is one term, or parameters (or a parameter and a constant)
+    whose pools hold one and the same object."""
+    if first.positive != second.positive or first.atom.predicate != second.atom.predicate \
+            or len(first.atom.args) != len(second.atom.args):
+        return False
+    pools = _pools(domain, task, schema)
+
+    def values(term: str) -> set[str]:
+        return set(pools[term]) if term in pools else {term}
+
+    return all(a == b or len(values(a) | values(b)) == 1
+               for a, b in zip(first.atom.args, second.atom.args))
 
 
 @attrs.frozen
@@ -197,46 +302,76 @@ def _effects(book) -> tuple[list[Atom], list[Atom]] | None:
     return adds, deletes
 
 
-def _compile(books, grounded, effects_of):
-    compiled = []
-    for name, book in books.items():
-        effects = effects_of(name, book)
-        if effects is None:
-            continue
-        adds, deletes = effects
-        required = [lit.atom for lit in book.pre_confirmed if lit.positive]
-        forbidden = [lit.atom for lit in book.pre_confirmed if not lit.positive]
-        for action in grounded.get(name, ()):
-            bind = dict(zip(book.schema.variables, action.args))
-            compiled.append((frozenset(_ground(a, bind) for a in required),
-                             frozenset(_ground(a, bind) for a in forbidden),
-                             frozenset(_ground(a, bind) for a in adds),
-                             frozenset(_ground(a, bind) for a in deletes)))
-    return compiled
+def _fits(atom: Atom, literal_atom: Atom, pools: Mapping[str, Sequence[str]]) -> bool:
+    """Some grounding of ``literal_atom`` (over the pools) is ``atom``."""
+    if atom.predicate != literal_atom.predicate or len(atom.args) != len(literal_atom.args):
+        return False
+    bound: dict[str, str] = {}
+    for value, term in zip(atom.args, literal_atom.args):
+        if term in pools:
+            if bound.get(term, value) != value or value not in pools[term]:
+                return False
+            bound[term] = value
+        elif term != value:
+            return False
+    return True
 
 
-def _relaxed(task: Task, books, grounded):
-    """Delete-relaxed bounds; an action whose effects are unknown could do anything."""
-    if any(not book.succeeded for book in books.values()):
-        return None, None
+def _relaxed(domain: Domain, task: Task, index: GroundingIndex, books,
+             max_groundings: int = MAX_GROUNDINGS):
+    """Delete-relaxed bounds: the atoms that may ever hold (None where an action's effects are
+    unknown, or past the budget), and the initial atoms that no action can delete."""
+    pools = {name: _pools(domain, task, book.schema) for name, book in books.items()}
+    unknown = {name for name, book in books.items() if not book.succeeded}
+    constants = {c.name for c in domain.constants}
 
-    def possible(name, book):
-        adds = [lit.atom for lit in book.eff_confirmed | book.eff_open() if lit.positive]
-        deletes = [lit.atom for lit in book.eff_confirmed | book.eff_open() if not lit.positive]
-        return adds, deletes
+    def possible(book, positive: bool) -> list[Atom]:
+        return [lit.atom for lit in book.eff_confirmed | book.eff_open()
+                if lit.positive == positive]
 
-    compiled = _compile(books, grounded, possible)
-    union = set(task.init)
-    changed = True
-    while changed:
-        changed = False
-        for required, _forbidden, adds, _deletes in compiled:
-            if required <= union and not adds <= union:
-                union |= adds
-                changed = True
+    budget = _Budget(max_groundings)
+    union: set[Atom] | None = None
+    applicable: dict[str, list[tuple[str, ...]]] = {}
+    if not unknown:
+        union = set(task.init)
+        changed = True
+        while changed:
+            changed = False
+            facts = facts_by_predicate(union)
+            for name, book in books.items():
+                found = _applicable(book.schema, index, book, facts, frozenset(union), budget,
+                                    relaxed=True)
+                if found is None:
+                    union = None
+                    break
+                applicable[name] = found
+                for args in found:
+                    bind = dict(zip(book.schema.variables, args))
+                    for atom in possible(book, True):
+                        ground = _ground(atom, bind)
+                        if ground not in union:
+                            union.add(ground)
+                            changed = True
+            if union is None:
+                break
     deletable: set[Atom] = set()
-    for required, _forbidden, _adds, deletes in compiled:
-        if required <= union:
-            deletable |= deletes
-    always = set(task.init) - deletable
-    return union, always
+    if union is not None:
+        for name, book in books.items():
+            for args in applicable.get(name, ()):
+                bind = dict(zip(book.schema.variables, args))
+                deletable.update(_ground(atom, bind) for atom in possible(book, False))
+    else:
+        # Any grounding may delete, and an action never executed successfully anything over
+        # its arguments and the constants.
+        for atom in task.init:
+            for name, book in books.items():
+                if name in unknown:
+                    objects = set().union(*pools[name].values()) | constants
+                    hit = all(arg in objects for arg in atom.args)
+                else:
+                    hit = any(_fits(atom, delete, pools[name])
+                              for delete in possible(book, False))
+                if hit:
+                    deletable.add(atom)
+                    break
+    return union, set(task.init) - deletable
