@@ -20,6 +20,10 @@ from psalm_core.registry import default_registry
 
 log = structlog.get_logger(__name__)
 
+# ``psalm learn``'s exit code when a run ended other than with the goal reached and nothing
+# decidable left open (its stop_reason says why); 1 is for errors.
+EXIT_STOPPED_SHORT = 2
+
 
 class _StderrLogger:
     """Writes to whatever ``sys.stderr`` is at the time of the call (tests swap it)."""
@@ -50,7 +54,12 @@ def _default_out(domain: str, task: str, seed: int) -> Path:
 
 
 def _summary_lines(summary: Any, out: Path | None) -> list[str]:
-    outcome = "reached the goal" if summary.success else f"stopped ({summary.stop_reason})"
+    if summary.stop_reason == "goal_reached":
+        outcome = "reached the goal"
+    elif summary.success:
+        outcome = f"reached the goal, then stopped short ({summary.stop_reason})"
+    else:
+        outcome = f"stopped without the goal ({summary.stop_reason})"
     lines = [f"{summary.domain} {summary.task}: {outcome} after {summary.iterations} "
              f"iterations, {summary.resets} resets, {summary.executed_steps} executed steps, "
              f"{summary.wall_seconds:.1f} s"]
@@ -135,7 +144,8 @@ def cmd_learn(args: argparse.Namespace) -> int:
     if summary.stop_reason == "budget":
         print(f"the run's budget is used up; continue with a larger one: "
               f"psalm learn --resume {out} ...")
-    return 0
+    # A run that stopped short never looks like a result.
+    return 0 if summary.stop_reason == "goal_reached" else EXIT_STOPPED_SHORT
 
 
 def _earlier_config(run_dir: Path) -> Any:
@@ -163,14 +173,14 @@ def _progress_observers(learner: Any) -> list[Any]:
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
     from psalm_core.config import ComponentSpec
-    from psalm_core.evaluation import evaluate
+    from psalm_core.evaluation import EVALUATION_PLANNER, evaluate
     from psalm_core.pddl_io import load_domain
     from psalm_core.problems import open_domain
 
     folder = open_domain(args.domain)
     learned = load_domain(args.learned, description="")
-    planner = ComponentSpec("fast_downward", {"alias": args.alias}) if args.alias \
-        else ComponentSpec("fast_downward")
+    planner = EVALUATION_PLANNER if not args.alias else ComponentSpec(
+        EVALUATION_PLANNER.name, {**EVALUATION_PLANNER.params, "alias": args.alias})
     report = evaluate(folder, learned, time_limit=args.time_limit, planner=planner,
                       jobs=args.jobs, learned_file=str(args.learned))
     width = max((len(row["task"]) for row in report.rows), default=4)

@@ -78,6 +78,10 @@ class LearnerView:
     statuses: Mapping[str, ActionStatuses] | None = None
     # Whether some execution of this run has passed through the goal.
     goal_seen: bool = False
+    # The run's planner, for samplers that plan their way to what they want to try (a task of
+    # their own making), and the time limit of a call (a safety net).
+    planner: Planner | None = None
+    planner_time_limit: float = 30.0
 
 
 @runtime_checkable

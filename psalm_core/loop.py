@@ -43,6 +43,7 @@ from psalm_core.config import ComponentSpec, LearnConfig
 from psalm_core.errors import BackendError, BudgetExhaustedError, ConfigError, PsalmError
 from psalm_core.grounding import GroundingIndex
 from psalm_core.metrics import (
+    PROVEN_UNDECIDABLE,
     RunSummary,
     extra_literals,
     missed_literals,
@@ -319,7 +320,8 @@ class Learner:
             if s.config.failed_trajectories else (),
             iteration=s.iteration + 1, trajectory_length=s.config.prospection_steps or 10,
             statuses=statuses() if callable(statuses) else None,
-            goal_seen=s.goal_seen_at is not None)
+            goal_seen=s.goal_seen_at is not None, planner=s.components.planner,
+            planner_time_limit=s.config.planner_time_limit)
 
     def _is_known_failure(self, actions: Sequence[GroundAction]) -> bool:
         return any(tuple(actions[:n]) in self.state.failing_prefixes
@@ -396,18 +398,19 @@ class Learner:
                                       s.config.prospection_steps, rng)
                 _, record = self._execute(trajectory, view)
                 executions.append(record)
-            if s.config.stop_when == "settled" and proposals:
+            settled = s.config.stop_when == "settled"
+            if settled and proposals:
                 # Still exploring: the planner may end the run only once nothing is left that
                 # the sampler can try.
                 planner_info = {"status": "skipped", "reason": "exploring"}
                 result = None
-            elif s.config.stop_when == "settled" and s.goal_seen_at is not None:
+            elif settled and s.goal_seen_at is not None:
                 # Nothing left to try, and an execution has already passed through the goal:
                 # executing a plan to it again would teach nothing.
                 planner_info = {"status": "skipped", "reason": "goal already reached"}
                 result = None
                 s.success = True
-                s.stop_reason = "goal_reached"
+                s.stop_reason = self._settled_stop_reason(goal=True)
             else:
                 hypothesis = memory.sample(rng)
                 domain = s.skeleton.with_semantics(hypothesis)
@@ -423,19 +426,23 @@ class Learner:
                 plan = Trajectory(result.plan, source="planner")
                 feedback, record = self._execute(plan, self._view(hypothesis))
                 executions.append(record)
-                if feedback.goal_reached:
+                if feedback.goal_reached and not settled:
                     s.success = True
                     s.stop_reason = "goal_reached"
+                    s.candidates = ()
+                elif feedback.goal_reached:
+                    # The settled rule: the run ends once nothing is left to try, which the
+                    # next iteration's sampler tells (the plan may have taught it more).
                     s.candidates = ()
                 else:
                     valid = result.plan[:len(feedback.transitions)]
                     s.candidates = (Trajectory(valid, source="planner-prefix"),) if valid else ()
             else:
                 s.candidates = self._select_candidates(result)
-                if s.config.stop_when == "settled" and not proposals:
+                if settled and not proposals:
                     s.idle_iterations += 1
                     if s.idle_iterations >= MAX_IDLE_ITERATIONS:
-                        s.stop_reason = "nothing_to_settle"
+                        s.stop_reason = self._settled_stop_reason(goal=False)
             s.consecutive_backend_errors = 0
         except BackendError as exc:
             s.backend_errors += 1
@@ -458,6 +465,24 @@ class Learner:
         self._persist(record)
         self._notify("psalm_on_iteration", record=record)
         return record
+
+    def _settled_stop_reason(self, goal: bool) -> str:
+        """Why a run under the settled rule ends once nothing is left to try: ``goal_reached``
+        (or, without the goal, ``nothing_to_settle``) where every literal left open is proven
+        undecidable in this task, else ``undecided_left`` (``stuck`` without the goal)."""
+        unproven = [reason for items in self._undecided().values() if isinstance(items, dict)
+                    for reason in items.values() if reason not in PROVEN_UNDECIDABLE]
+        if goal:
+            return "undecided_left" if unproven else "goal_reached"
+        return "stuck" if unproven else "nothing_to_settle"
+
+    def _undecided(self) -> dict:
+        c = self.state.components
+        undecided: dict = {}
+        for component in (*c.generators, c.memory):
+            if callable(getattr(component, "undecided", None)):
+                undecided.update(component.undecided())
+        return undecided
 
     def run(self) -> RunSummary:
         s = self.state
@@ -504,10 +529,7 @@ class Learner:
         learned = s.components.memory.final()
         scores = (score_semantics(learned, s.true_domain.semantics)
                   if s.true_domain is not None else None)
-        undecided: dict = {}
-        for component in (*s.components.generators, s.components.memory):
-            if callable(getattr(component, "undecided", None)):
-                undecided.update(component.undecided())
+        undecided = self._undecided()
         usage = total_usage([s.components.environment, s.components.planner,
                              s.components.sampler, *s.components.generators,
                              s.components.memory])

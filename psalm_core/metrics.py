@@ -57,14 +57,18 @@ def extra_literals(learned: Semantics, true: Semantics) -> dict[str, list[str]]:
     return missed_literals(true, learned)
 
 
-# Why a literal was left undecided, as the summary's ``undecided`` says it. The first three come
-# with a proof over the task's states and groundings: no execution in this task can decide
-# such a literal, so a run that misses one has not stopped short.
+# Why a literal was left undecided, as the summary's ``undecided`` says it. Those of
+# PROVEN_UNDECIDABLE come with a proof over the task's states and groundings: no execution in
+# this task can decide such a literal, so a run that misses one has not stopped short.
 NEVER_FALSIFIABLE = "never falsifiable from reachable states"
+# Decided only by an execution that fails on a confirmed precondition anyway, which the lean
+# exploration does not spend (a proof, but not of undecidability).
 IMPLIED = "implied by the confirmed preconditions in every reachable state"
-INDISTINGUISHABLE = ("never told apart: in every grounding of the task it is the same fact as "
+INDISTINGUISHABLE = ("never told apart: no execution in this task can show it differ from "
                      "another candidate")
-PROVEN_UNDECIDABLE = frozenset({NEVER_FALSIFIABLE, IMPLIED, INDISTINGUISHABLE})
+NEVER_EXECUTABLE = ("never executable: its confirmed preconditions hold in no state the task "
+                    "can reach")
+PROVEN_UNDECIDABLE = frozenset({NEVER_FALSIFIABLE, INDISTINGUISHABLE, NEVER_EXECUTABLE})
 # Open for lack of trying, or of luck: a run that stops with one of these stopped short.
 NOT_TRIED = "not yet tried"
 REPORTED_TOGETHER = "one of the liftings of a reported fact, which no execution told apart"
@@ -80,7 +84,9 @@ def unproven_missed(missed: dict, undecided: dict) -> dict[str, list[str]]:
         reasons = undecided.get(action, {})
         if not isinstance(reasons, dict):
             reasons = {}
-        kept = [item for item in items if reasons.get(item) not in PROVEN_UNDECIDABLE]
+        kept = [item for item in items
+                if reasons.get(item, reasons.get("eff *") if item.startswith("eff ") else None)
+                not in PROVEN_UNDECIDABLE]
         if kept:
             found[action] = kept
     return found

@@ -388,6 +388,11 @@ class SemanticsPrediction:
     # The action has executed successfully: its effects were observed, even where they settle
     # no literal (``move`` from a room to itself changes nothing).
     succeeded: bool = False
+    # Reported facts whose lifting is still ambiguous: of each set, one literal is a
+    # precondition (``(next ?l2 ?l1)`` or ``(next ?l4 ?l3)``, where both ground alike). The
+    # generator's current sets, replacing those it predicted before.
+    ambiguous_preconditions: frozenset[frozenset[Literal]] = field(
+        default=frozenset(), converter=lambda sets: frozenset(frozenset(s) for s in sets))
 
 
 class LiteralStatus(enum.Enum):
@@ -415,6 +420,11 @@ class ActionStatuses:
         default=None, converter=attrs.converters.optional(dict))
     predicted_preconditions: frozenset[str] = field(default=frozenset(), converter=frozenset)
     predicted_effects: frozenset[str] = field(default=frozenset(), converter=frozenset)
+    # Of each set one literal is a precondition: a reported fact whose lifting no execution
+    # has told apart yet. The action fails where all literals of a set are false.
+    ambiguous_preconditions: tuple[frozenset[str], ...] = field(
+        default=(), converter=lambda sets: tuple(sorted((frozenset(s) for s in sets),
+                                                        key=sorted)))
 
     @property
     def effects_known(self) -> bool:

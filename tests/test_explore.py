@@ -126,13 +126,18 @@ def test_stop_rule_is_validated_and_reported(reference, tmp_path):
                              true_domain=folder.domain, run_dir=tmp_path / "run")
     summary = learner.run()
     assert summary.stop_when == "settled" and summary.success
+    assert summary.stop_reason == "goal_reached"
     records = (tmp_path / "run" / "log.jsonl").read_text().splitlines()
-    # While the sampler still proposes, the planner is not asked; the last iteration plans.
+    # While the sampler still proposes, the planner is not asked; once nothing is left to
+    # try it plans, and the run ends in the iteration after (its plan might have taught
+    # something), which finds nothing to try and the goal passed.
     assert '"status": "skipped"' in records[0]
-    assert '"status": "solved"' in records[-1]
-    last = json.loads(records[-1])["executions"][-1]
+    assert '"status": "solved"' in records[-2]
+    last = json.loads(records[-2])["executions"][-1]
     assert last["source"] == "planner" and last["goal_reached"]
-    assert summary.goal_seen_at == [len(records), last["executed_steps"]]
+    assert summary.goal_seen_at == [len(records) - 1, last["executed_steps"]]
+    final = json.loads(records[-1])
+    assert final["executions"] == [] and final["planner"]["reason"] == "goal already reached"
 
 
 class _FirstThroughTheGoal:

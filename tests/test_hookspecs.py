@@ -548,8 +548,9 @@ def test_hook_psalm_cli_learn_arguments(cli_plugin, capsys):
 
 def test_hook_psalm_cli_learn_config(cli_plugin, tmp_path):
     out = tmp_path / "run"
+    # Two iterations end the run short of the goal (exit code 2), with its state saved.
     assert _cli("learn", "blocksworld", "--forgetting-gamma", "0.5", "--max-iterations", "2",
-                "--quiet", "--out", str(out)) == 0
+                "--quiet", "--out", str(out)) == 2
     state = Learner.resume(out).state
     assert state.config.memory == ComponentSpec("forgetting", {"gamma": 0.5})
     assert state.components.memory.gamma == 0.5
@@ -559,6 +560,6 @@ def test_hook_psalm_cli_learn_config(cli_plugin, tmp_path):
 def test_hook_psalm_cli_resume(cli_plugin, tmp_path):
     out = tmp_path / "run"
     assert _cli("learn", "blocksworld", "--max-iterations", "2", "--quiet", "--out",
-                str(out)) == 0
-    assert _cli("learn", "--resume", str(out), "--max-iterations", "4", "--quiet") == 0
+                str(out)) == 2
+    assert _cli("learn", "--resume", str(out), "--max-iterations", "4", "--quiet") == 2
     assert cli_plugin.resumed == [2]

@@ -64,6 +64,7 @@ from collections.abc import Mapping
 
 import attrs
 import structlog
+from psalm_plugins.explore.planned import ActionKnowledge, probe_plan, probe_task, questions
 from psalm_plugins.explore.schedule import Step, cheapest_schedule, prune_endings
 from psalm_plugins.settled.candidates import candidate_atoms, equality_atoms, parse_literal
 from psalm_plugins.settled.status import view_statuses
@@ -167,6 +168,19 @@ class _Schema:
         self.hp = self.hn = 0
         # Open candidates left out of the search (proven implied: see ExploreSampler.lean).
         self.xp = self.xn = 0
+        # Open effect candidates standing for their indistinguishable classes (_Model._alike).
+        self.alike: list[str] = []
+        # Reported facts whose lifting is ambiguous: (positive, negative) masks of the options,
+        # one of which is a precondition.
+        self.either: list[tuple[int, int]] = []
+
+    def fails_either(self, truth: int, unsure: int = 0) -> bool:
+        """Some reported fact of ambiguous lifting has every option false (``truth`` holds the
+        candidates true in the state, ``unsure`` those whose value is not known)."""
+        for positives, negatives in self.either:
+            if not (positives & (truth | unsure) or negatives & (~truth | unsure)):
+                return True
+        return False
 
     def args(self, g: int) -> tuple[str, ...]:
         found = self._args.get(g)
@@ -477,6 +491,7 @@ class _Model:
         self._facts: dict[frozenset[int], FactIndex] = {}
         self._keys: dict[frozenset[int], frozenset[tuple]] = {}
         domain = index.domain
+        self.domain, self.task = domain, index.task
         self.constants = {c.name for c in domain.constants}
         self.schemas = {s.name: _Schema(self, s, domain, index.by_action[s.name])
                         for s in domain.actions}
@@ -554,19 +569,29 @@ class _Model:
                 else:
                     op, on = (op | bit, on) if positive else (op, on | bit)
             schema.cp, schema.cn, schema.op, schema.on = cp, cn, op, on
+            schema.either = [schema.masks(sorted(options))
+                             for options in status.ambiguous_preconditions]
             effects = None
             schema.known = status.effects_known
             schema.ambiguous = 0
+            schema.alike = []
+            alike = None
             if status.effects is not None and not schema.known:
                 open_effects = [text for text, literal_status in status.effects.items()
                                 if literal_status is LiteralStatus.OPEN]
-                positives, negatives = schema.masks(open_effects)
-                schema.ambiguous = positives | negatives
+                alike = self._alike(schema, open_effects)
+                schema.alike = alike or []
+                if alike is None:
+                    positives, negatives = schema.masks(open_effects)
+                    schema.ambiguous = positives | negatives
+                else:
+                    schema.known = True
             schema.hp = schema.hn = 0
-            if status.effects_known:
-                effects = _effect_lists(schema, (text for text, literal_status
-                                                 in status.effects.items()
-                                                 if literal_status is LiteralStatus.CONFIRMED))
+            if schema.known:
+                effects = _effect_lists(schema, [*(text for text, literal_status
+                                                   in status.effects.items()
+                                                   if literal_status is LiteralStatus.CONFIRMED),
+                                                 *(alike or ())])
             elif status.effects is None and status.predicted_effects:
                 effects = _effect_lists(schema, status.predicted_effects)
                 schema.hp, schema.hn = schema.masks(sorted(status.predicted_preconditions))
@@ -574,9 +599,48 @@ class _Model:
                 schema._effects.clear()
             schema.effects = effects
 
+    def _alike(self, schema: _Schema, open_effects: list[str]) -> list[str] | None:
+        """One candidate of each class of open effects that ground alike in every grounding
+        of the task (:func:`~psalm_plugins.settled.reach.alike_classes`), or None."""
+        from psalm_plugins.settled.reach import alike_classes
+
+        classes = alike_classes(self.domain, self.task, schema.schema,
+                                (parse_literal(text) for text in open_effects))
+        return None if classes is None else [str(members[0]) for members in classes]
+
     def exclude(self, implied: Mapping[str, list[str]] | None) -> None:
         for schema in self.order:
             schema.xp, schema.xn = schema.masks((implied or {}).get(schema.name, ()))
+
+
+def _knowledge(statuses: Mapping[str, ActionStatuses],
+               implied: Mapping[str, list[str]] | None, model: _Model
+               ) -> dict[str, ActionKnowledge]:
+    """What :mod:`.planned` compiles, read off the statuses (proven-implied literals left
+    out), with the effects the model takes as known."""
+    found = {}
+    for name, status in statuses.items():
+        schema = model.schemas.get(name)
+        left_out = set((implied or {}).get(name, ()))
+
+        def having(items, wanted, skip=frozenset()):
+            return frozenset(parse_literal(t) for t, st in (items or {}).items()
+                             if st is wanted and t not in skip)
+
+        effects = None
+        if status.effects_known or (schema is not None and schema.known and schema.alike):
+            effects = having(status.effects, LiteralStatus.CONFIRMED) | frozenset(
+                parse_literal(t) for t in (schema.alike if schema is not None else ()))
+        found[name] = ActionKnowledge(
+            confirmed=having(status.preconditions, LiteralStatus.CONFIRMED),
+            open_preconditions=having(status.preconditions, LiteralStatus.OPEN, left_out),
+            effects=effects,
+            open_effects=having(status.effects, LiteralStatus.OPEN),
+            confirmed_effects=having(status.effects, LiteralStatus.CONFIRMED),
+            succeeded=status.effects is not None,
+            either=tuple(frozenset(parse_literal(t) for t in options)
+                         for options in status.ambiguous_preconditions))
+    return found
 
 
 def _effect_lists(schema: _Schema, texts) -> tuple[list, list]:
@@ -598,6 +662,8 @@ _PREDICTED_ODDS, _UNPREDICTED_ODDS = 0.1, 0.9
 # at most: beyond it, one proposal would take seconds (storage's training task needs 0.1M).
 _SCHEDULE_WORK = 1_000_000
 _SCHEDULE_ATTEMPTS = 3
+# Plans asked for per proposal where a planned probe turns out to be tried already.
+_PLANNED_ROUNDS = 8
 
 
 @attrs.frozen
@@ -636,6 +702,10 @@ class ExploreSampler:
     :param search_work: groundings scored per search, at most: once a probe is found, the
         search stops after this many (a count, so that the same inputs give the same probe
         on any machine).
+    :param deep_work: groundings looked at per search before it has found any probe, at
+        most (the searches then give up, and a planned probe may be asked for).
+    :param planned_probes: 1 to ask the run's planner for a way to a probe when no search
+        finds one (:mod:`.planned`), 0 never to.
     :param lean: a probe that must fail (a confirmed precondition is false) is scored on the
         positive candidates it decides only. Negative candidates are then decided by probes
         that may succeed, so those implied by the confirmed preconditions (false wherever
@@ -660,12 +730,16 @@ class ExploreSampler:
     schedule_longest: int = 14
     schedule_doubt: float = 1.0
     search_work: int = 200_000
+    deep_work: int = 5_000_000
+    planned_probes: int = 1
     _model: _Model | None = attrs.field(default=None, repr=False)
     # Lean's last phase: the open literals proven implied (per action), None before it.
     _implied: dict[str, list[str]] | None = attrs.field(default=None, repr=False)
-    # The last proposal and the statuses it was made under: the same proposal under the same
-    # statuses means its execution taught nothing, and proposing it again would loop.
-    _last: tuple | None = attrs.field(default=None, repr=False)
+    # The proposals made since the statuses last changed, and those statuses: the same
+    # proposal under the same statuses means its execution taught nothing, and proposing it
+    # again would loop.
+    _tried: set = attrs.field(factory=set, repr=False)
+    _tried_under: object = attrs.field(default=None, repr=False)
     # Times the schedule's state graph outgrew its bounds (or its program took too long), and
     # the confirmed preconditions then: it is tried again only once more are confirmed (each
     # confirmed one takes steps out of the graph), and not after _SCHEDULE_ATTEMPTS times.
@@ -710,13 +784,51 @@ class ExploreSampler:
                      implied=sum(len(v) for v in self._implied.values()))
             model.exclude(self._implied)
             actions = tuple(self._trajectory(model, rng))
+        if statuses != self._tried_under:
+            self._tried, self._tried_under = set(), statuses
+        if actions in self._tried:
+            log.info("explore_repeats_itself", length=len(actions))
+            actions = ()
+        if not actions:
+            actions = self._planned(view, statuses)
         if not actions:
             return []
-        if self._last == (actions, statuses):
-            log.info("explore_repeats_itself", length=len(actions))
-            return []
-        self._last = (actions, statuses)
+        self._tried.add(actions)
         return [Trajectory(actions, source=SOURCE)]
+
+    # ---------------------------------------------------------------- planned probes
+
+    def _planned(self, view: LearnerView, statuses) -> tuple[GroundAction, ...]:
+        """Where no search finds a probe: a plan to one from the run's planner (see
+        :mod:`.planned`), over the cautious hypothesis first and the confirmed preconditions
+        alone if that has none."""
+        if view.planner is None or self.planned_probes <= 0:
+            return ()
+        knowledge = _knowledge(statuses, self._implied, self._model)
+        if not any(questions(view.skeleton.action(name), known)
+                   for name, known in knowledge.items()):
+            return ()
+        # Questions the initial state answers are the search's; they come last.
+        for cautious, deep_only in ((True, True), (False, True), (True, False), (False, False)):
+            skipped: set[str] = set()
+            for _ in range(_PLANNED_ROUNDS):
+                domain, task, targets = probe_task(view.skeleton, view.task, knowledge,
+                                                   cautious, skip=skipped, deep_only=deep_only)
+                if not targets:
+                    break
+                result = view.planner.plan(domain, task, view.planner_time_limit)
+                if not result.plan:
+                    break
+                actions = probe_plan(view.skeleton, view.task, targets, result.plan)
+                if actions is None:
+                    break
+                if actions not in self._tried:
+                    log.info("explore_planned_probe", steps=len(actions), cautious=cautious,
+                             probe=str(actions[-1]))
+                    return actions
+                # Tried already under these statuses: plan for the other questions.
+                skipped.add(targets[result.plan[-1].name].question)
+        return ()
 
     # ---------------------------------------------------------------- schedule
 
@@ -796,7 +908,7 @@ class ExploreSampler:
                 for g in range(s.count):
                     truth = s.truth(g, state, watched)
                     false_open = op & ~truth | on & truth
-                    if s.cp & ~truth or s.cn & truth:  # must fail
+                    if s.cp & ~truth or s.cn & truth or s.fails_either(truth):  # must fail
                         # (lean counts the positive candidates only for it, as the search does)
                         decided = (op & ~truth if leaning else false_open) & s.unique(g)
                         if decided:
@@ -897,8 +1009,9 @@ class ExploreSampler:
             depth = len(path)
             if best is not None and ceiling / (depth + 1) <= best_value:
                 break
-            if best is not None and self._scored > self.search_work:
-                log.debug("explore_search_work_spent", scored=self._scored, depth=depth)
+            if self._scored > (self.search_work if best is not None else self.deep_work):
+                log.debug("explore_search_work_spent", scored=self._scored, depth=depth,
+                          found=best is not None)
                 break
             if depth > skip and (not first or self._worth_probing(model, masks, state)):
                 probe = self._best_probe(model, masks, state, unsure, tried, rng)
@@ -938,7 +1051,10 @@ class ExploreSampler:
                 required, forbidden = s.cp | op, s.cn | on
             else:  # predicted: where the confirmed and the predicted preconditions hold
                 required, forbidden = s.cp | s.hp, s.cn | s.hn
-            for g in s.with_required(required, state):
+            # An action with many groundings joins all its required atoms at once.
+            found = s.with_required(required, state) if s.numbered else s.join(required, state)
+            self._scored += len(found)
+            for g in found:
                 need, avoid = s.condition(g, required, forbidden)
                 if not need <= state or not avoid.isdisjoint(state):
                     continue
@@ -993,7 +1109,7 @@ class ExploreSampler:
                 pool.update((offset + k * 7919) % count for k in range(self.probe_samples))
             else:
                 pool.update(rng.randrange(count) for _ in range(self.probe_samples))
-        if not s.numbered and len(pool) > 4 * self.probe_samples:
+        if len(pool) > 4 * self.probe_samples:
             # Many groundings may succeed here: score a random share of them.
             pool = set(rng.sample(sorted(pool), 4 * self.probe_samples))
         return pool
@@ -1014,7 +1130,8 @@ class ExploreSampler:
             for g in pool:
                 truth = s.truth(g, state, indices)
                 unsure = s.truth(g, unknown, indices) if unknown else 0
-                may_succeed = not ((s.cp & ~truth | s.cn & truth) & ~unsure)
+                may_succeed = not ((s.cp & ~truth | s.cn & truth) & ~unsure
+                                   or s.fails_either(truth, unsure))
                 if unsure & (op | on | s.cp | s.cn) and may_succeed and s.effects is not None:
                     continue  # its outcome, and the state after it, are not known
                 unique = s.unique(g) & ~unsure

@@ -13,20 +13,20 @@ from psalm_plugins.settled.candidates import (
     parse_literal,
     precondition_candidates,
 )
-from psalm_plugins.settled.generator import (
-    IMPLIED,
-    NEVER_FALSIFIABLE,
-    NOT_TRIED,
-    REPORTED_TOGETHER,
-    SettlingGenerator,
-    build_settling,
-)
+from psalm_plugins.settled.generator import SettlingGenerator, build_settling
 from psalm_plugins.settled.memory import SettledMemory, build_settled
 from psalm_plugins.settled.status import statuses_of, view_statuses
 
 from psalm_core.hookspecs import Register, hookimpl
+from psalm_core.metrics import (
+    IMPLIED,
+    INDISTINGUISHABLE,
+    NEVER_FALSIFIABLE,
+    NOT_TRIED,
+    REPORTED_TOGETHER,
+)
 
-__all__ = ["IMPLIED", "NEVER_FALSIFIABLE", "NOT_TRIED", "REPORTED_TOGETHER", "SettledMemory",
+__all__ = ["IMPLIED", "INDISTINGUISHABLE", "NEVER_FALSIFIABLE", "NOT_TRIED", "REPORTED_TOGETHER", "SettledMemory",
            "SettlingGenerator", "build_settled", "build_settling", "candidate_atoms",
            "candidate_literals", "parse_literal", "precondition_candidates", "statuses_of",
            "view_statuses"]

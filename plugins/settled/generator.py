@@ -36,6 +36,16 @@ from psalm_plugins.settled.candidates import (
 from psalm_core.components import BuildContext, LearnerView
 from psalm_core.errors import ConfigError
 from psalm_core.grounding import lift_atom
+from psalm_core.metrics import (
+    AMBIGUOUS_EFFECT,
+    IMPLIED,
+    INDISTINGUISHABLE,
+    NEVER_EXECUTABLE,
+    NEVER_FALSIFIABLE,
+    NEVER_SUCCEEDED,
+    NOT_TRIED,
+    REPORTED_TOGETHER,
+)
 from psalm_core.types import (
     ActionSchema,
     Atom,
@@ -51,10 +61,6 @@ from psalm_core.types import (
 log = structlog.get_logger(__name__)
 
 SOURCE = "settling"
-NEVER_FALSIFIABLE = "never falsifiable from reachable states"
-NOT_TRIED = "not yet tried"
-IMPLIED = "implied by the confirmed preconditions in every reachable state"
-REPORTED_TOGETHER = "one of the liftings of a reported fact, which no execution told apart"
 
 
 @attrs.frozen
@@ -219,7 +225,9 @@ class ActionBook:
             action=self.schema.name, preconditions=self.pre_confirmed,
             effects=self.eff_confirmed, non_preconditions=self.pre_ruled_out,
             non_effects=self.eff_ruled_out if self.succeeded else frozenset(), source=SOURCE,
-            succeeded=self.succeeded)
+            succeeded=self.succeeded,
+            ambiguous_preconditions={options - self.pre_ruled_out
+                                     for options in self.pre_pending})
 
 
 @attrs.define
@@ -276,16 +284,24 @@ class SettlingGenerator:
 
         proven: dict[str, set[Literal]] = {}
         implied: dict[str, set[Literal]] = {}
-        if self.task is not None and any(book.pre_open() for book in self.books.values()):
+        inert: set[str] = set()
+        if self.task is not None and any(book.pre_open() or not book.succeeded
+                                         for book in self.books.values()):
             states = reach.reachable(self.skeleton, self.task, self.books)
             proven = reach.never_falsifiable(self.skeleton, self.task, self.books, states)
             implied = reach.implied_by_confirmed(self.skeleton, self.task, self.books, states)
+            inert = reach.never_executable(self.skeleton, self.task, self.books, states)
+        static = (reach.static_predicates(self.skeleton, self.books, inert)
+                  if self.task is not None else set())
         found: dict[str, dict[str, str]] = {}
         for name, book in sorted(self.books.items()):
             items: dict[str, str] = {}
             for literal in sorted(book.pre_open()):
                 if literal in proven.get(name, ()):
                     items[f"pre {literal}"] = NEVER_FALSIFIABLE
+                elif self._told_apart_never(book, literal, book.pre_pending,
+                                            book.pre_ruled_out, static):
+                    items[f"pre {literal}"] = INDISTINGUISHABLE
                 elif literal in implied.get(name, ()):
                     items[f"pre {literal}"] = IMPLIED
                 elif any(literal in options for options in book.pre_pending):
@@ -295,13 +311,29 @@ class SettlingGenerator:
                 else:
                     items[f"pre {literal}"] = NOT_TRIED
             if not book.succeeded:
-                items["eff *"] = "never executed successfully"
+                items["eff *"] = NEVER_EXECUTABLE if name in inert else NEVER_SUCCEEDED
             else:
                 for literal in sorted(book.eff_open()):
-                    items[f"eff {literal}"] = "ambiguous lifting"
+                    told = self._told_apart_never(book, literal, book.eff_pending,
+                                                  book.eff_ruled_out, static, effect=True)
+                    items[f"eff {literal}"] = INDISTINGUISHABLE if told else AMBIGUOUS_EFFECT
             if items:
                 found[name] = items
         return found
+
+    def _told_apart_never(self, book: ActionBook, literal: Literal,
+                          pending: list[frozenset[Literal]], ruled_out: set[Literal],
+                          static: set[str], effect: bool = False) -> bool:
+        """``literal`` is one of the options of a reported fact, and no execution in the task
+        can show it differ from any other option left
+        (:func:`~psalm_plugins.settled.reach.never_told_apart`)."""
+        from psalm_plugins.settled import reach
+
+        sets = [options - ruled_out for options in pending if literal in options]
+        return bool(sets) and all(
+            reach.never_told_apart(self.skeleton, self.task, book.schema, literal, other,
+                                   static, book.pre_confirmed, effect)
+            for options in sets for other in options if other != literal)
 
 
 def build_settling(context: BuildContext, **params: object) -> SettlingGenerator:

@@ -65,6 +65,8 @@ class ActionStatus:
     eff_confirmed: set[Literal] = attrs.field(factory=set)
     eff_ruled_out: set[Literal] = attrs.field(factory=set)
     executed: bool = False  # a success was reported, whether or not it settled an effect
+    # Reported facts whose lifting is ambiguous (one literal of each set is a precondition).
+    pending: frozenset[frozenset[Literal]] = frozenset()
     _texts: dict = attrs.field(factory=dict, repr=False, eq=False)
 
     @property
@@ -82,6 +84,10 @@ class ActionStatus:
             if a.name == "executed":
                 state[a.name] = self.executed
                 continue
+            if a.name == "pending":
+                state[a.name] = sorted(sorted(literal_text(x) for x in options)
+                                       for options in self.pending)
+                continue
             items = getattr(self, a.name)
             cached = self._texts.get(a.name)
             if cached is None or cached[0] != len(items):
@@ -91,6 +97,8 @@ class ActionStatus:
 
     def __setstate__(self, state: dict) -> None:
         object.__setattr__(self, "executed", bool(state.pop("executed", False)))
+        object.__setattr__(self, "pending", frozenset(
+            frozenset(parse_literal(t) for t in options) for options in state.pop("pending", ())))
         for name, texts in state.items():
             object.__setattr__(self, name, {parse_literal(t) for t in texts})
         object.__setattr__(self, "_texts", {})
@@ -151,6 +159,10 @@ class SettledMemory:
             status.eff_confirmed |= p.effects
             status.eff_ruled_out |= p.non_effects - status.eff_confirmed
             status.executed = status.executed or p.succeeded
+            if p.source == "settling":
+                status.pending = frozenset(options - status.pre_ruled_out - status.pre_confirmed
+                                           for options in p.ambiguous_preconditions
+                                           if not options & status.pre_confirmed)
 
     def cautious(self) -> Semantics:
         return Semantics({
@@ -184,7 +196,9 @@ class SettledMemory:
                     _statuses(status.pre_confirmed, status.pre_open(), status.pre_ruled_out),
                     _statuses(status.eff_confirmed, status.eff_open(), status.eff_ruled_out)
                     if status.succeeded else None,
-                    *(self.hints.get(name, ((), ())) if not status.succeeded else ((), ())))
+                    *(self.hints.get(name, ((), ())) if not status.succeeded else ((), ())),
+                    ambiguous_preconditions=[[literal_text(x) for x in options]
+                                             for options in status.pending if len(options) > 1])
                 for name, status in sorted(self.table.items())}
         return self._status_cache
 

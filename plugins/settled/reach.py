@@ -52,10 +52,12 @@ def _ground(atom: Atom, bind: Mapping[str, str]) -> Atom:
 @attrs.frozen
 class Reachable:
     """What the proofs start from: the task's groundings, and every reachable state (None
-    when some effects are not settled exactly, or past the budget)."""
+    when an action whose effects are not known may apply, or past the budget), with the
+    actions never executed successfully that apply in none of them."""
 
     index: GroundingIndex
     states: list[frozenset[Atom]] | None
+    inert: frozenset[str] = frozenset()
 
 
 class _Budget:
@@ -80,29 +82,39 @@ def _applicable(schema: ActionSchema, index: GroundingIndex, book, facts, state,
         return None
     checked = [lit for lit in book.pre_confirmed
                if not relaxed or lit.atom.is_equality or lit.positive]
+    # A reported fact whose lifting is ambiguous: one of its options is a precondition, so
+    # the action fails where all of them are false.
+    either = [options for options in getattr(book, "pre_pending", ())
+              if not relaxed or all(o.positive or o.atom.is_equality for o in options)]
     found = []
     for number in numbers:
         args = groundings.args(number)
         bind = dict(zip(schema.variables, args))
-        if all(lit.substitute(bind).holds_in(state) for lit in checked):
+        if all(lit.substitute(bind).holds_in(state) for lit in checked) and all(
+                any(o.substitute(bind).holds_in(state) for o in options) for options in either):
             found.append(args)
     return found
 
 
 def reachable(domain: Domain, task: Task, books: Mapping[str, object],
               max_states: int = MAX_STATES, max_groundings: int = MAX_GROUNDINGS) -> Reachable:
+    """The states the actions with known effects reach. They are every reachable state where
+    no action whose effects are unknown applies in any of them: such an action never runs."""
     index = GroundingIndex.build(domain, task)
-    exact = {name: _effects(book) for name, book in books.items()}
-    states = None
-    if all(effects is not None for effects in exact.values()):
-        states = _states(domain, task, index, books, exact, max_states,
-                         _Budget(max_groundings))
-    return Reachable(index, states)
+    exact = {name: exact_effects(domain, task, book) for name, book in books.items()}
+    unknown = [name for name, effects in exact.items() if effects is None]
+    if any(getattr(books[name], "succeeded", True) for name in unknown):
+        return Reachable(index, None)  # effects seen but not known: no exact successors
+    states = _states(domain, task, index, books, exact, max_states, _Budget(max_groundings))
+    if states is None:
+        return Reachable(index, None)
+    return Reachable(index, states, frozenset(unknown))
 
 
 def _states(domain: Domain, task: Task, index: GroundingIndex, books, exact, max_states: int,
             budget: _Budget) -> list[frozenset[Atom]] | None:
-    """Every state reachable with the settled effects, or None past the budget."""
+    """Every state reachable with the known effects, or None past the budget or where an
+    action whose effects are unknown applies in one of them."""
     start = frozenset(task.init)
     seen = {start}
     order = [start]
@@ -115,6 +127,10 @@ def _states(domain: Domain, task: Task, index: GroundingIndex, books, exact, max
             applicable = _applicable(schema, index, book, facts, state, budget)
             if applicable is None:
                 return None
+            if exact[schema.name] is None:
+                if applicable:
+                    return None
+                continue
             adds, deletes = exact[schema.name]
             for args in applicable:
                 bind = dict(zip(schema.variables, args))
@@ -259,6 +275,59 @@ def indistinguishable(domain: Domain, task: Task, schema: ActionSchema, first: L
                for a, b in zip(first.atom.args, second.atom.args))
 
 
+def static_predicates(domain: Domain, books: Mapping[str, object], inert: Iterable[str]
+                      ) -> set[str]:
+    """Predicates no execution in the task can change: none of the confirmed or open effects
+    of the actions seen to succeed has them, and every other action is proven never to
+    execute (else: none)."""
+    inert = set(inert)
+    if any(not book.succeeded and name not in inert for name, book in books.items()):
+        return set()
+    changed = {lit.atom.predicate for book in books.values() if book.succeeded
+               for lit in book.eff_confirmed | book.eff_open()}
+    return {p.name for p in domain.predicates} - changed
+
+
+def never_told_apart(domain: Domain, task: Task, schema: ActionSchema, first: Literal,
+                     second: Literal, static: set[str], confirmed: Iterable[Literal] = (),
+                     effect: bool = False, max_groundings: int = 100_000) -> bool:
+    """No execution in this task can show the two candidates differ: they ground alike under
+    every grounding (:func:`indistinguishable`), or they are over predicates no execution
+    changes and agree in the initial state under every grounding (preconditions), or every
+    grounding under which the action's confirmed preconditions over such predicates hold
+    gives them the same fact (effects, seen only where the action succeeds)."""
+    if indistinguishable(domain, task, schema, first, second):
+        return True
+    pools = _pools(domain, task, schema)
+    init = frozenset(task.init)
+    fixed = [lit for lit in confirmed
+             if lit.atom.is_equality or (lit.positive and lit.atom.predicate in static)]
+    if not effect:
+        if not all(lit.atom.is_equality or lit.atom.predicate in static
+                   for lit in (first, second)):
+            return False
+        fixed = []
+    variables = [v for v in schema.variables
+                 if v in {a for lit in (first, second, *fixed) for a in lit.atom.args}]
+    part = ActionSchema("part", tuple(p for p in schema.parameters if p.name in variables))
+    space = GroundingIndex.build(attrs.evolve(domain, actions=(part,)), task).by_action["part"]
+    numbers = matching_groundings(part, space, [lit.atom for lit in fixed if lit.positive],
+                                  facts_by_predicate(init), limit=max_groundings + 1)
+    if len(numbers) > max_groundings:
+        return False
+    for number in numbers:
+        bind = dict(zip(part.variables, space.args(number)))
+        if not all(lit.substitute(bind).holds_in(init) for lit in fixed):
+            continue
+        a, b = first.substitute(bind), second.substitute(bind)
+        if effect:
+            if a.atom != b.atom:
+                return False
+        elif a.holds_in(init) != b.holds_in(init):
+            return False
+    return True
+
+
 @attrs.frozen
 class StatusBook:
     """What the proofs read of an action, built from the statuses a memory gives samplers."""
@@ -293,13 +362,41 @@ def books_of(domain: Domain, statuses: Mapping[str, object]) -> dict[str, Status
         for schema in domain.actions if schema.name in statuses}
 
 
-def _effects(book) -> tuple[list[Atom], list[Atom]] | None:
-    """(adds, deletes) of an action whose effects are settled exactly, else None."""
-    if not book.succeeded or book.eff_open():
+def exact_effects(domain: Domain, task: Task, book) -> tuple[list[Atom], list[Atom]] | None:
+    """(adds, deletes) of an action whose effects are known, else None: settled, or open only
+    between candidates that ground alike in every grounding of the task (then one of each
+    such class stands for it; see :func:`alike_classes`)."""
+    if not book.succeeded:
         return None
-    adds = [lit.atom for lit in book.eff_confirmed if lit.positive]
-    deletes = [lit.atom for lit in book.eff_confirmed if not lit.positive]
+    chosen = set(book.eff_confirmed)
+    if book.eff_open():
+        classes = alike_classes(domain, task, book.schema, book.eff_open())
+        if classes is None:
+            return None
+        chosen.update(members[0] for members in classes)
+    adds = [lit.atom for lit in chosen if lit.positive]
+    deletes = [lit.atom for lit in chosen if not lit.positive]
     return adds, deletes
+
+
+def alike_classes(domain: Domain, task: Task, schema: ActionSchema,
+                  literals: Iterable[Literal]) -> list[list[Literal]] | None:
+    """The open effect candidates in classes that ground alike under every grounding of the
+    task (one object in a type: ``(visited ?x)`` and ``(visited ?y)`` of ``(move p1 p1)``);
+    None unless every class has two members or more. The environment reports every effect it
+    applies, so each such class stands for a reported fact, and what the action does is known
+    though its lifting is not."""
+    classes: list[list[Literal]] = []
+    for literal in sorted(literals):
+        for members in classes:
+            if indistinguishable(domain, task, schema, members[0], literal):
+                members.append(literal)
+                break
+        else:
+            classes.append([literal])
+    if not classes or any(len(members) < 2 for members in classes):
+        return None
+    return classes
 
 
 def _fits(atom: Atom, literal_atom: Atom, pools: Mapping[str, Sequence[str]]) -> bool:
@@ -319,59 +416,95 @@ def _fits(atom: Atom, literal_atom: Atom, pools: Mapping[str, Sequence[str]]) ->
 
 def _relaxed(domain: Domain, task: Task, index: GroundingIndex, books,
              max_groundings: int = MAX_GROUNDINGS):
-    """Delete-relaxed bounds: the atoms that may ever hold (None where an action's effects are
-    unknown, or past the budget), and the initial atoms that no action can delete."""
+    """Delete-relaxed bounds: the atoms that may ever hold (None where an action whose effects
+    are unknown may apply, or past the budget), and the initial atoms that no action can
+    delete. An action whose confirmed preconditions never hold in the relaxation never
+    executes, whatever its effects."""
     pools = {name: _pools(domain, task, book.schema) for name, book in books.items()}
-    unknown = {name for name, book in books.items() if not book.succeeded}
     constants = {c.name for c in domain.constants}
 
     def possible(book, positive: bool) -> list[Atom]:
+        if not book.succeeded:
+            return []
         return [lit.atom for lit in book.eff_confirmed | book.eff_open()
                 if lit.positive == positive]
 
     budget = _Budget(max_groundings)
-    union: set[Atom] | None = None
+    union: set[Atom] = set(task.init)
     applicable: dict[str, list[tuple[str, ...]]] = {}
-    if not unknown:
-        union = set(task.init)
-        changed = True
-        while changed:
-            changed = False
-            facts = facts_by_predicate(union)
-            for name, book in books.items():
-                found = _applicable(book.schema, index, book, facts, frozenset(union), budget,
-                                    relaxed=True)
-                if found is None:
-                    union = None
-                    break
-                applicable[name] = found
-                for args in found:
-                    bind = dict(zip(book.schema.variables, args))
-                    for atom in possible(book, True):
-                        ground = _ground(atom, bind)
-                        if ground not in union:
-                            union.add(ground)
-                            changed = True
-            if union is None:
-                break
-    deletable: set[Atom] = set()
-    if union is not None:
+    active_unknown: list[str] = []
+    exceeded = False
+    changed = True
+    while changed and not exceeded:
+        changed = False
+        facts = facts_by_predicate(union)
         for name, book in books.items():
-            for args in applicable.get(name, ()):
+            found = _applicable(book.schema, index, book, facts, frozenset(union), budget,
+                                relaxed=True)
+            if found is None:
+                exceeded = True
+                break
+            applicable[name] = found
+            if not book.succeeded:
+                if found and name not in active_unknown:
+                    active_unknown.append(name)
+                continue
+            for args in found:
                 bind = dict(zip(book.schema.variables, args))
-                deletable.update(_ground(atom, bind) for atom in possible(book, False))
-    else:
+                for atom in possible(book, True):
+                    ground = _ground(atom, bind)
+                    if ground not in union:
+                        union.add(ground)
+                        changed = True
+        if active_unknown:
+            break  # it could add anything over its arguments: no bound on what holds
+    deletable: set[Atom] = set()
+    if exceeded or active_unknown:
         # Any grounding may delete, and an action never executed successfully anything over
         # its arguments and the constants.
         for atom in task.init:
             for name, book in books.items():
-                if name in unknown:
-                    objects = set().union(*pools[name].values()) | constants
-                    hit = all(arg in objects for arg in atom.args)
+                if not book.succeeded:
+                    if exceeded or name in active_unknown:
+                        objects = set().union(*pools[name].values()) | constants
+                        hit = all(arg in objects for arg in atom.args)
+                    else:
+                        hit = False
                 else:
                     hit = any(_fits(atom, delete, pools[name])
                               for delete in possible(book, False))
                 if hit:
                     deletable.add(atom)
                     break
+        return None, set(task.init) - deletable
+    for name, book in books.items():
+        certain = [lit.atom for lit in book.eff_confirmed if lit.positive]
+        pending = getattr(book, "eff_pending", ())
+        for args in applicable.get(name, ()):
+            bind = dict(zip(book.schema.variables, args))
+            # Deletes apply before adds: an atom the action surely adds again stays.
+            kept = {_ground(atom, bind) for atom in certain}
+            for options in pending:
+                grounded = {Literal(_ground(o.atom, bind), o.positive) for o in options}
+                if len(grounded) == 1:
+                    only = next(iter(grounded))
+                    if only.positive:
+                        kept.add(only.atom)
+            deletable.update(_ground(atom, bind) for atom in possible(book, False)
+                             if _ground(atom, bind) not in kept)
     return union, set(task.init) - deletable
+
+
+def never_executable(domain: Domain, task: Task, books: Mapping[str, object],
+                     reach: Reachable | None = None) -> set[str]:
+    """The actions never executed successfully whose confirmed preconditions hold in no state
+    the delete relaxation reaches: no execution in this task can show their effects."""
+    reach = reach or reachable(domain, task, books)
+    unknown = {name for name, book in books.items() if not book.succeeded}
+    if not unknown:
+        return set()
+    if reach.states is not None:
+        return set(reach.inert)
+    union, _ = _relaxed(domain, task, reach.index, books)
+    # Where the relaxation is bounded, no action whose effects are unknown applies in it.
+    return unknown if union is not None else set()

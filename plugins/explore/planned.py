@@ -1,0 +1,272 @@
+"""Probes too far for the search to find, planned by the run's planner on a compiled task.
+
+The search of :mod:`.sampler` looks a few steps ahead over states it enumerates; where an
+action can only be tried after a chain of others (move, sample, move where the lander is in
+view, then communicate), or where the states branch too much, it finds nothing. The run's
+planner does not enumerate: Fast Downward grounds by relaxed reachability. So the open
+questions become goals of a planning task:
+
+- the actions whose effects are known, with their confirmed and open preconditions (a plan
+  over them cannot fail; with ``cautious`` False, over the confirmed ones only, so that a
+  step may fail and report what it needed) and their settled effects;
+- one *target* action per open question, whose preconditions say where executing the real
+  action settles it: an action never executed successfully, where its confirmed
+  preconditions hold; an open positive candidate, where it is false; an open negative one,
+  where its atom holds; two effect candidates not told apart, where their terms differ. A
+  target's only effect is the goal atom.
+
+The plan's last step is a target; the trajectory proposed is the plan with the real action in
+its place. A target keeps only the parameters its preconditions mention (an unmentioned one
+of a 7-parameter action would make the planner ground every object for it); the others are
+filled with objects of their type.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Callable, Iterable, Mapping, Sequence
+
+import attrs
+
+from psalm_core.grounding import (
+    GroundingIndex,
+    facts_by_predicate,
+    matching_groundings,
+    objects_by_type,
+)
+from psalm_core.types import (
+    ActionSchema,
+    ActionSemantics,
+    Atom,
+    Domain,
+    GroundAction,
+    Literal,
+    Predicate,
+    Task,
+    TypedName,
+)
+
+
+@attrs.frozen
+class ActionKnowledge:
+    """What the compilation reads of one action."""
+
+    confirmed: frozenset[Literal]
+    open_preconditions: frozenset[Literal]
+    effects: frozenset[Literal] | None  # settled exactly, else None
+    open_effects: frozenset[Literal] = frozenset()
+    confirmed_effects: frozenset[Literal] = frozenset()
+    succeeded: bool = False
+    # Reported facts whose lifting is ambiguous: one literal of each is a precondition.
+    either: tuple[frozenset[Literal], ...] = ()
+
+
+@attrs.frozen
+class Target:
+    """A target action of the compiled task and the real action it stands for."""
+
+    action: str
+    parameters: tuple[str, ...]  # the real action's parameters it keeps, in order
+    question: str = ""
+
+
+def _goal_name(domain: Domain) -> str:
+    names = {p.name for p in domain.predicates}
+    name = "psalm-probe-reached"
+    while name in names:
+        name += "-"
+    return name
+
+
+def _variables(literals: Iterable[Literal]) -> set[str]:
+    return {a for lit in literals for a in lit.atom.args if a.startswith("?")}
+
+
+def _differences(first: Literal, second: Literal) -> list[Literal]:
+    """``(not (= s t))`` for each position where two literals of one predicate differ."""
+    found = []
+    for a, b in zip(first.atom.args, second.atom.args):
+        if a != b and (a.startswith("?") or b.startswith("?")):
+            found.append(Literal(Atom("=", (a, b)), positive=False))
+    return found
+
+
+# Combinations of the options of ambiguous reports tried as a target's preconditions, at most.
+_COMBINATIONS = 8
+# Choices offered per question where one has to be made.
+_ALTERNATIVES = 3
+
+
+def _hitting_sets(sets: Sequence[frozenset[Literal]]) -> Iterable[tuple[Literal, ...]]:
+    """Choices of literals that take one option of every set, smallest first, options that
+    many sets share before the others (one true literal may explain several reports)."""
+    if not sets:
+        yield ()
+        return
+    counts: dict[Literal, int] = {}
+    for options in sets:
+        for option in options:
+            counts[option] = counts.get(option, 0) + 1
+    universe = sorted(counts, key=lambda o: (-counts[o], o))
+    for size in range(1, min(len(sets), len(universe)) + 1):
+        for chosen in itertools.combinations(universe, size):
+            if all(options & set(chosen) for options in sets):
+                yield chosen
+
+
+def questions(schema: ActionSchema, known: ActionKnowledge,
+              possible: Callable[[list[Literal]], bool] | None = None
+              ) -> list[tuple[str, list[Literal]]]:
+    """The open questions of one action, each with the preconditions of its target.
+    ``possible`` tells which choices of options of ambiguous reports to offer first."""
+    found: list[tuple[str, list[Literal]]] = []
+    # Where it may succeed: its confirmed preconditions, and one option of each ambiguous
+    # report (which one is not known, so a few choices are offered, those that ``possible``
+    # accepts first).
+    succeeding = [sorted({*known.confirmed, *chosen})
+                  for chosen in itertools.islice(_hitting_sets(known.either), _COMBINATIONS * 8)]
+    if possible is not None:
+        succeeding.sort(key=lambda pre: not possible(pre))
+    succeeding = succeeding[:_COMBINATIONS]
+    if not known.succeeded:
+        for number, pre in enumerate(succeeding):
+            found.append((f"effects {number}", pre))
+    elif known.effects is None:
+        opens = sorted(known.open_effects)
+        for i, first in enumerate(opens):
+            for second in opens[i + 1:]:
+                if first.positive == second.positive and \
+                        first.atom.predicate == second.atom.predicate:
+                    apart = _differences(first, second)
+                    for number, pre in enumerate(succeeding[:_ALTERNATIVES] if apart else ()):
+                        found.append((f"apart {first} {second} {number}", pre + apart))
+    # Executing the action where a candidate is false decides it: an error reports it or
+    # not, a success rules it out. Where it is an option of an ambiguous report, another
+    # option of it holds there, so that an error cannot report the same fact through it.
+    for literal in sorted(known.open_preconditions):
+        others = [options - {literal} for options in known.either if literal in options]
+        every = tuple(sorted(set().union(*others))) if others else ()
+        choices = [every, *itertools.islice(_hitting_sets(others), _ALTERNATIVES)]
+        for number, chosen in enumerate(dict.fromkeys(choices)):
+            found.append((f"pre {literal} {number}", sorted({literal.negate(), *chosen})))
+    return found
+
+
+def answerable_at_start(skeleton: Domain, task: Task, schema: ActionSchema,
+                        pre: Sequence[Literal]) -> bool:
+    """Some grounding of the action meets a target's preconditions in the initial state."""
+    variables = sorted(_variables(pre), key=schema.variables.index)
+    target = ActionSchema("target", tuple(p for p in schema.parameters if p.name in variables))
+    groundings = GroundingIndex.build(attrs.evolve(skeleton, actions=(target,)), task)
+    space = groundings.by_action["target"]
+    state = frozenset(task.init)
+    facts = facts_by_predicate(state)
+    for number in matching_groundings(target, space, [lit.atom for lit in pre if lit.positive],
+                                      facts, limit=1000):
+        bind = dict(zip(target.variables, space.args(number)))
+        if all(lit.substitute(bind).holds_in(state) for lit in pre):
+            return True
+    return False
+
+
+def _where_alike(known: ActionKnowledge) -> tuple[frozenset[Literal], frozenset[Literal]]:
+    """Effects of an action whose effects are not told apart yet, and where they are
+    certain: its open effect candidates of one predicate and polarity ground to one fact
+    where their differing terms are equal, so under those equalities one of them stands for
+    all (``(on-sale ?g ?m ?l1)`` or ``(on-sale ?g ?m ?l3)``, where ``?l1`` is ``?l3``)."""
+    groups: dict[tuple[str, bool], list[Literal]] = {}
+    for literal in sorted(known.open_effects):
+        groups.setdefault((literal.atom.predicate, literal.positive), []).append(literal)
+    effects = set(known.confirmed_effects)
+    equal: set[Literal] = set()
+    for members in groups.values():
+        effects.add(members[0])
+        for other in members[1:]:
+            for a, b in zip(members[0].atom.args, other.atom.args):
+                if a != b:
+                    equal.add(Literal(Atom("=", tuple(sorted((a, b)))), True))
+    return frozenset(effects), frozenset(equal)
+
+
+def _static_so_far(skeleton: Domain, knowledge: Mapping[str, ActionKnowledge]) -> set[str]:
+    """Predicates that no action seen to succeed may change."""
+    changed = {lit.atom.predicate for known in knowledge.values() if known.succeeded
+               for lit in (known.effects or frozenset()) | known.open_effects}
+    return {p.name for p in skeleton.predicates} - changed
+
+
+def probe_task(skeleton: Domain, task: Task, knowledge: Mapping[str, ActionKnowledge],
+               cautious: bool = True, skip: Iterable[str] = (), deep_only: bool = False
+               ) -> tuple[Domain, Task, dict[str, Target]]:
+    """The compiled domain and task (see the module docstring), and its target actions, but
+    for the questions named in ``skip`` (``"ACTION: QUESTION"``) and, with ``deep_only``, those
+    the initial state already answers (the search's part)."""
+    skip = set(skip)
+    goal = _goal_name(skeleton)
+    actions: list[ActionSchema] = []
+    for schema in skeleton.actions:
+        known = knowledge.get(schema.name)
+        if known is None or not known.succeeded:
+            continue
+        pre = known.confirmed | (known.open_preconditions if cautious else frozenset())
+        effects = known.effects
+        if effects is None:
+            effects, alike = _where_alike(known)
+            pre = pre | alike
+        actions.append(attrs.evolve(schema, semantics=ActionSemantics(pre, effects)))
+    names = {a.name for a in skeleton.actions}
+    targets: dict[str, Target] = {}
+    for schema in skeleton.actions:
+        known = knowledge.get(schema.name)
+        if known is None:
+            continue
+        types = {p.name: p.type for p in schema.parameters}
+        static = _static_so_far(skeleton, knowledge)
+
+        def possible(pre: list[Literal], schema=schema) -> bool:
+            kept = [lit for lit in pre if lit.atom.predicate in static]
+            return answerable_at_start(skeleton, task, schema, kept)
+
+        for number, (question, pre) in enumerate(questions(schema, known, possible)):
+            question = f"{schema.name}: {question}"
+            if question in skip or (deep_only and answerable_at_start(skeleton, task, schema,
+                                                                       pre)):
+                continue
+            used = _variables(pre)
+            kept = tuple(v for v in schema.variables if v in used)
+            name = f"probe-{number}-{schema.name}"
+            while name in names:
+                name += "-"
+            names.add(name)
+            actions.append(ActionSchema(
+                name, tuple(TypedName(v, types[v]) for v in kept),
+                semantics=ActionSemantics(pre, {Literal(Atom(goal, ()), True)})))
+            targets[name] = Target(schema.name, kept, question)
+    domain = attrs.evolve(skeleton, predicates=(*skeleton.predicates, Predicate(goal, ())),
+                          actions=tuple(actions))
+    return domain, attrs.evolve(task, goal=(Literal(Atom(goal, ()), True),)), targets
+
+
+def probe_plan(skeleton: Domain, task: Task, targets: Mapping[str, Target],
+               plan: Sequence[GroundAction]) -> tuple[GroundAction, ...] | None:
+    """The trajectory for a plan of the compiled task: its steps, the last (a target) replaced
+    by the real action, its other parameters filled with objects of their type (distinct from
+    the arguments already chosen where the pool allows it)."""
+    if not plan or plan[-1].name not in targets:
+        return None
+    target = targets[plan[-1].name]
+    schema = skeleton.action(target.action)
+    chosen = dict(zip(target.parameters, plan[-1].args))
+    members = objects_by_type(skeleton, task)
+    args = []
+    for parameter in schema.parameters:
+        if parameter.name in chosen:
+            args.append(chosen[parameter.name])
+            continue
+        pool = members.get(parameter.type, ())
+        if not pool:
+            return None
+        taken = set(chosen.values()) | set(args)
+        fresh = [o for o in pool if o not in taken]
+        args.append((fresh or pool)[0])
+    return (*plan[:-1], GroundAction(schema.name, tuple(args)))
