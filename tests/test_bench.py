@@ -397,11 +397,12 @@ def test_a_bare_name_of_a_domain_in_another_set_gets_a_hint(benchmark_sets, tmp_
 def test_the_peak_memory_of_a_cell_leaves_out_what_ran_before():
     from psalm_core.bench import _peak_memory_mb, _reset_peak_memory
 
+    if not _reset_peak_memory():
+        pytest.skip("this system cannot reset a process's peak memory")
     held = b"\x01" * 100 * 2**20
     before = _peak_memory_mb()
     del held
-    if not _reset_peak_memory():
-        pytest.skip("this system cannot reset a process's peak memory")
+    _reset_peak_memory()
     assert _peak_memory_mb() < before - 80
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import random
+
 from psalm_plugins.explore.schedule import Step, cheapest_schedule, prune_endings
 
 # 0 -a-> 1 -b-> 2 and 0 -c-> 3 -d-> 2; b settles x, c settles y, an ending at 2 settles y.
@@ -59,3 +61,18 @@ def test_more_executions_than_steps_per_execution():
     schedule = cheapest_schedule([], endings, None, longest=3)
     assert schedule.steps == 10 and len(schedule.executions) == 10
     assert all(e.ended and len(e.labels) == 1 for e in schedule.executions)
+
+
+def test_a_node_limit_gives_no_schedule_and_says_so():
+    rng = random.Random(3)
+    endings = [Step(0, f"e{i}", frozenset(rng.sample(range(40), 6))) for i in range(60)]
+    limits: list[str] = []
+    assert cheapest_schedule([], endings, None, longest=3, node_limit=0,
+                             on_limit=limits.append) is None
+    assert limits == ["nodes"]
+    limits.clear()
+    schedule = cheapest_schedule([], endings, None, longest=3, node_limit=10_000,
+                                 on_limit=limits.append)
+    assert schedule.steps == 8 and limits == []
+    covered = set().union(*(e.settles for e in schedule.executions))
+    assert covered == set().union(*(e.settles for e in endings))

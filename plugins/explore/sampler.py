@@ -58,7 +58,6 @@ import functools
 import itertools
 import operator
 import random
-import time
 from collections import deque
 from collections.abc import Mapping
 
@@ -151,6 +150,7 @@ class _Schema:
         self._truths: dict[tuple[int, frozenset[int]], tuple] = {}
         self._test_cache: dict[tuple, tuple] = {}
         self._unique: dict[tuple, int] = {}
+        self._unique_of: dict[int, int] = {}
         self._triggers: dict[int, int | None] = {}
         self._entries: dict[tuple[int, int], list[int] | None] = {}
         self._spread: dict[tuple[int, int], list[int]] = {}
@@ -203,6 +203,7 @@ class _Schema:
             self.literal_bit[f"(not {atom})"] = (i, False)
             self._ground_atoms.clear()
             self._unique.clear()
+            self._unique_of.clear()
             self._triggers.clear()
             self._entries.clear()
             self._spread.clear()
@@ -238,9 +239,12 @@ class _Schema:
 
         Which candidates share a ground atom depends only on which arguments are equal (to
         each other or to a constant), so it is computed once per such pattern."""
-        args = self.args(g)
         if self.numbered:
+            found = self._unique_of.get(g)
+            if found is not None:
+                return found
             self.ground_atoms(g)  # atoms are numbered in the order they are met
+        args = self.args(g)
         pattern = tuple(args.index(a) if a not in self.model.constants else a for a in args)
         found = self._unique.get(pattern)
         if found is None:
@@ -250,6 +254,8 @@ class _Schema:
                 counts[key] = counts.get(key, 0) + 1
             found = sum(1 << i for i, key in enumerate(keys) if counts[key] == 1)
             self._unique[pattern] = found
+        if self.numbered:
+            _bounded(self._unique_of)[g] = found
         return found
 
     def truth(self, g: int, state: frozenset[int], indices: list[int] | None = None) -> int:
@@ -662,6 +668,11 @@ _PREDICTED_ODDS, _UNPREDICTED_ODDS = 0.1, 0.9
 # at most: beyond it, one proposal would take seconds (storage's training task needs 0.1M).
 _SCHEDULE_WORK = 1_000_000
 _SCHEDULE_ATTEMPTS = 3
+# The schedule's integer program stops at this many branch-and-bound nodes (none of the
+# benchmark runs needs more than one); the seconds are only a safety net, counted in the
+# run summary's time_limits_hit when they fire.
+_SCHEDULE_NODES = 10_000
+_SCHEDULE_SECONDS = 120.0
 # Plans asked for per proposal where a planned probe turns out to be tried already.
 _PLANNED_ROUNDS = 8
 
@@ -746,6 +757,7 @@ class ExploreSampler:
     _schedule_too_big: int = attrs.field(default=0, repr=False)
     _schedule_confirmed: int = attrs.field(default=-1, repr=False)
     _scored: int = attrs.field(default=0, repr=False)
+    _limits_hit: dict[str, int] = attrs.field(factory=dict, repr=False)
 
     # NOTE: the compiled model is a cache; the run state is pickled after every iteration, so
     # it is left out and rebuilt on the first proposal after a resume.
@@ -754,6 +766,14 @@ class ExploreSampler:
 
     def __setstate__(self, state: dict) -> None:
         restore_state(self, state)
+
+    def time_limits_hit(self) -> dict[str, int]:
+        """How often the schedule's solver stopped at its safety net of seconds."""
+        return {"explore_schedule_seconds": self._limits_hit.get("seconds", 0)}
+
+    def _limit_hit(self, limit: str) -> None:
+        self._limits_hit[limit] = self._limits_hit.get(limit, 0) + 1
+        log.info("explore_schedule_limit", limit=limit)
 
     @property
     def _leaning(self) -> bool:
@@ -854,7 +874,7 @@ class ExploreSampler:
         goal_states = ({i for i, state in enumerate(states) if model.goal <= state}
                        if goal_needed else None)
         endings = prune_endings(endings)
-        started = time.monotonic()
+        limits_before = sum(self._limits_hit.values())
         schedule = None
         # Short executions first (the program grows with their length); longer ones only where
         # none is found or one of them is as long as allowed. Where the goal is out of reach
@@ -862,12 +882,13 @@ class ExploreSampler:
         # gave tyreworld 108 steps against 112, but storage's tasks 1-8 seven more).
         for longest in sorted({min(8, self.schedule_longest), self.schedule_longest}):
             found = cheapest_schedule(successes, endings, goal_states, longest,
-                                      doubt=self.schedule_doubt, time_limit=30)
+                                      doubt=self.schedule_doubt, node_limit=_SCHEDULE_NODES,
+                                      time_limit=_SCHEDULE_SECONDS, on_limit=self._limit_hit)
             if found is not None:
                 schedule = found
                 if all(len(e.labels) < longest for e in found.executions):
                     break
-        if time.monotonic() - started > 30:  # as costly as a graph that is too big
+        if sum(self._limits_hit.values()) > limits_before:  # as costly as a graph too big
             self._schedule_later(confirmed)
         if schedule is None or not schedule.executions:
             return None
@@ -1124,6 +1145,10 @@ class ExploreSampler:
             op, on = masks[s.name]
             if not (op or on) and s.known:
                 continue
+            if best is not None and not s.numbered:
+                ceiling = (op | on).bit_count() + (0.0 if s.known else self.effect_bonus)
+                if ceiling * max(1.0, self.terminal_weight) + 0.25 < best_key[0]:
+                    continue  # none of its groundings can beat the best probe
             pool = self._probe_pool(s, op, on, state, unknown, rng)
             self._scored += len(pool)
             indices = _indices(op | on | s.cp | s.cn | s.hp | s.hn)
@@ -1134,10 +1159,15 @@ class ExploreSampler:
                                    or s.fails_either(truth, unsure))
                 if unsure & (op | on | s.cp | s.cn) and may_succeed and s.effects is not None:
                     continue  # its outcome, and the state after it, are not known
-                unique = s.unique(g) & ~unsure
                 # A probe that must fail decides the candidates false in its state; lean
                 # counts only the positive ones for it (see the class docstring).
                 negatives = on if may_succeed or not leaning else 0
+                if best is not None:
+                    ceiling = ((op & ~truth).bit_count() + (negatives & truth).bit_count()
+                               + (self.effect_bonus if not s.known else 0.0))
+                    if ceiling * max(1.0, self.terminal_weight) + 0.25 < best_key[0]:
+                        continue  # it cannot beat the best one, whatever it shares
+                unique = s.unique(g) & ~unsure
                 info = ((op & ~truth & unique).bit_count()
                         + (negatives & truth & unique).bit_count()
                         + 0.25 * ((op & ~truth & ~unique & ~unsure).bit_count()

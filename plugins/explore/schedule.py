@@ -16,9 +16,12 @@ When the optimum is at most ``longest`` it is also the optimum over executions o
 from __future__ import annotations
 
 import collections
-from collections.abc import Hashable, Sequence
+from collections.abc import Callable, Hashable, Sequence
 
 import attrs
+
+# scipy.optimize.milp's statuses
+_OPTIMAL, _INFEASIBLE, _UNBOUNDED = 0, 2, 3
 
 
 @attrs.frozen
@@ -71,10 +74,15 @@ def prune_endings(endings: Sequence[Step]) -> list[Step]:
 
 def cheapest_schedule(successes: Sequence[Step], endings: Sequence[Step],
                       goal_states: set[int] | None, longest: int, doubt: float = 0.5,
-                      time_limit: float | None = None) -> Schedule | None:
+                      node_limit: int | None = None, time_limit: float | None = None,
+                      on_limit: Callable[[str], None] | None = None) -> Schedule | None:
     """The cheapest schedule (see the module docstring), or None when there is none within
-    ``longest`` steps per execution (or the time limit). A step after an uncertain one costs
-    ``1 + doubt``: the chance that it is lost and has to be paid again."""
+    ``longest`` steps per execution. A step after an uncertain one costs ``1 + doubt``: the
+    chance that it is lost and has to be paid again.
+
+    The solver stops at ``node_limit`` branch-and-bound nodes (the same on any machine) and,
+    as a safety net, at ``time_limit`` seconds; either way there is no schedule, and
+    ``on_limit`` is told which limit it was (``"nodes"`` or ``"seconds"``)."""
     import numpy as np
     from scipy.optimize import Bounds, LinearConstraint, milp
     from scipy.sparse import coo_matrix
@@ -166,10 +174,19 @@ def cheapest_schedule(successes: Sequence[Step], endings: Sequence[Step],
             return None
         at_least_one(to_goal)
     matrix = coo_matrix((values, (rows, cols)), shape=(len(lower), len(columns))).tocsr()
-    options = {"time_limit": time_limit} if time_limit else {}
+    options: dict[str, float] = {}
+    if node_limit is not None:
+        options["node_limit"] = node_limit
+    if time_limit is not None:
+        options["time_limit"] = time_limit
     result = milp(cost, constraints=LinearConstraint(matrix, lower, upper),
                   integrality=np.ones(len(columns)), bounds=Bounds(0, np.inf), options=options)
-    if result.x is None or result.status != 0:
+    if result.status in (_INFEASIBLE, _UNBOUNDED):
+        return None
+    if result.status != _OPTIMAL or result.x is None:
+        # HiGHS reports a node limit as an unrecognised status; a time limit by name.
+        if on_limit is not None:
+            on_limit("seconds" if "time limit" in str(result.message).lower() else "nodes")
         return None
     flow = {columns[c]: round(v) for c, v in enumerate(result.x) if round(v) > 0}
     executions = _executions(flow, successes, endings)
