@@ -239,10 +239,10 @@ class _Schema:
 
         Which candidates share a ground atom depends only on which arguments are equal (to
         each other or to a constant), so it is computed once per such pattern."""
+        found = self._unique_of.get(g)
+        if found is not None:
+            return found
         if self.numbered:
-            found = self._unique_of.get(g)
-            if found is not None:
-                return found
             self.ground_atoms(g)  # atoms are numbered in the order they are met
         args = self.args(g)
         pattern = tuple(args.index(a) if a not in self.model.constants else a for a in args)
@@ -254,8 +254,7 @@ class _Schema:
                 counts[key] = counts.get(key, 0) + 1
             found = sum(1 << i for i, key in enumerate(keys) if counts[key] == 1)
             self._unique[pattern] = found
-        if self.numbered:
-            _bounded(self._unique_of)[g] = found
+        _bounded(self._unique_of)[g] = found
         return found
 
     def truth(self, g: int, state: frozenset[int], indices: list[int] | None = None) -> int:
@@ -713,8 +712,9 @@ class ExploreSampler:
     :param search_work: groundings scored per search, at most: once a probe is found, the
         search stops after this many (a count, so that the same inputs give the same probe
         on any machine).
-    :param deep_work: groundings looked at per search before it has found any probe, at
-        most (the searches then give up, and a planned probe may be asked for).
+    :param usual_work: groundings looked at per usual search before it has found any
+        probe, at most (it then gives up, and the wider search follows).
+    :param deep_work: the same for the wider search (then a planned probe may be asked for).
     :param planned_probes: 1 to ask the run's planner for a way to a probe when no search
         finds one (:mod:`.planned`), 0 never to.
     :param lean: a probe that must fail (a confirmed precondition is false) is scored on the
@@ -741,6 +741,7 @@ class ExploreSampler:
     schedule_longest: int = 14
     schedule_doubt: float = 1.0
     search_work: int = 200_000
+    usual_work: int = 1_000_000
     deep_work: int = 5_000_000
     planned_probes: int = 1
     _model: _Model | None = attrs.field(default=None, repr=False)
@@ -758,6 +759,8 @@ class ExploreSampler:
     _schedule_confirmed: int = attrs.field(default=-1, repr=False)
     _scored: int = attrs.field(default=0, repr=False)
     _limits_hit: dict[str, int] = attrs.field(factory=dict, repr=False)
+    # A wider search found nothing: from then on planned probes come before it.
+    _deep_failed: bool = attrs.field(default=False, repr=False)
 
     # NOTE: the compiled model is a cache; the run state is pickled after every iteration, so
     # it is left out and rebuilt on the first proposal after a resume.
@@ -788,7 +791,7 @@ class ExploreSampler:
         model.exclude(self._implied)
         actions = self._scheduled(model, goal_needed=not view.goal_seen)
         if actions is None:
-            actions = tuple(self._trajectory(model, rng))
+            actions = tuple(self._trajectory(model, rng, deep=not self._deep_failed))
         if not actions and self.lean and self._implied is None:
             # Lean has nothing left to try. What is still open is either proven implied, and
             # stays open, or it is settled now as explore would have settled it.
@@ -811,6 +814,10 @@ class ExploreSampler:
             actions = ()
         if not actions:
             actions = self._planned(view, statuses)
+        if not actions and self._deep_failed:
+            actions = tuple(self._trajectory(model, rng))
+            if actions in self._tried:
+                actions = ()
         if not actions:
             return []
         self._tried.add(actions)
@@ -962,7 +969,8 @@ class ExploreSampler:
 
     # ------------------------------------------------------------------ search
 
-    def _trajectory(self, model: _Model, rng: random.Random) -> list[GroundAction]:
+    def _trajectory(self, model: _Model, rng: random.Random, deep: bool = True
+                    ) -> list[GroundAction]:
         masks = {s.name: (s.op & ~s.xp, s.on & ~s.xn) for s in model.order}
         state, unknown = model.init, frozenset()
         plan: list[GroundAction] = []
@@ -971,12 +979,15 @@ class ExploreSampler:
         while len(plan) < self.max_length:
             found = self._search(model, masks, state, unknown, tried, rng,
                                  self.max_length - len(plan))
-            if found is None and not plan and self.deep_states > self.max_states:
+            if found is None and not plan and deep and self.deep_states > self.max_states:
                 # Nothing within the usual bounds: look further, for the nearest state with
                 # anything to settle (deep in barman: a shaker must be filled first).
                 found = self._search(model, masks, state, unknown, tried, rng,
                                      self.max_length, depth=self.max_length - 1,
                                      states=self.deep_states, first=True)
+                if found is None:
+                    # Blind search is then no better than the planner: ask that first.
+                    self._deep_failed = True
             if found is None:
                 break
             path, probe = found
@@ -1030,7 +1041,8 @@ class ExploreSampler:
             depth = len(path)
             if best is not None and ceiling / (depth + 1) <= best_value:
                 break
-            if self._scored > (self.search_work if best is not None else self.deep_work):
+            if self._scored > (self.search_work if best is not None
+                               else self.deep_work if first else self.usual_work):
                 log.debug("explore_search_work_spent", scored=self._scored, depth=depth,
                           found=best is not None)
                 break
