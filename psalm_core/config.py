@@ -131,7 +131,7 @@ class LearnConfig:
 # candidates (six of the seven), and uses more steps on termes.
 DEFAULT_CONFIG = "explore"
 
-# Active exploration without an LLM (issue 4): probes chosen for what they settle, exact
+# Active exploration without an LLM: probes chosen for what they settle, exact
 # settling of candidate literals, plans held back until exploration has nothing to try.
 _EXPLORE = LearnConfig(name="explore", sampler="explore", generators=("settling",),
                        memory="settled",
@@ -155,7 +155,7 @@ NAMED_CONFIGS: dict[str, LearnConfig] = {
     "explore-llm-prior": _EXPLORE.evolve(
         name="explore-llm-prior",
         generators=("settling", ComponentSpec("llm", {"prior": True, "after_feedback": False}))),
-    # The model's plans first, then exploration for what they left open (issue 4).
+    # The model's plans first, then exploration for what they left open.
     "explore-llm": _EXPLORE.evolve(name="explore-llm", sampler="llm-explore"),
     # The paper's LLM configuration (section 4) and its ablations (figure 2). The model is a
     # parameter of each "llm" component: psalm_plugins.llm.with_model (--llm MODEL) fills it.

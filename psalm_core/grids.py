@@ -19,7 +19,7 @@ IPC_DEV_DOMAINS = ("blocks-3op", "driverlog", "freecell", "hanoi", "movie", "mpr
                    "pipesworld-notankage", "thoughtful-sat14-strips", "tpp", "tsp")
 GENERALITY_TASKS = {**{f"llmp/{name}": PAPER_TRAINING_TASK[name] for name in PAPER_DOMAINS},
                     **{f"ipc-dev/{name}": 1 for name in IPC_DEV_DOMAINS}}
-# The lowest executed-step counts published that we know of, as issue 4 lists them: OLAM
+# The lowest executed-step counts published that we know of: OLAM
 # (Lamanna et al., IJCAI 2021) and, for storage, PSALM with GPT-4.
 BEST_PUBLISHED_NES = {"barman": 781, "blocksworld": 20, "floortile": 85, "grippers": 11,
                       "storage": 14}
@@ -53,7 +53,7 @@ SHIPPED_GRIDS: dict[str, Grid] = {
              configs=("explore", "explore-lean", _llm("explore-llm", "explore-llm"),
                       _llm("explore-llm-prior", "explore-llm-prior")),
              anchors=BEST_PUBLISHED_NES,
-             description="active exploration (issue 4) on the seven reference domains"),
+             description="active exploration on the seven reference domains"),
         Grid(name="nollm", domains=PAPER_DOMAINS,
              configs=("explore", "explore-lean", "paper-random"),
              anchors=BEST_PUBLISHED_NES,

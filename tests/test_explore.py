@@ -31,7 +31,7 @@ from psalm_core.types import Feedback, GroundAction, Trajectory, Transition
 # step of room; storage took 24 before the end of a run was planned as a whole (the
 # schedule). None of these domains declares :negative-preconditions, so explore-lean (which
 # only changes how negative candidates are probed) gives the same; with negatives allowed
-# (``allowing_negatives``), explore-lean needs 20, 17 and 28. The anchors
+# (``allowing_negatives``), explore-lean needs 20, 17 and 28. The best published figures
 # (blocksworld 20, grippers 11, storage 14) are printed by the benchmark beside them; the
 # final plan alone is 6, 9 and 3.
 NES_LIMIT = {"blocksworld": 21, "grippers": 16, "storage": 21}

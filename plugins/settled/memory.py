@@ -153,6 +153,10 @@ class SettledMemory:
                 continue
             status = self.table.setdefault(p.action, ActionStatus(set()))
             status.universe |= p.preconditions | p.non_preconditions
+            for options in p.ambiguous_preconditions:
+                # the liftings of a report join the candidates, open until settled, as the
+                # generator keeps them (``(link ?from ?from)`` from a failing ``(hop c c)``)
+                status.universe |= options
             status.eff_universe |= p.effects | p.non_effects
             status.pre_confirmed |= p.preconditions
             status.pre_ruled_out |= p.non_preconditions - status.pre_confirmed
