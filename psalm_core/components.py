@@ -124,6 +124,14 @@ class BeliefMemory(Protocol):
 
 
 @runtime_checkable
+class OffersSatisficing(Protocol):
+    """A planner that can also answer without proving its plans shortest: components that
+    need any plan (a way to a probe) ask that variant."""
+
+    def satisficing(self) -> Planner: ...
+
+
+@runtime_checkable
 class ReportsTimeLimits(Protocol):
     """A component whose wall-clock safety nets can fire (a planner's time limit, say).
 

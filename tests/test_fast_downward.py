@@ -595,3 +595,15 @@ def test_plugin_is_found_through_entry_points():
     planner = registry.factory("planner", "fast_downward")(context, time_limit=10)
     assert isinstance(planner, FastDownwardPlanner)
     assert planner.plan(domain, task, 10).plan is not None
+
+
+def test_the_satisficing_variant_drops_the_optimal_search_and_counts_with_the_planner():
+    from psalm_core.components import OffersSatisficing
+
+    planner = FastDownwardPlanner(optimal_expansions=100_000, optimal_seconds=5.0)
+    assert isinstance(planner, OffersSatisficing)
+    quick = planner.satisficing()
+    assert (quick.optimal_expansions, quick.optimal_seconds) == (0, 0.0)
+    assert planner.optimal_expansions == 100_000
+    quick._limit_hit("search")
+    assert planner.time_limits_hit() == {"search": 1}

@@ -68,7 +68,7 @@ from psalm_plugins.explore.schedule import Step, cheapest_schedule, prune_ending
 from psalm_plugins.settled.candidates import candidate_atoms, equality_atoms, parse_literal
 from psalm_plugins.settled.status import view_statuses
 
-from psalm_core.components import LearnerView
+from psalm_core.components import LearnerView, OffersSatisficing
 from psalm_core.grounding import (
     ActionGroundings,
     FactIndex,
@@ -759,13 +759,14 @@ class ExploreSampler:
     _schedule_confirmed: int = attrs.field(default=-1, repr=False)
     _scored: int = attrs.field(default=0, repr=False)
     _limits_hit: dict[str, int] = attrs.field(factory=dict, repr=False)
+    _probe_planner: object = attrs.field(default=None, repr=False)
     # A wider search found nothing: from then on planned probes come before it.
     _deep_failed: bool = attrs.field(default=False, repr=False)
 
     # NOTE: the compiled model is a cache; the run state is pickled after every iteration, so
     # it is left out and rebuilt on the first proposal after a resume.
     def __getstate__(self) -> dict:
-        return saved_state(self, leave_out=("_model", "_scored"))
+        return saved_state(self, leave_out=("_model", "_scored", "_probe_planner"))
 
     def __setstate__(self, state: dict) -> None:
         restore_state(self, state)
@@ -835,6 +836,12 @@ class ExploreSampler:
         if not any(questions(view.skeleton.action(name), known)
                    for name, known in knowledge.items()):
             return ()
+        # Any plan will do: no optimal search (A* with LM-cut took 10 GB on an mprime probe).
+        if self._probe_planner is None:
+            self._probe_planner = (view.planner.satisficing()
+                                   if isinstance(view.planner, OffersSatisficing)
+                                   else view.planner)
+        planner = self._probe_planner
         # Questions the initial state answers are the search's; they come last.
         for cautious, deep_only in ((True, True), (False, True), (True, False), (False, False)):
             skipped: set[str] = set()
@@ -843,7 +850,7 @@ class ExploreSampler:
                                                    cautious, skip=skipped, deep_only=deep_only)
                 if not targets:
                     break
-                result = view.planner.plan(domain, task, view.planner_time_limit)
+                result = planner.plan(domain, task, view.planner_time_limit)
                 if not result.plan:
                     break
                 actions = probe_plan(view.skeleton, view.task, targets, result.plan)

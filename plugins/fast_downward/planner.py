@@ -402,6 +402,13 @@ class FastDownwardPlanner:
             raise BackendError(f"Fast Downward failed: {meaning}", command=cmd, returncode=code,
                                output=_tail(err_file) + "\n" + _tail(out_file))
 
+    def satisficing(self) -> FastDownwardPlanner:
+        """This planner without the optimal search, for plans where any plan will do (the
+        explore sampler's planned probes); its safety nets count with this one's."""
+        copy = attrs.evolve(self, optimal_expansions=0, optimal_seconds=0.0)
+        copy._limits_hit = self._limits_hit
+        return copy
+
     def time_limits_hit(self) -> Mapping[str, int]:
         """How often each safety net fired: ``optimal_search`` (A*'s wall clock), ``search``
         (the configured search on the full goal) and ``candidate_search`` (a subgoal call).
