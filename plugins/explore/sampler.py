@@ -810,19 +810,22 @@ class ExploreSampler:
             actions = tuple(self._trajectory(model, rng))
         if statuses != self._tried_under:
             self._tried, self._tried_under = set(), statuses
-        if actions in self._tried:
-            log.info("explore_repeats_itself", length=len(actions))
-            actions = ()
+        actions = self._untried(actions)
         if not actions:
             actions = self._planned(view, statuses)
         if not actions and self._deep_failed:
-            actions = tuple(self._trajectory(model, rng))
-            if actions in self._tried:
-                actions = ()
+            actions = self._untried(tuple(self._trajectory(model, rng)))
         if not actions:
             return []
         self._tried.add(actions)
         return [Trajectory(actions, source=SOURCE)]
+
+    def _untried(self, actions: tuple[GroundAction, ...]) -> tuple[GroundAction, ...]:
+        """``actions``, or none where they were proposed already under these statuses."""
+        if actions and actions in self._tried:
+            log.info("explore_repeats_itself", length=len(actions))
+            return ()
+        return actions
 
     # ---------------------------------------------------------------- planned probes
 
