@@ -16,9 +16,10 @@ questions become goals of a planning task:
   target's only effect is the goal atom.
 
 The plan's last step is a target; the trajectory proposed is the plan with the real action in
-its place. A target keeps only the parameters its preconditions mention (an unmentioned one
-of a 7-parameter action would make the planner ground every object for it); the others are
-filled with objects of their type.
+its place. A target keeps only the parameters that its preconditions mention other than in
+equalities (an unmentioned one of a 7-parameter action would make the planner ground every
+object for it: 21^7 groundings on an mprime task); the others are filled with objects of
+their type, equal or distinct as the equalities left out say.
 """
 
 from __future__ import annotations
@@ -68,6 +69,8 @@ class Target:
     action: str
     parameters: tuple[str, ...]  # the real action's parameters it keeps, in order
     question: str = ""
+    # Equalities and inequalities over the parameters it leaves out, for filling them.
+    equalities: tuple[Literal, ...] = ()
 
 
 def _goal_name(domain: Domain) -> str:
@@ -80,6 +83,10 @@ def _goal_name(domain: Domain) -> str:
 
 def _variables(literals: Iterable[Literal]) -> set[str]:
     return {a for lit in literals for a in lit.atom.args if a.startswith("?")}
+
+
+def _equality(literal: Literal) -> bool:
+    return literal.atom.predicate == "="
 
 
 def _differences(first: Literal, second: Literal) -> list[Literal]:
@@ -232,41 +239,76 @@ def probe_task(skeleton: Domain, task: Task, knowledge: Mapping[str, ActionKnowl
             if question in skip or (deep_only and answerable_at_start(skeleton, task, schema,
                                                                        pre)):
                 continue
-            used = _variables(pre)
+            used = _variables(lit for lit in pre if not _equality(lit))
             kept = tuple(v for v in schema.variables if v in used)
+            inside = [lit for lit in pre if _variables([lit]) <= used]
+            left_out = tuple(lit for lit in pre if not _variables([lit]) <= used)
             name = f"probe-{number}-{schema.name}"
             while name in names:
                 name += "-"
             names.add(name)
             actions.append(ActionSchema(
                 name, tuple(TypedName(v, types[v]) for v in kept),
-                semantics=ActionSemantics(pre, {Literal(Atom(goal, ()), True)})))
-            targets[name] = Target(schema.name, kept, question)
+                semantics=ActionSemantics(inside, {Literal(Atom(goal, ()), True)})))
+            targets[name] = Target(schema.name, kept, question, left_out)
     domain = attrs.evolve(skeleton, predicates=(*skeleton.predicates, Predicate(goal, ())),
                           actions=tuple(actions))
     return domain, attrs.evolve(task, goal=(Literal(Atom(goal, ()), True),)), targets
 
 
+def _fits(literals: Iterable[Literal], bind: Mapping[str, str]) -> bool:
+    """No literal whose variables ``bind`` gives all is false under it."""
+    return all(lit.substitute(bind).holds_in(frozenset()) for lit in literals
+               if _variables([lit]) <= bind.keys())
+
+
 def probe_plan(skeleton: Domain, task: Task, targets: Mapping[str, Target],
                plan: Sequence[GroundAction]) -> tuple[GroundAction, ...] | None:
     """The trajectory for a plan of the compiled task: its steps, the last (a target) replaced
-    by the real action, its other parameters filled with objects of their type (distinct from
-    the arguments already chosen where the pool allows it)."""
+    by the real action, its other parameters filled with objects of their type: the object of
+    a parameter the target's equalities make them equal to, else one distinct from the
+    arguments already chosen where the pool allows it. None where the equalities cannot hold."""
     if not plan or plan[-1].name not in targets:
         return None
     target = targets[plan[-1].name]
     schema = skeleton.action(target.action)
     chosen = dict(zip(target.parameters, plan[-1].args))
     members = objects_by_type(skeleton, task)
-    args = []
+    # Terms the equalities make one: each joins the class of the first it is equal to.
+    leader: dict[str, str] = {}
+
+    def find(term: str) -> str:
+        while leader.get(term, term) != term:
+            term = leader[term]
+        return term
+
+    for literal in target.equalities:
+        if literal.positive:
+            first, second = (find(t) for t in literal.atom.args)
+            if first != second:
+                leader[second] = first
+    value: dict[str, str] = {find(v): o for v, o in chosen.items()}
+    for term in leader.keys() | set(leader.values()):
+        if not term.startswith("?"):
+            value.setdefault(find(term), term)  # a constant
     for parameter in schema.parameters:
         if parameter.name in chosen:
-            args.append(chosen[parameter.name])
             continue
         pool = members.get(parameter.type, ())
-        if not pool:
+        root = find(parameter.name)
+        if root in value:
+            if value[root] not in pool:
+                return None
+            chosen[parameter.name] = value[root]
+            continue
+        taken = set(chosen.values())
+        order = [o for o in pool if o not in taken] + [o for o in pool if o in taken]
+        fitting = (o for o in order if _fits(target.equalities, {**chosen, parameter.name: o}))
+        obj = next(fitting, None)
+        if obj is None:
             return None
-        taken = set(chosen.values()) | set(args)
-        fresh = [o for o in pool if o not in taken]
-        args.append((fresh or pool)[0])
-    return (*plan[:-1], GroundAction(schema.name, tuple(args)))
+        chosen[parameter.name] = value[root] = obj
+    if not _fits(target.equalities, chosen):
+        return None
+    args = tuple(chosen[v] for v in schema.variables)
+    return (*plan[:-1], GroundAction(schema.name, args))

@@ -1,0 +1,70 @@
+"""Probes planned on a compiled task: a target leaves out the parameters that only
+equalities mention, so the planner never grounds them, and the real action gets objects
+that keep those equalities."""
+
+from __future__ import annotations
+
+from psalm_plugins.explore.planned import ActionKnowledge, probe_plan, probe_task
+
+from psalm_core.pddl_io import parse_domain, parse_task
+from psalm_core.types import Atom, GroundAction, Literal
+
+# The shape of mprime's drink: seven parameters, and nothing learned yet but distinctness.
+DOMAIN = """
+(define (domain pour) (:requirements :strips :equality)
+ (:predicates (full ?x) (near ?x ?y))
+ (:action pour :parameters (?a ?b ?c ?d ?e ?f ?g)
+   :precondition (and (full ?a) (near ?a ?b))
+   :effect (and (not (full ?a)) (full ?b))))
+"""
+TASK = """
+(define (problem pour-1) (:domain pour)
+ (:objects o1 o2 o3 o4 o5 o6 o7 o8 o9 o10 o11 o12 o13 o14 o15 o16 o17 o18 o19 o20 o21)
+ (:init (full o1) (near o1 o2))
+ (:goal (full o2)))
+"""
+
+
+def differ(x: str, y: str) -> Literal:
+    return Literal(Atom("=", (x, y)), positive=False)
+
+
+def test_a_target_over_equalities_alone_has_no_parameters_and_its_action_keeps_them():
+    domain = parse_domain(DOMAIN)
+    task = parse_task(TASK, domain)
+    skeleton = domain.skeleton()
+    variables = [f"?{v}" for v in "abcdefg"]
+    distinct = frozenset(differ(x, y) for i, x in enumerate(variables)
+                         for y in variables[i + 1:] if (x, y) != ("?c", "?d"))
+    knowledge = {"pour": ActionKnowledge(confirmed=distinct,
+                                         open_preconditions=frozenset({differ("?c", "?d")}),
+                                         effects=None, succeeded=True)}
+    compiled, _, targets = probe_task(skeleton, task, knowledge, cautious=False)
+    # The question "is ?c distinct from ?d needed" is asked where ?c and ?d are one object.
+    (name, target), = [(n, t) for n, t in targets.items() if "(not (= ?c ?d))" in t.question]
+    assert target.parameters == ()
+    schema = compiled.action(name)
+    assert schema.parameters == () and not schema.semantics.preconditions
+    assert Literal(Atom("=", ("?c", "?d")), True) in target.equalities
+
+    trajectory = probe_plan(skeleton, task, targets, [GroundAction(name, ())])
+    (action,) = trajectory
+    bind = dict(zip(variables, action.args))
+    assert action.name == "pour" and bind["?c"] == bind["?d"]
+    others = [bind[v] for v in variables if v != "?d"]
+    assert len(set(others)) == 6  # every inequality kept
+
+
+def test_a_target_filled_where_its_equalities_cannot_hold_is_no_trajectory():
+    domain = parse_domain(DOMAIN)
+    task = parse_task(TASK.replace("o3 o4 o5 o6 o7 o8 o9 o10 o11 o12 o13 o14 o15 o16 o17 o18 "
+                                   "o19 o20 o21", "o3"), domain)
+    skeleton = domain.skeleton()
+    variables = [f"?{v}" for v in "abcdefg"]
+    distinct = frozenset(differ(x, y) for i, x in enumerate(variables) for y in variables[i + 1:])
+    knowledge = {"pour": ActionKnowledge(confirmed=distinct, open_preconditions=frozenset(),
+                                         effects=None, succeeded=False)}
+    _, _, targets = probe_task(skeleton, task, knowledge, cautious=False)
+    name = next(iter(targets))
+    # Seven parameters pairwise distinct over three objects: no grounding of it exists.
+    assert probe_plan(skeleton, task, targets, [GroundAction(name, ())]) is None
