@@ -154,6 +154,8 @@ class _Schema:
         self._triggers: dict[int, int | None] = {}
         self._entries: dict[tuple[int, int], list[int] | None] = {}
         self._spread: dict[tuple[int, int], list[int]] = {}
+        self._joins: dict[tuple[int, frozenset[int]], list[int]] = {}
+        self._joined = 0  # groundings the joins cached hold
         self._effects: dict[int, tuple[frozenset[int], frozenset[int]]] = {}
         self._conditions: dict[tuple[int, int], dict] = {}
         # Filled from the statuses on every proposal.
@@ -207,6 +209,7 @@ class _Schema:
             self._triggers.clear()
             self._entries.clear()
             self._spread.clear()
+            self._joins.clear()
             self._truths.clear()
             self._test_cache.clear()
             self._conditions.clear()
@@ -427,9 +430,19 @@ class _Schema:
     def join(self, mask: int, state: frozenset[int]) -> list[int]:
         """The groundings (ascending, at most ``_QUERY_LIMIT``) under which every atom of
         ``mask`` holds in ``state``."""
-        required = [self.atoms[i] for i in _indices(mask)]
-        return matching_groundings(self.schema, self.space, required,
-                                   self.model.facts(state), limit=_QUERY_LIMIT)
+        key = (mask, state)
+        found = self._joins.get(key)
+        if found is None:
+            # The same states come back search after search; joins cost the most of it.
+            required = [self.atoms[i] for i in _indices(mask)]
+            found = matching_groundings(self.schema, self.space, required,
+                                        self.model.facts(state), limit=_QUERY_LIMIT)
+            if self._joined > _CACHE_ENTRIES * 10:
+                self._joins.clear()
+                self._joined = 0
+            self._joins[key] = found
+            self._joined += len(found) + 1
+        return found
 
     def negative_hits(self, mask: int, atom: int) -> list[int]:
         """Groundings in which some candidate of ``mask`` grounds to ``atom`` (where they are
@@ -1057,7 +1070,8 @@ class ExploreSampler:
                           found=best is not None)
                 break
             if depth > skip and (not first or self._worth_probing(model, masks, state)):
-                probe = self._best_probe(model, masks, state, unsure, tried, rng)
+                probe = self._best_probe(model, masks, state, unsure, tried, rng,
+                                         beat=best_value, depth=depth)
                 if probe is not None and probe.score / (depth + 1) > best_value:
                     best, best_value, best_path = probe, probe.score / (depth + 1), path
                     if first:
@@ -1158,21 +1172,41 @@ class ExploreSampler:
         return pool
 
     def _best_probe(self, model: _Model, masks, state: frozenset[int],
-                    unknown: frozenset[int], tried: set[str],
-                    rng: random.Random) -> _Probe | None:
+                    unknown: frozenset[int], tried: set[str], rng: random.Random,
+                    beat: float = 0.0, depth: int = 0) -> _Probe | None:
+        """The best probe in ``state``: the first of the highest (score, plus a quarter if the
+        trajectory can go on after it; whether its success meets the goal). The search takes
+        it only if its score over ``depth + 1`` beats ``beat``; groundings that cannot are not
+        scored, and where the best would not, what is returned is not taken either."""
         best: _Probe | None = None
         best_key = (0.0, 0.0)
         leaning = self._leaning
+        weight = max(1.0, self.terminal_weight)
+        share = depth + 1
+
+        def beaten(bound: float) -> bool:
+            return best is not None and bound * weight + 0.25 < best_key[0]
+
+        def hopeless(bound: float) -> bool:
+            # ``bound`` is at least the probe's score, so its key is at most bound + 0.25.
+            return beaten(bound) or (bound * weight + 0.25) / share <= beat
+
         for s in model.order:
             op, on = masks[s.name]
             if not (op or on) and s.known:
                 continue
-            if best is not None and not s.numbered:
-                ceiling = (op | on).bit_count() + (0.0 if s.known else self.effect_bonus)
-                if ceiling * max(1.0, self.terminal_weight) + 0.25 < best_key[0]:
-                    continue  # none of its groundings can beat the best probe
+            bound = (op | on).bit_count() + (0.0 if s.known else self.effect_bonus)
+            if beaten(bound) and not s.numbered:
+                continue  # none of its groundings can beat the best probe
             pool = self._probe_pool(s, op, on, state, unknown, rng)
             self._scored += len(pool)
+            if hopeless(bound) or not self._may_score(s, op, on, state, unknown, tried):
+                # None can, nor beat what the search has: not scored, but drawn and counted
+                # all the same, so that what follows is what it was when they were scored.
+                if s.numbered:
+                    for g in pool:
+                        s.ground_atoms(g)  # the order atoms are numbered in
+                continue
             indices = _indices(op | on | s.cp | s.cn | s.hp | s.hn)
             for g in pool:
                 truth = s.truth(g, state, indices)
@@ -1184,11 +1218,9 @@ class ExploreSampler:
                 # A probe that must fail decides the candidates false in its state; lean
                 # counts only the positive ones for it (see the class docstring).
                 negatives = on if may_succeed or not leaning else 0
-                if best is not None:
-                    ceiling = ((op & ~truth).bit_count() + (negatives & truth).bit_count()
-                               + (self.effect_bonus if not s.known else 0.0))
-                    if ceiling * max(1.0, self.terminal_weight) + 0.25 < best_key[0]:
-                        continue  # it cannot beat the best one, whatever it shares
+                if hopeless((op & ~truth).bit_count() + (negatives & truth).bit_count()
+                            + (self.effect_bonus if not s.known else 0.0)):
+                    continue  # it cannot beat the best one, whatever it shares
                 unique = s.unique(g) & ~unsure
                 info = ((op & ~truth & unique).bit_count()
                         + (negatives & truth & unique).bit_count()
@@ -1238,6 +1270,19 @@ class ExploreSampler:
                     best_key = key
                     best = _Probe(score, s.name, g, terminal, truth, unsure)
         return best
+
+    def _may_score(self, s: _Schema, op: int, on: int, state: frozenset[int],
+                   unknown: frozenset[int], tried: set[str]) -> bool:
+        """Some grounding of ``s`` may score above 0 in ``state``: an open positive candidate
+        false, an open negative one true, or a first success possible (its confirmed
+        preconditions true or unknown)."""
+        if on and s.matches_any(on, state):
+            return True
+        if any(s.holding(i, state) < s.count for i in _indices(op)):
+            return True
+        if s.known or s.name in tried:
+            return False
+        return not s.cp or bool(s.join(s.cp, state | unknown if unknown else state))
 
     @staticmethod
     def _completes_goal(model: _Model, s: _Schema, g: int, state: frozenset[int]) -> float:
