@@ -5,6 +5,8 @@ from __future__ import annotations
 import csv
 import json
 import struct
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -395,15 +397,24 @@ def test_a_bare_name_of_a_domain_in_another_set_gets_a_hint(benchmark_sets, tmp_
 
 
 def test_the_peak_memory_of_a_cell_leaves_out_what_ran_before():
-    from psalm_core.bench import _peak_memory_mb, _reset_peak_memory
+    from psalm_core.bench import _reset_peak_memory
 
     if not _reset_peak_memory():
         pytest.skip("this system cannot reset a process's peak memory")
-    held = b"\x01" * 100 * 2**20
-    before = _peak_memory_mb()
-    del held
-    _reset_peak_memory()
-    assert _peak_memory_mb() < before - 80
+    # In a fresh process: the suite's own heap, freed but resident, would hide the drop.
+    script = (
+        "from psalm_core.bench import _peak_memory_mb, _reset_peak_memory\n"
+        "_reset_peak_memory()\n"
+        "held = bytearray(100 * 2**20)\n"
+        "held[::4096] = b'\\x01' * len(held[::4096])\n"
+        "before = _peak_memory_mb()\n"
+        "del held\n"
+        "_reset_peak_memory()\n"
+        "print(before, _peak_memory_mb())\n")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=60, check=True)
+    before, after = map(float, done.stdout.split())
+    assert after < before - 80
 
 
 def test_gaps_and_cost_table_sums_and_takes_the_largest():

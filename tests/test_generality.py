@@ -76,6 +76,23 @@ HOPS_TASK = """
  (:goal (visited c)))
 """
 
+# Two levels and four level parameters, as in tpp: every success has ?l1 = ?l3 and ?l2 = ?l4,
+# so only failures where they differ tell the preconditions on ``next`` apart.
+LEVELS = """
+(define (domain stock) (:requirements :strips :typing)
+ (:types level item)
+ (:predicates (has ?i - item ?l - level) (sold ?i - item ?l - level) (next ?a ?b - level))
+ (:action trade :parameters (?i - item ?l1 ?l2 ?l3 ?l4 - level)
+   :precondition (and (has ?i ?l2) (next ?l2 ?l1) (sold ?i ?l3) (next ?l4 ?l3))
+   :effect (and (has ?i ?l1) (not (has ?i ?l2)) (sold ?i ?l4) (not (sold ?i ?l3)))))
+"""
+LEVELS_TASK = """
+(define (problem stock-1) (:domain stock)
+ (:objects v0 v1 - level i1 - item)
+ (:init (next v1 v0) (has i1 v1) (sold i1 v0))
+ (:goal (has i1 v0)))
+"""
+
 
 def learn(domain_text: str, task_text: str, tmp_path, **changes):
     domain = parse_domain(domain_text)
@@ -121,6 +138,21 @@ def test_an_action_with_millions_of_groundings_is_learned_without_listing_them(
     assert summary.undecided == {}
     assert preconditions(learner) == {"assemble": {"(part ?a)", "(tool ?b)", "(free ?c)"}}
     assert summary.executed_steps <= 10
+
+
+def test_failures_that_must_report_the_same_fact_are_not_taken_for_probes(tmp_path):
+    # A failure where every option of an ambiguous report grounds to one false fact reports
+    # it whatever the precondition is: a run that counted on it repeated itself and stopped.
+    learner, summary = learn(LEVELS, LEVELS_TASK, tmp_path)
+    assert summary.stop_reason == "goal_reached"
+    assert preconditions(learner) == {
+        "trade": {"(has ?i ?l2)", "(next ?l2 ?l1)", "(sold ?i ?l3)", "(next ?l4 ?l3)"}}
+    # The effects on ?l1 and ?l3 (and ?l2 and ?l4) cannot be told apart here, with the proof.
+    assert set(summary.missed_literals["trade"]) == {
+        "eff (has ?i ?l1)", "eff (not (has ?i ?l2))", "eff (not (sold ?i ?l3))",
+        "eff (sold ?i ?l4)"}
+    assert unproven_missed(summary.missed_literals, summary.undecided) == {}
+    assert summary.precision == 1.0
 
 
 def test_negated_equality_is_learned_from_the_failure_that_reports_it(tmp_path):

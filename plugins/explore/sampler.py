@@ -184,6 +184,27 @@ class _Schema:
                 return True
         return False
 
+    def surely_reported(self, g: int, truth: int, unsure: int, among: int) -> int:
+        """The candidates of ``among`` whose ground fact a failure of ``g`` is sure to report,
+        so that the report cannot tell them from the precondition behind it: the fact of a
+        false confirmed precondition, or the one fact that all options of a reported fact of
+        ambiguous lifting ground to, false."""
+        args = self.args(g)
+        facts = {self._key(i, args) for i in _indices(self.cp & ~truth & ~unsure)}
+        for positives, negatives in self.either:
+            if negatives or positives & (truth | unsure):
+                continue
+            keys = {self._key(i, args) for i in _indices(positives)}
+            if len(keys) == 1:
+                facts |= keys
+        if not facts:
+            return 0
+        return sum(1 << i for i in _indices(among) if self._key(i, args) in facts)
+
+    def _key(self, i: int, args: tuple[str, ...]) -> tuple:
+        predicate, recipe = self.recipes[i]
+        return (predicate, *(args[x] if var else x for var, x in recipe))
+
     def args(self, g: int) -> tuple[str, ...]:
         found = self._args.get(g)
         if found is None:
@@ -836,7 +857,7 @@ class ExploreSampler:
     def _untried(self, actions: tuple[GroundAction, ...]) -> tuple[GroundAction, ...]:
         """``actions``, or none where they were proposed already under these statuses."""
         if actions and actions in self._tried:
-            log.info("explore_repeats_itself", length=len(actions))
+            log.info("explore_repeats_itself", length=len(actions), last=str(actions[-1]))
             return ()
         return actions
 
@@ -1222,9 +1243,13 @@ class ExploreSampler:
                             + (self.effect_bonus if not s.known else 0.0)):
                     continue  # it cannot beat the best one, whatever it shares
                 unique = s.unique(g) & ~unsure
-                info = ((op & ~truth & unique).bit_count()
+                falsified = op & ~truth
+                shared = falsified & ~unique
+                if shared and not may_succeed:
+                    falsified &= ~s.surely_reported(g, truth, unsure, shared)
+                info = ((falsified & unique).bit_count()
                         + (negatives & truth & unique).bit_count()
-                        + 0.25 * ((op & ~truth & ~unique & ~unsure).bit_count()
+                        + 0.25 * ((falsified & ~unique & ~unsure).bit_count()
                                   + (negatives & truth & ~unique & ~unsure).bit_count()))
                 score = float(info)
                 if not s.known and may_succeed and s.name not in tried:
