@@ -393,6 +393,10 @@ class SemanticsPrediction:
     # generator's current sets, replacing those it predicted before.
     ambiguous_preconditions: frozenset[frozenset[Literal]] = field(
         default=frozenset(), converter=lambda sets: frozenset(frozenset(s) for s in sets))
+    # Observed changes whose lifting is still ambiguous: of each set, one literal is an effect
+    # (``(loaded ?g ?t ?l1)`` or ``(loaded ?g ?t ?l3)``). Replacing those predicted before.
+    ambiguous_effects: frozenset[frozenset[Literal]] = field(
+        default=frozenset(), converter=lambda sets: frozenset(frozenset(s) for s in sets))
 
 
 class LiteralStatus(enum.Enum):

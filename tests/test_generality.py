@@ -15,7 +15,7 @@ import psalm_core.grounding
 from psalm_core.config import named_config
 from psalm_core.grounding import GroundingIndex
 from psalm_core.loop import Learner
-from psalm_core.metrics import NEVER_FALSIFIABLE, unproven_missed
+from psalm_core.metrics import INDISTINGUISHABLE, NEVER_FALSIFIABLE, unproven_missed
 from psalm_core.pddl_io import parse_domain, parse_task
 
 # A rover must drive out, sample, and drive back to the base (a domain constant) to send.
@@ -108,6 +108,11 @@ def preconditions(learner: Learner) -> dict[str, set[str]]:
             for a in learner.learned_domain().actions}
 
 
+def effects(learner: Learner) -> dict[str, set[str]]:
+    return {a.name: {str(x) for x in a.semantics.effects}
+            for a in learner.learned_domain().actions}
+
+
 def test_a_goal_behind_a_chain_of_actions_is_reached_and_a_fixed_fact_is_named(tmp_path):
     learner, summary = learn(SURVEY, SURVEY_TASK, tmp_path)
     assert summary.stop_reason == "goal_reached" and summary.success
@@ -147,12 +152,15 @@ def test_failures_that_must_report_the_same_fact_are_not_taken_for_probes(tmp_pa
     assert summary.stop_reason == "goal_reached"
     assert preconditions(learner) == {
         "trade": {"(has ?i ?l2)", "(next ?l2 ?l1)", "(sold ?i ?l3)", "(next ?l4 ?l3)"}}
-    # The effects on ?l1 and ?l3 (and ?l2 and ?l4) cannot be told apart here, with the proof.
-    assert set(summary.missed_literals["trade"]) == {
-        "eff (has ?i ?l1)", "eff (not (has ?i ?l2))", "eff (not (sold ?i ?l3))",
-        "eff (sold ?i ?l4)"}
-    assert unproven_missed(summary.missed_literals, summary.undecided) == {}
-    assert summary.precision == 1.0
+    # The effects on ?l1 and ?l3 (and ?l2 and ?l4) cannot be told apart here, with the proof;
+    # the learned domain takes the deletion of what the action requires, and the addition
+    # that a precondition relates to it.
+    reasons = set(summary.undecided["trade"].values())
+    assert reasons == {INDISTINGUISHABLE}
+    assert {"eff (has ?i ?l1)", "eff (has ?i ?l3)"} <= summary.undecided["trade"].keys()
+    assert effects(learner) == {"trade": {"(has ?i ?l1)", "(not (has ?i ?l2))",
+                                          "(sold ?i ?l4)", "(not (sold ?i ?l3))"}}
+    assert summary.missed_literals == {} and summary.extra_literals == {}
 
 
 def test_negated_equality_is_learned_from_the_failure_that_reports_it(tmp_path):

@@ -227,7 +227,9 @@ class ActionBook:
             non_effects=self.eff_ruled_out if self.succeeded else frozenset(), source=SOURCE,
             succeeded=self.succeeded,
             ambiguous_preconditions={options - self.pre_ruled_out
-                                     for options in self.pre_pending})
+                                     for options in self.pre_pending},
+            ambiguous_effects={options - self.eff_ruled_out for options in self.eff_pending}
+            if self.succeeded else frozenset())
 
 
 @attrs.define

@@ -12,7 +12,10 @@ confirmed, a non-precondition or non-effect ruled out, and every other candidate
   so the planner has no use for it before its effects are known. (The optimistic
   alternative, confirmed preconditions only, makes the planner propose plans that fail on
   literals exploration would settle more cheaply; each failure costs the whole plan prefix.)
-- ``final`` gives only what is settled: confirmed preconditions and confirmed effects.
+- ``final`` gives what is settled, confirmed preconditions and confirmed effects, and of
+  each reported fact or observed change whose lifting the task never told apart, one
+  lifting (:mod:`.choice`): one of them is a precondition or an effect for sure, and a
+  domain without any of them plans with actions that do nothing.
 - ``statuses`` gives the same knowledge typed (``LiteralStatus`` per candidate literal); the
   loop passes it to the sampler as ``LearnerView.statuses``, which ``explore`` reads.
 - ``beliefs`` gives 1.0 for confirmed literals and 0.5 for open ones (ruled-out ones are left
@@ -37,6 +40,7 @@ from psalm_plugins.settled.candidates import (
     parse_literal,
     precondition_candidates,
 )
+from psalm_plugins.settled.choice import one_of_each
 
 from psalm_core.components import BuildContext
 from psalm_core.config import check_parameters
@@ -67,6 +71,8 @@ class ActionStatus:
     executed: bool = False  # a success was reported, whether or not it settled an effect
     # Reported facts whose lifting is ambiguous (one literal of each set is a precondition).
     pending: frozenset[frozenset[Literal]] = frozenset()
+    # Observed changes whose lifting is ambiguous (one literal of each set is an effect).
+    eff_pending: frozenset[frozenset[Literal]] = frozenset()
     _texts: dict = attrs.field(factory=dict, repr=False, eq=False)
 
     @property
@@ -84,9 +90,9 @@ class ActionStatus:
             if a.name == "executed":
                 state[a.name] = self.executed
                 continue
-            if a.name == "pending":
+            if a.name in ("pending", "eff_pending"):
                 state[a.name] = sorted(sorted(literal_text(x) for x in options)
-                                       for options in self.pending)
+                                       for options in getattr(self, a.name))
                 continue
             items = getattr(self, a.name)
             cached = self._texts.get(a.name)
@@ -97,8 +103,9 @@ class ActionStatus:
 
     def __setstate__(self, state: dict) -> None:
         object.__setattr__(self, "executed", bool(state.pop("executed", False)))
-        object.__setattr__(self, "pending", frozenset(
-            frozenset(parse_literal(t) for t in options) for options in state.pop("pending", ())))
+        for name in ("pending", "eff_pending"):
+            object.__setattr__(self, name, frozenset(
+                frozenset(parse_literal(t) for t in options) for options in state.pop(name, ())))
         for name, texts in state.items():
             object.__setattr__(self, name, {parse_literal(t) for t in texts})
         object.__setattr__(self, "_texts", {})
@@ -167,6 +174,9 @@ class SettledMemory:
                 status.pending = frozenset(options - status.pre_ruled_out - status.pre_confirmed
                                            for options in p.ambiguous_preconditions
                                            if not options & status.pre_confirmed)
+                status.eff_pending = frozenset(
+                    options - status.eff_ruled_out for options in p.ambiguous_effects
+                    if not options & status.eff_confirmed)
 
     def cautious(self) -> Semantics:
         return Semantics({
@@ -181,12 +191,25 @@ class SettledMemory:
         # sampler has nothing to try and the cautious hypothesis has no plan (an open literal
         # it cannot falsify blocks it). Plan on the settled literals alone; a failure teaches.
         if self.samples_since_update >= 6:
-            return self.final()
+            return self.settled()
         return self.cautious()
 
-    def final(self) -> Semantics:
+    def settled(self) -> Semantics:
+        """The confirmed literals alone."""
         return Semantics({name: ActionSemantics(status.pre_confirmed, status.eff_confirmed)
                           for name, status in sorted(self.table.items())})
+
+    def final(self) -> Semantics:
+        """The confirmed literals, and one literal of each ambiguous set: of a reported fact,
+        one of its liftings is a precondition, and of an observed change, one of its liftings
+        an effect; the task could not tell which (see :func:`.choice.one_of_each`)."""
+        found = {}
+        for name, status in sorted(self.table.items()):
+            schema = self.skeleton.action(name)
+            pre, eff = one_of_each(schema, status.pre_confirmed, status.pending,
+                                   status.eff_confirmed, status.eff_pending)
+            found[name] = ActionSemantics(pre, eff)
+        return Semantics(found)
 
     def beliefs(self) -> dict[str, dict[str, dict[str, float]]]:
         return _belief_values(self.statuses())
