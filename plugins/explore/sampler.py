@@ -59,7 +59,7 @@ import itertools
 import operator
 import random
 from collections import deque
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 
 import attrs
 import structlog
@@ -117,6 +117,15 @@ _STRIDE_LIMIT = 1 << 20
 _NUMBERED_LIMIT = 100_000
 
 
+def _compiled(parameters: str, terms: list[str], constants: dict) -> Callable:
+    """``lambda PARAMETERS: TERM | TERM | ...``, with ``constants`` bound as locals."""
+    body = " | ".join(terms) or "0"
+    defaults = "".join(f", {name}={name}" for name in constants)
+    namespace: dict = {}
+    exec(f"def read({parameters}{defaults}):\n    return {body}\n", dict(constants), namespace)
+    return namespace["read"]
+
+
 def _bounded(cache: dict) -> dict:
     if len(cache) > _CACHE_ENTRIES:
         cache.clear()
@@ -148,7 +157,8 @@ class _Schema:
         self._ground_atoms: dict[int, tuple[int, ...]] = {}
         self._args: dict[int, tuple[str, ...]] = {}
         self._truths: dict[tuple[int, frozenset[int]], tuple] = {}
-        self._test_cache: dict[tuple, tuple] = {}
+        self._test_cache: dict[tuple, Callable] = {}
+        self._readers: dict[tuple | None, Callable] = {}
         self._unique: dict[tuple, int] = {}
         self._unique_of: dict[int, int] = {}
         self._triggers: dict[int, int | None] = {}
@@ -233,6 +243,7 @@ class _Schema:
             self._joins.clear()
             self._truths.clear()
             self._test_cache.clear()
+            self._readers.clear()
             self._conditions.clear()
         return self.literal_bit[text] if text in self.literal_bit else (
             self.literal_bit[f"{atom}"][0], literal.positive)
@@ -283,26 +294,37 @@ class _Schema:
 
     def truth(self, g: int, state: frozenset[int], indices: list[int] | None = None) -> int:
         """Bits of the candidate atoms (of ``indices``, else all) that hold in ``state``."""
-        bits = 0
         if self.numbered:
-            atoms = self.ground_atoms(g)
-            for i in (range(len(atoms)) if indices is None else indices):
-                if atoms[i] in state:
-                    bits |= 1 << i
-            return bits
-        args = self.args(g)
-        for bit, getter, values in self._tests(state, indices):
-            if (getter(args) if getter is not None else ()) in values:
-                bits |= bit
-        return bits
+            return self._atom_reader(indices)(self.ground_atoms(g), state)
+        return self._args_reader(state, indices)(self.args(g))
 
-    def _tests(self, state: frozenset[int], indices: list[int] | None) -> tuple:
-        """(bit, getter, true values) for each candidate of ``indices`` in ``state``."""
+    def _atom_reader(self, indices: list[int] | None):
+        """A function of (a grounding's atoms, a state) giving the bits of the candidates of
+        ``indices`` that hold: generated once, as scoring calls it millions of times."""
+        key = None if indices is None else tuple(indices)
+        found = self._readers.get(key)
+        if found is None:
+            chosen = range(len(self.recipes)) if indices is None else indices
+            terms = [f"({1 << i} if a[{i}] in s else 0)" for i in chosen]
+            found = _compiled("a, s", terms, {})
+            self._readers[key] = found
+        return found
+
+    def _args_reader(self, state: frozenset[int], indices: list[int] | None):
+        """A function of a grounding's arguments giving the bits of the candidates of
+        ``indices`` that hold in ``state``, generated once per state and indices."""
         key = (state, None if indices is None else tuple(indices))
         found = self._test_cache.get(key)
         if found is None:
-            found = tuple((1 << i, *self._true_values(i, state))
-                          for i in (range(len(self.recipes)) if indices is None else indices))
+            terms, values = [], {}
+            for i in (range(len(self.recipes)) if indices is None else indices):
+                _, true_values = self._true_values(i, state)
+                positions = [x for var, x in self.recipes[i][1] if var]
+                read = (f"a[{positions[0]}]" if len(positions) == 1
+                        else "(" + "".join(f"a[{x}], " for x in positions) + ")")
+                values[f"v{i}"] = true_values
+                terms.append(f"({1 << i} if {read} in v{i} else 0)")
+            found = _compiled("a", terms, values)
             if len(self._test_cache) > 4096:
                 self._test_cache.clear()
             self._test_cache[key] = found
