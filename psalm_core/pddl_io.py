@@ -593,6 +593,10 @@ def _call_pddl(parser, text: str, file: str | None, exact_positions: bool):
     try:
         return parser(_lower_case(text))
     except Exception as exc:  # lark and pddl raise many kinds; each becomes one line
+        # The pddl package's transformer keeps state between files: a failure leaves it
+        # refusing every later domain ("parser is in an unexpected state"). A fresh one is built.
+        _domain_parser.cache_clear()
+        _problem_parser.cache_clear()
         line = getattr(exc, "line", None) if exact_positions else None
         column = getattr(exc, "column", None) if exact_positions else None
         expected = getattr(exc, "expected", None) or getattr(exc, "allowed", None)
