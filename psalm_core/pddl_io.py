@@ -10,8 +10,8 @@ What is read: typed STRIPS with negative preconditions and equality, ``(= ?x ?y)
 ``(not (= ?x ?y))`` in preconditions and goals (never in effects), as ``Atom("=", (x, y))``;
 constants anywhere; keywords in any case; a UTF-8 byte order mark. Anything beyond (``or``,
 ``imply``, ``forall``, ``exists``, ``when``, numeric fluents, ``:derived``, durative actions) is
-refused where it stands, with its line and column. A requirement that allows more is accepted,
-with a warning, while the domain uses none of it.
+refused where it stands, with its line and column, and so is a requirement that allows more
+(``:adl``, ``:fluents``, ``:conditional-effects`` ...), where it is declared.
 
 Quirks normalised (all seen in the LLM+P benchmark set):
 - ``:types`` used without ``:typing`` (tyreworld);
@@ -195,10 +195,10 @@ def _render_typed_list(pairs: Iterable[tuple[str, str]], keep_object: bool = Fal
 # --------------------------------------------------------------------------- supported fragment
 
 # What psalm reads: typed STRIPS with negative preconditions and equality; action costs are
-# read and dropped. Everything else is refused where it is used, with its position.
+# read and dropped. Everything else is refused where it is declared or used, with its position.
 SUPPORTED_REQUIREMENTS = (":strips", ":typing", ":negative-preconditions", ":equality",
                           ":action-costs")
-# Accepted while the domain uses none of what they allow, with a warning.
+# Refused where they are declared: each allows more than psalm implements.
 UNSUPPORTED_REQUIREMENTS = (
     ":disjunctive-preconditions", ":existential-preconditions", ":universal-preconditions",
     ":quantified-preconditions", ":conditional-effects", ":adl", ":fluents",
@@ -468,9 +468,14 @@ class _Normaliser:
             self.note("action_costs")
 
     def check_requirements(self, section: SList | None) -> list[str]:
-        """The declared requirements; one that PDDL does not define is an error."""
+        """The declared requirements; one that PDDL does not define, or that allows more than
+        psalm implements, is an error."""
         declared = list(section[1:]) if section is not None else []
         for requirement in declared:
+            if requirement in UNSUPPORTED_REQUIREMENTS:
+                raise PddlError(f"psalm does not support the requirement {requirement}; "
+                                f"expected only {', '.join(SUPPORTED_REQUIREMENTS)}",
+                                file=self.file, **_where(requirement))
             if isinstance(requirement, list) or (requirement not in SUPPORTED_REQUIREMENTS
                                                  and requirement not in UNSUPPORTED_REQUIREMENTS):
                 raise PddlError(f"unknown requirement {render_sexpr(requirement)!r}; expected "
@@ -550,9 +555,6 @@ class _Normaliser:
             if not EQUALITY_REQUIREMENTS & set(req_names):
                 self.note("equality_not_declared")
                 req_names.append(":equality")
-        unused = [r for r in req_names if r in UNSUPPORTED_REQUIREMENTS]
-        if unused:
-            self.note("unsupported_requirements_unused", requirements=unused)
         if self.functions:
             self.note("functions_dropped", functions=sorted(self.functions))
         self.requirements = list(req_names)

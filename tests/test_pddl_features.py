@@ -283,10 +283,9 @@ REFUSED = {
     "forall-effect": ("forall", domain_text(effect="(forall (?z) (q ?z))"),
                       "a universal effect 'forall'"),
     "or-effect": ("or (p", domain_text(effect="(or (p ?x) (q ?x))"), "a disjunction"),
-    "comparison": ("> (fuel", domain_text("(> (fuel ?x) 1)", extra=FUEL,
-                                          requirements=":numeric-fluents"), "numeric fluents (>"),
-    "fluent-equality": ("= (fuel", domain_text("(= (fuel ?x) 1)", extra=FUEL,
-                                               requirements=":numeric-fluents"),
+    "comparison": ("> (fuel", domain_text("(> (fuel ?x) 1)", extra=FUEL),
+                   "numeric fluents (>"),
+    "fluent-equality": ("= (fuel", domain_text("(= (fuel ?x) 1)", extra=FUEL),
                         "numeric fluents (="),
     "decrease": ("decrease", domain_text(effect="(and (q ?x) (decrease (fuel ?x) 1))",
                                          extra=FUEL), "numeric fluents (decrease"),
@@ -299,6 +298,9 @@ REFUSED = {
               "    :condition (and) :effect (and))\n"), "durative actions"),
     "requirement": (":fluentz", domain_text(requirements=":strips :fluentz"),
                     "unknown requirement ':fluentz'"),
+    "numeric-requirement": (":numeric-fluents", domain_text(
+        "(> (fuel ?x) 1)", extra=FUEL, requirements=":strips :numeric-fluents"),
+        "psalm does not support the requirement :numeric-fluents"),
 }
 
 
@@ -325,22 +327,20 @@ def test_unsupported_goal_is_refused_with_its_position():
     assert "in the goal is not supported; expected a conjunction" in caught.value.message
 
 
-def test_unused_unsupported_requirements_and_functions_are_accepted_with_warnings():
+def test_unused_functions_are_accepted_with_warnings():
     text = domain_text("(and (p ?x) (not (= ?x ?y)) (not (q ?y)))",
                        "(and (q ?x) (increase (total-cost) (distance ?x ?y)))",
                        extra="  (:functions (total-cost) - number (distance ?a ?b) - number)\n",
-                       requirements=":adl :fluents :durative-actions :action-costs")
+                       requirements=":negative-preconditions :equality :action-costs")
     with structlog.testing.capture_logs() as logs:
         domain = parse_domain(text)
     warned = {entry.get("quirk"): entry for entry in logs if entry["log_level"] == "warning"}
-    assert warned["unsupported_requirements_unused"]["requirements"] == [
-        ":adl", ":fluents", ":durative-actions"]
     assert warned["functions_dropped"]["functions"] == ["distance"]
     assert "action_costs" in warned and "equality_not_declared" not in warned
     assert domain.action("a").semantics.preconditions == {
         Literal.of("p", "?x"), neq("?x", "?y"), Literal.of("q", "?y", positive=False)}
     assert domain.action("a").semantics.effects == {Literal.of("q", "?x")}
-    assert domain.allows_negative_preconditions  # :adl allows them
+    assert domain.allows_negative_preconditions
 
 
 def test_cli_refuses_an_unsupported_domain_in_one_line(tmp_path):

@@ -118,7 +118,7 @@ def test_task_with_unknown_predicate_is_rejected(reference):
 
 
 def test_unsupported_formula_is_named():
-    text = ("(define (domain d) (:requirements :strips :disjunctive-preconditions)"
+    text = ("(define (domain d) (:requirements :strips)"
             " (:predicates (p) (q))\n (:action a :parameters () :precondition (or (p) (q))"
             " :effect (p)))")
     with pytest.raises(PddlError) as caught:

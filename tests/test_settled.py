@@ -292,13 +292,19 @@ STRIPS_DOMAIN = DOMAIN.replace("(:requirements :strips :negative-preconditions)"
     ("(:requirements :strips)", False),
     ("", False),  # no :requirements declares :strips alone
     ("(:requirements :strips :negative-preconditions)", True),
-    ("(:requirements :adl)", True),
-    ("(:requirements :typing :disjunctive-preconditions)", True),
+    # The reader refuses these two, which allow more than psalm implements; a domain built in
+    # code may still declare them.
+    ((":adl",), True),
+    ((":typing", ":disjunctive-preconditions"), True),
 ])
 def test_the_declared_requirements_say_whether_negative_preconditions_are_candidates(
         requirements, allowed):
-    text = DOMAIN.replace("(:requirements :strips :negative-preconditions)", requirements)
-    skeleton = parse_domain(text).skeleton()
+    if isinstance(requirements, str):
+        text = DOMAIN.replace("(:requirements :strips :negative-preconditions)", requirements)
+        skeleton = parse_domain(text).skeleton()
+    else:
+        skeleton = attrs.evolve(parse_domain(STRIPS_DOMAIN).skeleton(),
+                                requirements=requirements)
     assert skeleton.allows_negative_preconditions is allowed
     stack = skeleton.action("stack")
     negatives = {str(x) for x in precondition_candidates(skeleton, stack) if not x.positive}
