@@ -325,6 +325,7 @@ class _Normaliser:
     quirks: list[str] = attrs.field(factory=list)
     requirements: list[str] = attrs.field(factory=list)
     functions: frozenset[str] = frozenset()  # declared numeric fluents but total-cost
+    arities: dict[str, int] = attrs.field(factory=dict)  # declared predicates
 
     def note(self, quirk: str, **data: object) -> None:
         if quirk not in self.quirks:
@@ -417,7 +418,67 @@ class _Normaliser:
                 kept.append(stripped)
         return kept
 
-    def collect_constants(self, formula: object, variables: set[str]) -> None:
+    def read_predicates(self, sections: list[SList]) -> None:
+        """Note each declared predicate's arity; a name declared twice is an error."""
+        declared: dict[str, Symbol] = {}
+        for section in sections:
+            if section[0] != ":predicates":
+                continue
+            for pred in section[1:]:
+                if not isinstance(pred, list) or not pred or isinstance(pred[0], list):
+                    continue  # fix_predicates refuses it
+                name = pred[0]
+                if name in declared:
+                    raise PddlError(f"predicate {name!r} is declared twice (first at line "
+                                    f"{declared[name].line}); expected each predicate once",
+                                    file=self.file, **_where(name))
+                declared[name] = name
+                self.arities[str(name)] = len(_parse_typed_list(pred[1:], self.file))
+
+    def check_actions(self, tree: SList, sections: list[SList]) -> None:
+        """At least one action, each with a name of its own."""
+        declared: dict[str, Symbol] = {}
+        for section in sections:
+            if section[0] != ":action":
+                continue
+            if len(section) < 2 or isinstance(section[1], list) or section[1].startswith(":"):
+                raise PddlError("expected an action name after :action", file=self.file,
+                                **_where(section[1] if len(section) > 1 else section))
+            name = section[1]
+            if name in declared:
+                raise PddlError(f"action {name!r} is declared twice (first at line "
+                                f"{declared[name].line}); expected each action once",
+                                file=self.file, **_where(name))
+            declared[name] = name
+        if not declared:
+            raise PddlError("expected at least one (:action ...) in the domain; psalm learns "
+                            "the semantics of actions", file=self.file, **_where(tree))
+
+    def check_atoms(self, formula: object, where: str, action: str,
+                    variables: list[str]) -> None:
+        """Refuse an atom of a predicate not declared, with another number of arguments than
+        declared, or with a variable that is not a parameter of ``action``."""
+        for _, atom in _tree_literals(formula):
+            head = str(atom[0])
+            if head != "=":
+                if head not in self.arities:
+                    known = ", ".join(sorted(self.arities)) or "none is declared"
+                    raise PddlError(f"unknown predicate {head!r} in {where}; expected one of "
+                                    f"the declared predicates: {known}", file=self.file,
+                                    **_where(atom[0]))
+                if len(atom) - 1 != self.arities[head]:
+                    raise PddlError(f"{render_sexpr(atom)} in {where} has {len(atom) - 1} "
+                                    f"arguments; expected {self.arities[head]}, as "
+                                    f"(:predicates ...) declares {head}", file=self.file,
+                                    **_where(atom))
+            for arg in atom[1:]:
+                if arg.startswith("?") and arg not in variables:
+                    params = " ".join(variables) or "none"
+                    raise PddlError(f"variable {arg!r} in {where} is not a parameter of "
+                                    f"{action}; expected one of its parameters: {params}",
+                                    file=self.file, **_where(arg))
+
+    def collect_constants(self, formula: object) -> None:
         for _, atom in _tree_literals(formula):
             for arg in atom[1:]:
                 if not arg.startswith("?") and arg not in self.declared_constants \
@@ -428,7 +489,7 @@ class _Normaliser:
         fixed = SList([section[0]])
         fixed.line, fixed.column = section.line, section.column
         name = str(section[1]) if len(section) > 1 else "?"
-        variables: set[str] = set()
+        variables: list[str] = []
         i = 1
         while i < len(section):
             key = section[i]
@@ -439,21 +500,22 @@ class _Normaliser:
                     raise PddlError("expected a parameter list after :parameters",
                                     file=self.file, **_where(params))
                 new_params = self.fix_typed_section(params, head=0)
-                variables = {str(p) for p in new_params if str(p).startswith("?")}
+                variables = [str(p) for p in new_params if str(p).startswith("?")]
                 fixed.append(new_params)
                 i += 2
                 continue
             if key in (":precondition", ":effect") and i + 1 < len(section):
                 body = section[i + 1]
                 effect = key == ":effect"
-                check_literals(body, f"the {key[1:]} of {name}", self.file, effect=effect,
-                               functions=self.functions)
+                where = f"the {key[1:]} of {name}"
+                check_literals(body, where, self.file, effect=effect, functions=self.functions)
+                self.check_atoms(body, where, name, variables)
                 if effect:
                     stripped = self.strip_costs(body)
                     if stripped != body:
                         self.note("action_costs", action=name)
                     body = stripped if stripped is not None else SList(["and"])
-                self.collect_constants(body, variables)
+                self.collect_constants(body)
                 fixed.append(body)
                 i += 2
                 continue
@@ -510,6 +572,8 @@ class _Normaliser:
             req_names.append(":typing")
         if ":action-costs" in req_names:
             req_names.remove(":action-costs")
+        self.read_predicates(sections)
+        self.check_actions(tree, sections)
         for section in sections:
             if section[0] == ":constants":
                 self.declared_constants |= {n for n, _ in _parse_typed_list(section[1:],

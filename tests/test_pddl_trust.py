@@ -6,6 +6,7 @@ from __future__ import annotations
 import pytest
 
 from psalm_core.errors import PddlError
+from psalm_core.types import Atom, Literal
 from psalm_core.pddl_io import (
     SUPPORTED_REQUIREMENTS,
     UNSUPPORTED_REQUIREMENTS,
@@ -91,3 +92,77 @@ def test_a_refused_file_leaves_the_reader_able_to_read_the_next(shelf):
     error = refused(parse_domain, broken)
     assert error.message.startswith("unexpected input; expected one of"), error.message
     same_domain(parse_domain(SHELF_DOMAIN), shelf)
+
+
+# --------------------------------------------------------------------------- domain
+
+
+def test_an_action_declared_twice_is_refused_at_its_second_name():
+    text = SHELF_DOMAIN.replace("(:action put", "(:action pick")
+    error = refused(parse_domain, text)
+    assert error.message == "action 'pick' is declared twice (first at line 6); expected each " \
+                            "action once"
+    at(error, text, "pick", nth=2)
+
+
+def test_a_predicate_declared_twice_is_refused_at_its_second_name():
+    text = SHELF_DOMAIN.replace("(open ?b - box))", "(open ?b - box) (CLEAR ?b))")
+    error = refused(parse_domain, text)
+    assert error.message == "predicate 'clear' is declared twice (first at line 5); expected " \
+                            "each predicate once"
+    at(error, text, "CLEAR")
+
+
+def test_a_domain_without_actions_is_refused():
+    text = SHELF_DOMAIN[:SHELF_DOMAIN.index("  (:action pick")] + ")\n"
+    error = refused(parse_domain, text)
+    assert error.message == "expected at least one (:action ...) in the domain; psalm learns " \
+                            "the semantics of actions"
+    assert (error.line, error.column) == (1, 1)
+
+
+# (the old text, the new text, the marked text the error points at, the message)
+BAD_ATOMS = {
+    "unknown-in-precondition": ("(clear ?x) (not", "(clean ?x) (not", "clean ?x",
+                                "unknown predicate 'clean' in the precondition of pick; "
+                                "expected one of the declared predicates: clear, holding, on, "
+                                "open"),
+    "unknown-in-effect": ("(not (holding ?x)))))", "(not (held ?x)))))", "held",
+                          "unknown predicate 'held' in the effect of put; expected one of the "
+                          "declared predicates: clear, holding, on, open"),
+    "too-many-arguments": ("(holding ?x) (not (on", "(holding ?x ?y) (not (on",
+                           "(holding ?x ?y)", "(holding ?x ?y) in the effect of pick has 2 "
+                           "arguments; expected 1, as (:predicates ...) declares holding"),
+    "too-few-arguments": ("(not (on ?x ?y))", "(not (on ?x))", "(on ?x))",
+                          "(on ?x) in the effect of pick has 1 arguments; expected 2, as "
+                          "(:predicates ...) declares on"),
+    "variable-in-precondition": ("(open ?b) (not", "(open ?c) (not", "?c",
+                                 "variable '?c' in the precondition of put is not a parameter "
+                                 "of put; expected one of its parameters: ?x ?b"),
+    "variable-in-effect": ("(on ?x ?b) (not", "(on ?x ?y) (not", "?y) (not (holding",
+                           "variable '?y' in the effect of put is not a parameter of put; "
+                           "expected one of its parameters: ?x ?b"),
+    "variable-in-equality": ("(not (= ?x ?b))", "(not (= ?x ?y))", "?y)))\n    :effect (and (on",
+                             "variable '?y' in the precondition of put is not a parameter of "
+                             "put; expected one of its parameters: ?x ?b"),
+    "equality-arity": ("(not (= ?x ?b))", "(not (= ?x ?b ?x))", "= ?x ?b ?x",
+                       "expected (= ?x ?y) with two arguments in the precondition of put"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_ATOMS))
+def test_a_bad_atom_in_an_action_is_refused_where_it_stands(case):
+    old, new, marker, message = BAD_ATOMS[case]
+    assert SHELF_DOMAIN.count(old) == 1
+    text = SHELF_DOMAIN.replace(old, new)
+    error = refused(parse_domain, text)
+    assert error.message == message
+    at(error, text, marker)
+
+
+def test_constants_and_equality_in_actions_are_accepted(shelf):
+    pick = shelf.action("pick")
+    assert Literal.of("holding", "lid", positive=False) in pick.semantics.preconditions
+    assert Literal(Atom("=", ("?x", "?b")), positive=False) in \
+        shelf.action("put").semantics.preconditions
+    assert not shelf.inferred_constants
