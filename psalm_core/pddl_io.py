@@ -826,11 +826,15 @@ def parse_task(text: str, domain: Domain, file: str | None = None) -> Task:
     constants = {c.name for c in domain.constants}
     goal: list[Literal] = []
     hidden_goal = False  # the pddl package reads no equality in a goal: psalm reads the goal
+    declared: list[tuple[str, object]] = []  # (name, type) of :objects
+    facts: list[tuple[str, object]] = []  # (where, atom) of the initial state and the goal
     for section in tree[2:]:
         if not isinstance(section, list) or not section:
             raise PddlError("expected a section such as (:init ...)", file=file,
                             **_where(section))
         head = section[0]
+        if head == ":domain":
+            _check_domain_name(section, domain, file)
         if head == ":constraints":
             raise PddlError("constraints (:constraints) are not supported; expected the sections "
                             ":domain, :objects, :init, :goal and :metric", file=file,
@@ -840,6 +844,7 @@ def parse_task(text: str, domain: Domain, file: str | None = None) -> Task:
             continue
         if head == ":goal":
             goal = _goal_literals(section, file)
+            facts.extend(("the goal", atom) for _, atom in _tree_literals(section[1]))
             if any(lit.atom.is_equality for lit in goal):
                 hidden_goal = True
                 section = SList([head, SList(["and"])])
@@ -852,10 +857,13 @@ def parse_task(text: str, domain: Domain, file: str | None = None) -> Task:
                     quirks.append("action_costs")
                     continue
                 kept.append(fact)
+                facts.append(("the initial state", fact))
             fixed.append(kept)
             continue
         if head == ":objects":
             pairs = _parse_typed_list(section[1:], file)
+            _check_object_types(pairs, domain, file)
+            declared.extend(pairs)
             shared = [n for n, _ in pairs if n in constants]
             if shared:
                 quirks.append("objects_declared_as_domain_constants")
@@ -867,6 +875,7 @@ def parse_task(text: str, domain: Domain, file: str | None = None) -> Task:
             fixed.append(SList([head, *_render_typed_list(pairs)]))
             continue
         fixed.append(section)
+    _check_facts(facts, _task_types(declared, domain), domain, file)
     for quirk in sorted(set(quirks)):
         log.warning("pddl_quirk_normalised", file=file, quirk=quirk)
     exact = not quirks and not hidden_goal
@@ -878,10 +887,8 @@ def parse_task(text: str, domain: Domain, file: str | None = None) -> Task:
     for fact in parsed.init:
         literals = _formula_literals(fact, "the initial state", file)
         init.extend(lit.atom for lit in literals if lit.positive)
-    task = Task(name=str(parsed.name).lower(), domain_name=str(parsed.domain_name).lower(),
+    return Task(name=str(parsed.name).lower(), domain_name=str(parsed.domain_name).lower(),
                 objects=objects, init=frozenset(init), goal=tuple(goal))
-    _check_task(task, domain, file)
-    return task
 
 
 def _goal_literals(section: SList, file: str | None) -> list[Literal]:
@@ -896,22 +903,86 @@ def _goal_literals(section: SList, file: str | None) -> list[Literal]:
     return list(dict.fromkeys(literals))
 
 
-def _check_task(task: Task, domain: Domain, file: str | None) -> None:
-    known = {o.name for o in task.objects} | {c.name for c in domain.constants}
-    arity = {p.name: p.arity for p in domain.predicates}
-    for where, atoms in (("initial state", task.init), ("goal", [g.atom for g in task.goal])):
-        for atom in atoms:
-            expected = 2 if atom.is_equality else arity.get(atom.predicate)
-            if expected is None:
-                raise PddlError(f"unknown predicate {atom.predicate!r} in the {where}; expected "
-                                f"one of: {', '.join(sorted(arity))}", file=file)
-            if len(atom.args) != expected:
-                raise PddlError(f"{atom} in the {where} has {len(atom.args)} arguments; "
-                                f"expected {expected}", file=file)
-            for arg in atom.args:
-                if arg not in known:
-                    raise PddlError(f"unknown object {arg!r} in {atom} of the {where}",
-                                    file=file)
+def _check_domain_name(section: SList, domain: Domain, file: str | None) -> None:
+    if len(section) != 2 or isinstance(section[1], list):
+        raise PddlError("expected (:domain NAME)", file=file, **_where(section))
+    if section[1].lower() != domain.name.lower():
+        raise PddlError(f"the task is for domain {str(section[1])!r}, not {domain.name!r}; "
+                        f"expected (:domain {domain.name})", file=file, **_where(section[1]))
+
+
+def _check_object_types(pairs: list[tuple[str, object]], domain: Domain,
+                        file: str | None) -> None:
+    """Refuse an object of a type the domain does not declare."""
+    known = {"object", *domain.types}
+    for name, type_node in pairs:
+        if isinstance(type_node, list):
+            raise PddlError(f"expected a type name for object {name!r}, found a parenthesised "
+                            "list", file=file, **_where(type_node))
+        if domain.renamed_types.get(str(type_node), str(type_node)) not in known:
+            raise PddlError(f"unknown type {str(type_node)!r} of object {name!r}; expected a "
+                            f"type the domain declares: {', '.join(sorted(known))}", file=file,
+                            **_where(type_node))
+
+
+def _task_types(pairs: list[tuple[str, object]], domain: Domain) -> dict[str, str]:
+    """The type of each name a task may use: the domain's constants, and the task's objects
+    (which also type a constant inferred from the actions, as in :func:`adopt_constant_types`)."""
+    types = {c.name: c.type for c in domain.constants}
+    for name, type_node in pairs:
+        if name not in types or (name in domain.inferred_constants and types[name] == "object"):
+            types[name] = domain.renamed_types.get(str(type_node), str(type_node))
+    return types
+
+
+def _is_subtype(name: str, ancestor: str, parents: dict[str, str]) -> bool:
+    seen: set[str] = set()
+    while ancestor != "object" and name != ancestor:
+        if name == "object" or name in seen:
+            return False
+        seen.add(name)
+        name = parents.get(name, "object")
+    return True
+
+
+def _check_facts(facts: list[tuple[str, object]], types: dict[str, str], domain: Domain,
+                 file: str | None) -> None:
+    """Refuse a fact of the initial state or an atom of the goal whose predicate the domain does
+    not declare, with another number of arguments than declared, or with an object that is not
+    declared or whose type is neither the parameter's type nor below it."""
+    parameters = {p.name: p.parameters for p in domain.predicates}
+    for where, atom in facts:
+        if isinstance(atom, list) and len(atom) == 2 and atom[0] == "not":
+            atom = atom[1]
+        if not isinstance(atom, list) or not atom or isinstance(atom[0], list):
+            raise PddlError(f"expected a fact like (p a b) in {where}", file=file,
+                            **_where(atom))
+        head = str(atom[0])
+        if head == "=":
+            expected = (TypedName("?x"), TypedName("?y"))
+        elif head in parameters:
+            expected = parameters[head]
+        else:
+            raise PddlError(f"unknown predicate {head!r} in {where}; expected one of: "
+                            f"{', '.join(sorted(parameters))}", file=file, **_where(atom[0]))
+        if len(atom) - 1 != len(expected):
+            raise PddlError(f"{render_sexpr(atom)} in {where} has {len(atom) - 1} arguments; "
+                            f"expected {len(expected)}", file=file, **_where(atom))
+        for arg, parameter in zip(atom[1:], expected):
+            if isinstance(arg, list):
+                raise PddlError(f"expected an object as an argument of ({head} ...) in "
+                                f"{where}, found a parenthesised term", file=file,
+                                **_where(arg))
+            if arg not in types:
+                raise PddlError(f"unknown object {str(arg)!r} in {render_sexpr(atom)} of "
+                                f"{where}; expected an object of :objects or a constant of "
+                                "the domain", file=file, **_where(arg))
+            if not _is_subtype(types[arg], parameter.type, domain.types):
+                raise PddlError(f"object {str(arg)!r} of type {types[arg]} in "
+                                f"{render_sexpr(atom)} of {where}; expected type "
+                                f"{parameter.type} or one below it, as (:predicates ...) "
+                                f"declares {head}",
+                                file=file, **_where(arg))
 
 
 def adopt_constant_types(domain: Domain, task_text: str, file: str | None = None) -> Domain:

@@ -166,3 +166,87 @@ def test_constants_and_equality_in_actions_are_accepted(shelf):
     assert Literal(Atom("=", ("?x", "?b")), positive=False) in \
         shelf.action("put").semantics.preconditions
     assert not shelf.inferred_constants
+
+
+# --------------------------------------------------------------------------- task
+
+
+def test_a_task_for_another_domain_is_refused_at_the_name(shelf):
+    text = SHELF_TASK.replace("(:domain shelf)", "(:domain shelves)")
+    error = refused(parse_task, text, shelf)
+    assert error.message == "the task is for domain 'shelves', not 'shelf'; expected " \
+                            "(:domain shelf)"
+    at(error, text, "shelves")
+
+
+def test_the_domain_name_of_a_task_is_compared_without_case(shelf):
+    task = parse_task(SHELF_TASK.replace("(:domain shelf)", "(:domain SheLF)"), shelf)
+    assert task == parse_task(SHELF_TASK, shelf)
+
+
+def test_an_object_of_a_type_the_domain_does_not_declare_is_refused(shelf):
+    text = SHELF_TASK.replace("crate - box", "crate - bin")
+    error = refused(parse_task, text, shelf)
+    assert error.message == "unknown type 'bin' of object 'crate'; expected a type the domain " \
+                            "declares: box, item, object"
+    at(error, text, "bin")
+
+
+# (the old text, the new text, the marked text the error points at, the message)
+BAD_FACTS = {
+    "init-type": ("(open crate)", "(open cup)", "cup) (clear lid)", "object 'cup' of type item in "
+                  "(open cup) of the initial state; expected type box or one below it, as "
+                  "(:predicates ...) declares open"),
+    "goal-type": ("(holding cup)", "(and (open lid))", "lid)) (not", "object 'lid' of type item in "
+                  "(open lid) of the goal; expected type box or one below it, as "
+                  "(:predicates ...) declares open"),
+    "untyped-object": ("cup - item crate - box", "crate - box cup", "cup crate)",
+                       "object 'cup' of type "
+                       "object in (on cup crate) of the initial state; expected type item or "
+                       "one below it, as (:predicates ...) declares on"),
+    "init-predicate": ("(clear cup)", "(clean cup)", "clean", "unknown predicate 'clean' in "
+                       "the initial state; expected one of: clear, holding, on, open"),
+    "goal-arity": ("(holding cup)", "(holding cup crate)", "(holding cup crate)",
+                   "(holding cup crate) in the goal has 2 arguments; expected 1"),
+    "init-object": ("(clear cup)", "(clear mug)", "mug", "unknown object 'mug' in (clear mug) "
+                    "of the initial state; expected an object of :objects or a constant of the "
+                    "domain"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_FACTS))
+def test_a_bad_fact_of_the_initial_state_or_the_goal_is_refused_where_it_stands(case, shelf):
+    old, new, marker, message = BAD_FACTS[case]
+    assert SHELF_TASK.count(old) == 1
+    text = SHELF_TASK.replace(old, new)
+    error = refused(parse_task, text, shelf)
+    assert error.message == message
+    at(error, text, marker)
+
+
+def test_objects_of_a_subtype_and_constants_are_accepted_where_a_supertype_is_declared(shelf):
+    task = parse_task(SHELF_TASK, shelf)
+    assert Atom("on", ("cup", "crate")) in task.init  # crate is a box, a box an item
+    assert Atom("clear", ("lid",)) in task.init  # lid is a constant of the domain
+
+
+EITHER_DOMAIN = """(define (domain store) (:requirements :strips :typing)
+  (:types crate sack - goods shelf)
+  (:predicates (stored ?g - (either crate sack)) (free ?s - shelf))
+  (:action keep :parameters (?g - (either crate sack) ?s - shelf)
+    :precondition (free ?s) :effect (stored ?g)))
+"""
+
+
+def test_an_either_type_takes_its_members_and_refuses_other_types():
+    """An ``(either crate sack)`` parameter is read as their nearest common supertype, goods
+    here: crates and sacks are accepted, a shelf is refused."""
+    domain = parse_domain(EITHER_DOMAIN)
+    task = "(define (problem s) (:domain store) (:objects c - crate b - sack s - shelf)\n" \
+           " (:init (free s) (stored c))\n (:goal (and (stored b))))"
+    assert parse_task(task, domain).goal == (Literal.of("stored", "b"),)
+    text = task.replace("(stored b)", "(stored s)")
+    error = refused(parse_task, text, domain)
+    assert error.message == "object 's' of type shelf in (stored s) of the goal; expected type " \
+                            "goods or one below it, as (:predicates ...) declares stored"
+    at(error, text, "s)))")
