@@ -69,18 +69,31 @@ class Symbol(str):
 
 
 class SList(list):
-    """A parenthesised list that remembers where it opened."""
+    """A parenthesised list that remembers where it opened, and (``start``, ``end``) the
+    offsets of its parentheses in the text read."""
 
     line: int = 0
     column: int = 0
+    start: int = 0
+    end: int = 0
 
 
 _BYTE_ORDER_MARK = "\ufeff"
 
 
-def read_sexpr(text: str, file: str | None = None) -> SList:
-    """Read one top-level S-expression, lower-casing names as PDDL is case-insensitive."""
+def clean_text(text: str) -> str:
+    """The text without a UTF-8 byte order mark, each line ended by LF (CRLF and a lone CR
+    become LF, which keeps every line and column where an editor shows it)."""
     text = text.removeprefix(_BYTE_ORDER_MARK)
+    if "\r" in text:
+        text = text.replace("\r\n", "\n").replace("\r", "\n")
+    return text
+
+
+def read_sexpr(text: str, file: str | None = None) -> SList:
+    """Read one top-level S-expression of :func:`clean_text` text, lower-casing names as PDDL
+    is case-insensitive."""
+    text = clean_text(text)
     stack: list[SList] = []
     top: SList | None = None
     line, column = 1, 0
@@ -99,7 +112,7 @@ def read_sexpr(text: str, file: str | None = None) -> SList:
                 i += 1
         elif ch == "(":
             node = SList()
-            node.line, node.column = line, column
+            node.line, node.column, node.start = line, column, i
             if stack:
                 stack[-1].append(node)
             elif top is not None:
@@ -113,7 +126,7 @@ def read_sexpr(text: str, file: str | None = None) -> SList:
             if not stack:
                 raise PddlError("unexpected ')' with no matching '('", file=file, line=line,
                                 column=column)
-            stack.pop()
+            stack.pop().end = i
             i += 1
         else:
             start_col = column
@@ -126,7 +139,7 @@ def read_sexpr(text: str, file: str | None = None) -> SList:
             if not stack:
                 raise PddlError(f"expected '(' but found {word!r}", file=file, line=line,
                                 column=start_col)
-            stack[-1].append(Symbol(word.lower(), line, start_col))
+            stack[-1].append(Symbol(_lower_case(word), line, start_col))
     if stack:
         opened = stack[-1]
         raise PddlError("this '(' is never closed; expected ')' before the end of the file",
@@ -713,38 +726,30 @@ def _atom(predicate) -> Atom:
 # --------------------------------------------------------------------------- public reading
 
 
-def _read_text(path: str | Path) -> str:
+def read_text(path: str | Path) -> str:
+    """The text of a file, which must be UTF-8; a byte that is not is reported where it is."""
     try:
-        return Path(path).read_text(encoding="utf-8")
+        data = Path(path).read_bytes()
     except OSError as exc:
         raise PddlError(f"cannot read file: {exc.strerror}", file=str(path)) from exc
+    try:
+        return data.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise PddlError("expected UTF-8 text", file=str(path)) from exc
+        line_start = data.rfind(b"\n", 0, exc.start) + 1
+        column = len(data[line_start:exc.start].decode("utf-8", errors="replace")) + 1
+        raise PddlError("expected UTF-8 text", file=str(path),
+                        line=data.count(b"\n", 0, exc.start) + 1, column=column) from exc
 
 
-_ROOT_TYPE = re.compile(r"-(\s+)object(?=[\s()])", re.IGNORECASE)
+_ROOT_TYPE = re.compile(r"-(\s+)object(?=[\s();]|$)", re.IGNORECASE)
 
 
-def _types_section_span(text: str) -> tuple[int, int]:
-    start = text.lower().find("(:types")
-    if start < 0:
-        return (0, 0)
-    depth = 0
-    for offset in range(start, len(text)):
-        if text[offset] == "(":
-            depth += 1
-        elif text[offset] == ")":
-            depth -= 1
-            if depth == 0:
-                return (start, offset)
-    return (start, len(text))
-
-
-def _blank_root_type(text: str) -> str:
+def _blank_root_type(text: str, tree: SList) -> str:
     """Blank out ``- object`` outside ``:types`` (the implicit root type, which the ``pddl``
     package refuses to see written out), keeping every other character where it was so that
-    error positions stay right."""
-    low, high = _types_section_span(text)
+    error positions stay right; ``tree`` is the text read."""
+    types = next((s for s in tree[2:] if isinstance(s, list) and s and s[0] == ":types"), None)
+    low, high = (types.start, types.end) if types is not None else (0, 0)
     return _ROOT_TYPE.sub(
         lambda m: m.group(0) if low <= m.start() < high else " " * len(m.group(0)), text)
 
@@ -752,11 +757,12 @@ def _blank_root_type(text: str) -> str:
 def parse_domain(text: str, file: str | None = None, description: str = "",
                  action_descriptions: dict[str, str] | None = None) -> Domain:
     """Parse domain text into a :class:`Domain`, normalising known quirks with warnings."""
-    text = text.removeprefix(_BYTE_ORDER_MARK)
+    text = clean_text(text)
     tree = read_sexpr(text, file)
     if not _declares_object_type(tree):
-        text = _blank_root_type(text)
-        tree = read_sexpr(text, file)
+        blanked = _blank_root_type(text, tree)
+        if blanked != text:
+            text, tree = blanked, read_sexpr(blanked, file)
     normaliser = _Normaliser(file)
     fixed = normaliser.normalise_domain(tree)
     exact = not normaliser.quirks
@@ -814,10 +820,12 @@ def _declaration_index(tree: SList, name: str, kind: str) -> int:
 
 def parse_task(text: str, domain: Domain, file: str | None = None) -> Task:
     """Parse problem text against ``domain`` (whose type renames and constants it follows)."""
-    text = text.removeprefix(_BYTE_ORDER_MARK)
-    if "object" not in domain.renamed_types:
-        text = _blank_root_type(text)
+    text = clean_text(text)
     tree = read_sexpr(text, file)
+    if "object" not in domain.renamed_types:
+        blanked = _blank_root_type(text, tree)
+        if blanked != text:
+            text, tree = blanked, read_sexpr(blanked, file)
     if len(tree) < 2 or tree[0] != "define" or not isinstance(tree[1], list) \
             or len(tree[1]) != 2 or tree[1][0] != "problem":
         raise PddlError("expected (define (problem NAME) ...)", file=file, **_where(tree))
@@ -875,7 +883,8 @@ def parse_task(text: str, domain: Domain, file: str | None = None) -> Task:
             fixed.append(SList([head, *_render_typed_list(pairs)]))
             continue
         fixed.append(section)
-    _check_facts(facts, _task_types(declared, domain), domain, file)
+    types = _task_types(declared, domain)
+    _check_facts(facts, types, domain, file)
     for quirk in sorted(set(quirks)):
         log.warning("pddl_quirk_normalised", file=file, quirk=quirk)
     exact = not quirks and not hidden_goal
@@ -1006,10 +1015,10 @@ def adopt_constant_types(domain: Domain, task_text: str, file: str | None = None
 def load_domain(path: str | Path, description: str | None = None) -> Domain:
     """Read a domain file, and the plain-language descriptions in ``domain.nl`` beside it."""
     path = Path(path)
-    text = _read_text(path)
+    text = read_text(path)
     if description is None:
         nl = path.with_suffix(".nl")
-        description = nl.read_text(encoding="utf-8") if nl.exists() else ""
+        description = read_text(nl) if nl.exists() else ""
     domain = parse_domain(text, file=str(path), description=description.strip())
     return attrs.evolve(domain, actions=tuple(
         attrs.evolve(a, description=describe_action(a.name, description)) for a in domain.actions))
@@ -1029,7 +1038,7 @@ def describe_action(action: str, description: str) -> str:
 
 def load_task(path: str | Path, domain: Domain) -> Task:
     path = Path(path)
-    return parse_task(_read_text(path), domain, file=str(path))
+    return parse_task(read_text(path), domain, file=str(path))
 
 
 # --------------------------------------------------------------------------- writing

@@ -9,10 +9,10 @@ import functools
 import re
 from pathlib import Path
 
-from attrs import frozen
+from attrs import field, frozen
 
 from psalm_core.errors import ConfigError, UnknownComponentError
-from psalm_core.pddl_io import adopt_constant_types, load_domain, load_task
+from psalm_core.pddl_io import adopt_constant_types, load_domain, parse_task, read_text
 from psalm_core.registry import Registry, default_registry
 from psalm_core.types import Domain, Task
 
@@ -35,13 +35,31 @@ _TASK_FILE = re.compile(r"^p(\d+)\.pddl$")
 
 @frozen
 class DomainFolder:
-    """A domain with its tasks, loaded lazily and normalised once."""
+    """A domain with its tasks, loaded lazily and normalised once.
+
+    Constants that the domain's actions use but never declare (tyreworld's) take their types
+    from the first task read: the one asked for, or the first task file when the domain is
+    asked for first. No other task file is read before it is asked for.
+    """
 
     name: str
     path: Path
-    domain: Domain
+    parsed: Domain  # as the domain file reads, constants it never declares typed object
     task_files: tuple[Path, ...]
     bundled: bool = False
+    _typed: list[Domain] = field(factory=list, init=False, eq=False, repr=False)
+
+    @property
+    def domain(self) -> Domain:
+        if not self._typed:
+            if self.parsed.inferred_constants and self.task_files:
+                self._adopt(read_text(self.task_files[0]), self.task_files[0])
+            else:
+                self._typed.append(self.parsed)
+        return self._typed[0]
+
+    def _adopt(self, text: str, path: Path) -> None:
+        self._typed.append(adopt_constant_types(self.parsed, text, file=str(path)))
 
     @property
     def training_task(self) -> int:
@@ -60,10 +78,16 @@ class DomainFolder:
         return path
 
     def task(self, ref: str | int | Path) -> Task:
-        return load_task(self.task_path(ref), self.domain)
+        return self._load(self.task_path(ref))
 
     def tasks(self) -> list[Task]:
-        return [load_task(path, self.domain) for path in self.task_files]
+        return [self._load(path) for path in self.task_files]
+
+    def _load(self, path: Path) -> Task:
+        text = read_text(path)
+        if not self._typed and self.parsed.inferred_constants:
+            self._adopt(text, path)
+        return parse_task(text, self.domain, file=str(path))
 
 
 def _task_files(folder: Path) -> tuple[Path, ...]:
@@ -81,12 +105,8 @@ def load_domain_folder(path: str | Path, name: str | None = None,
     domain_file = folder / "domain.pddl"
     if not domain_file.exists():
         raise ConfigError(f"{folder} has no domain.pddl")
-    tasks = _task_files(folder)
-    domain = load_domain(domain_file)
-    if tasks and domain.inferred_constants:
-        domain = adopt_constant_types(domain, tasks[0].read_text(encoding="utf-8"),
-                                      file=str(tasks[0]))
-    return DomainFolder(name=name or folder.name, path=folder, domain=domain, task_files=tasks,
+    return DomainFolder(name=name or folder.name, path=folder,
+                        parsed=load_domain(domain_file), task_files=_task_files(folder),
                         bundled=bundled)
 
 

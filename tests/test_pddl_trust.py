@@ -5,14 +5,18 @@ from __future__ import annotations
 
 import pytest
 
+from psalm_core.cli import main
 from psalm_core.errors import PddlError
-from psalm_core.types import Atom, Literal
 from psalm_core.pddl_io import (
     SUPPORTED_REQUIREMENTS,
     UNSUPPORTED_REQUIREMENTS,
+    load_domain,
+    load_task,
     parse_domain,
     parse_task,
 )
+from psalm_core.problems import load_domain_folder
+from psalm_core.types import Atom, Literal, TypedName
 
 SHELF_DOMAIN = """(define (domain shelf)
   (:requirements :strips :typing :negative-preconditions :equality)
@@ -250,3 +254,122 @@ def test_an_either_type_takes_its_members_and_refuses_other_types():
     assert error.message == "object 's' of type shelf in (stored s) of the goal; expected type " \
                             "goods or one below it, as (:predicates ...) declares stored"
     at(error, text, "s)))")
+
+
+# --------------------------------------------------------------------------- text
+
+
+def test_a_byte_order_mark_is_accepted_in_text_and_in_files(shelf, tmp_path):
+    task = parse_task(SHELF_TASK, shelf)
+    same_domain(parse_domain("\ufeff" + SHELF_DOMAIN), shelf)
+    assert parse_task("\ufeff" + SHELF_TASK, shelf) == task
+    (tmp_path / "domain.pddl").write_bytes(b"\xef\xbb\xbf" + SHELF_DOMAIN.encode())
+    (tmp_path / "p01.pddl").write_bytes(b"\xef\xbb\xbf" + SHELF_TASK.encode())
+    domain = load_domain(tmp_path / "domain.pddl")
+    same_domain(domain, shelf)
+    assert load_task(tmp_path / "p01.pddl", domain) == task
+
+
+MIXED_CASE_DOMAIN = """(DEFINE (Domain SHELF)
+  (:Requirements :STRIPS :Typing :NEGATIVE-preconditions :EQUALITY)
+  (:TYPES Item - OBJECT BOX - item)
+  (:Constants LID - ITEM)
+  (:PREDICATES (On ?X - item ?y - Item) (CLEAR ?x - ITEM) (Holding ?x - item)
+               (open ?B - Box))
+  (:ACTION Pick :Parameters (?x - item ?Y - item)
+    :Precondition (AND (on ?x ?y) (clear ?X) (NOT (holding LID)))
+    :EFFECT (and (HOLDING ?x) (Not (ON ?x ?y)) (clear ?y)))
+  (:action PUT :PARAMETERS (?x - ITEM ?b - BOX)
+    :PRECONDITION (And (holding ?x) (open ?b) (NOT (= ?X ?B)))
+    :Effect (AND (on ?x ?b) (not (holding ?x)))))
+"""
+
+
+def test_keywords_and_names_in_any_case_are_accepted(shelf):
+    task = parse_task(SHELF_TASK, shelf)
+    same_domain(parse_domain(MIXED_CASE_DOMAIN), shelf)
+    same_domain(parse_domain(SHELF_DOMAIN.upper()), shelf)
+    assert parse_task(SHELF_TASK.upper(), shelf) == task
+    mixed = "(Define (PROBLEM Shelf-1) (:DOMAIN Shelf)\n  (:OBJECTS Cup - ITEM crate - Box)\n" \
+            "  (:Init (ON cup CRATE) (clear Cup) (OPEN crate) (Clear LID))\n" \
+            "  (:GOAL (AND (holding CUP) (NOT (on cup crate)))))"
+    assert parse_task(mixed, parse_domain(MIXED_CASE_DOMAIN)) == task
+
+
+def test_upper_case_either_and_root_type_outside_types_are_accepted():
+    domain = parse_domain(EITHER_DOMAIN.upper().replace("?S - SHELF)\n",
+                                                        "?S - SHELF ?O - OBJECT)\n"))
+    keep = domain.action("keep")
+    assert [p.type for p in keep.parameters] == ["goods", "shelf", "object"]
+
+
+def test_crlf_and_lone_cr_line_ends_are_accepted_and_positions_stay_an_editors(shelf):
+    task = parse_task(SHELF_TASK, shelf)
+    for end in ("\r\n", "\r"):
+        same_domain(parse_domain(SHELF_DOMAIN.replace("\n", end)), shelf)
+        assert parse_task(SHELF_TASK.replace("\n", end), shelf) == task
+        text = SHELF_DOMAIN.replace("(clear ?y)))", "(clean ?y)))")
+        error = refused(parse_domain, text.replace("\n", end))
+        at(error, text, "clean ?y")
+
+
+def test_comments_anywhere_are_accepted(shelf, tmp_path):
+    """A comment after every line, with parentheses and section names in it, one inside an
+    atom and one that ends a type name."""
+    noisy = SHELF_DOMAIN.replace("\n", " ; (:types ( (:action x) - object\n")
+    noisy = noisy.replace("(on ?x ?y) (clear ?x)", "(on ?x ; ?z)\n ?y) (clear ?x)")
+    noisy = noisy.replace("?y - item)\n", "?y - item;a comment\n)\n", 1)
+    noisy = "; shelf (:types (\n;; ((\n" + noisy + "; the end ((\n"
+    same_domain(parse_domain(noisy), shelf)
+    task = ";(:objects\n" + SHELF_TASK.replace("\n", " ;) (:goal\n").replace(
+        "crate - box", "crate - box;) -\n")
+    assert parse_task(task, shelf) == parse_task(SHELF_TASK, shelf)
+    (tmp_path / "domain.pddl").write_text(noisy.replace("\n", "\r\n"), newline="")
+    same_domain(load_domain(tmp_path / "domain.pddl"), shelf)
+
+
+def test_a_task_file_that_is_not_utf8_is_refused_where_the_byte_is(shelf, tmp_path):
+    path = tmp_path / "p01.pddl"
+    text = SHELF_TASK.replace("(clear cup)", "(clear cup) ; caf\xe9")
+    path.write_bytes(text.encode("latin-1"))
+    with pytest.raises(PddlError) as caught:
+        load_task(path, shelf)
+    error = caught.value
+    assert error.message == "expected UTF-8 text"
+    assert (error.file, error.line, error.column) == (str(path), 3, 42)
+    assert position(text, text.index("\xe9")) == (3, 42)
+    assert str(error) == f"{path}:3:42: expected UTF-8 text"
+
+
+TOOLS_DOMAIN = """(define (domain tools) (:requirements :strips :typing)
+  (:types tool place)
+  (:predicates (at ?t - tool ?p - place) (have ?t - tool))
+  (:action take :parameters (?p - place)
+    :precondition (at wrench ?p) :effect (and (have wrench) (not (at wrench ?p)))))
+"""
+TOOLS_TASK = """(define (problem tools-{n}) (:domain tools)
+  (:objects wrench - tool shed - place)
+  (:init (at wrench shed))
+  (:goal (have wrench)))
+"""
+
+
+def test_only_the_asked_task_of_a_folder_is_read(tmp_path, capsys):
+    """The wrench is a constant the actions use undeclared: its type comes from a task. Task 1
+    is not UTF-8; task 2 is read, and types it, without task 1 being read."""
+    (tmp_path / "domain.pddl").write_text(TOOLS_DOMAIN)
+    (tmp_path / "p01.pddl").write_bytes(TOOLS_TASK.format(n=1).encode() + b"; \xff\n")
+    (tmp_path / "p02.pddl").write_text(TOOLS_TASK.format(n=2))
+    folder = load_domain_folder(tmp_path)
+    assert folder.task(2).name == "tools-2"
+    assert folder.domain.constants == (TypedName("wrench", "tool"),)
+    with pytest.raises(PddlError, match="expected UTF-8 text"):
+        folder.task(1)
+    # Asked first, the domain types its constants from task 1, and says which file it read.
+    with pytest.raises(PddlError) as caught:
+        load_domain_folder(tmp_path).domain
+    assert (caught.value.file, caught.value.line, caught.value.column) == (
+        str(tmp_path / "p01.pddl"), 5, 3)
+    assert main(["learn", str(tmp_path), "--task", "1"]) == 1
+    assert capsys.readouterr().err.splitlines() == [
+        f"psalm: error: {tmp_path / 'p01.pddl'}:5:3: expected UTF-8 text"]
