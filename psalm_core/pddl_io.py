@@ -339,6 +339,11 @@ class _Normaliser:
     requirements: list[str] = attrs.field(factory=list)
     functions: frozenset[str] = frozenset()  # declared numeric fluents but total-cost
     arities: dict[str, int] = attrs.field(factory=dict)  # declared predicates
+    # The typed names as the file gives them, in its order (the pddl package reads
+    # ``?x - object ?y - t`` as two t where ``- object`` must be left out for it).
+    constant_types: dict[str, str] = attrs.field(factory=dict)
+    predicate_parameters: dict[str, tuple[TypedName, ...]] = attrs.field(factory=dict)
+    action_parameters: dict[str, tuple[TypedName, ...]] = attrs.field(factory=dict)
 
     def note(self, quirk: str, **data: object) -> None:
         if quirk not in self.quirks:
@@ -402,12 +407,14 @@ class _Normaliser:
         fixed.line, fixed.column = section.line, section.column
         return fixed
 
-    def fix_typed_section(self, section: SList, head: int = 1) -> SList:
-        pairs = _parse_typed_list(section[head:], self.file)
-        fixed = SList([*section[:head],
-                       *_render_typed_list((n, self.type_name(t)) for n, t in pairs)])
+    def fix_typed_section(self, section: SList,
+                          head: int = 1) -> tuple[SList, tuple[TypedName, ...]]:
+        """The section with its typed list normalised, and the typed names in it."""
+        names = tuple(TypedName(n, self.type_name(t))
+                      for n, t in _parse_typed_list(section[head:], self.file))
+        fixed = SList([*section[:head], *_render_typed_list((t.name, t.type) for t in names)])
         fixed.line, fixed.column = section.line, section.column
-        return fixed
+        return fixed, names
 
     def fix_predicates(self, section: SList) -> SList:
         fixed = SList([section[0]])
@@ -415,7 +422,9 @@ class _Normaliser:
             if not isinstance(pred, list) or not pred:
                 raise PddlError("expected a predicate declaration like (name ?x - type)",
                                 file=self.file, **_where(pred))
-            fixed.append(self.fix_typed_section(pred))
+            fixed_pred, names = self.fix_typed_section(pred)
+            self.predicate_parameters[str(pred[0])] = names
+            fixed.append(fixed_pred)
         return fixed
 
     def strip_costs(self, formula: object) -> object:
@@ -503,6 +512,7 @@ class _Normaliser:
         fixed.line, fixed.column = section.line, section.column
         name = str(section[1]) if len(section) > 1 else "?"
         variables: list[str] = []
+        self.action_parameters[name] = ()
         i = 1
         while i < len(section):
             key = section[i]
@@ -512,8 +522,9 @@ class _Normaliser:
                 if not isinstance(params, list):
                     raise PddlError("expected a parameter list after :parameters",
                                     file=self.file, **_where(params))
-                new_params = self.fix_typed_section(params, head=0)
-                variables = [str(p) for p in new_params if str(p).startswith("?")]
+                new_params, names = self.fix_typed_section(params, head=0)
+                self.action_parameters[name] = names
+                variables = [t.name for t in names if t.name.startswith("?")]
                 fixed.append(new_params)
                 i += 2
                 continue
@@ -601,7 +612,9 @@ class _Normaliser:
             if head == ":types":
                 body.append(self.fix_types(section))
             elif head == ":constants":
-                body.append(self.fix_typed_section(section))
+                fixed_section, names = self.fix_typed_section(section)
+                self.constant_types.update((t.name, t.type) for t in names)
+                body.append(fixed_section)
             elif head == ":predicates":
                 body.append(self.fix_predicates(section))
             elif head == ":action":
@@ -613,6 +626,7 @@ class _Normaliser:
             existing = next((s for s in body if isinstance(s, list) and s[0] == ":constants"),
                             None)
             extra = _render_typed_list((c, "object") for c in self.undeclared_constants)
+            self.constant_types.update((c, "object") for c in self.undeclared_constants)
             if existing is not None:
                 existing.extend(extra)
             else:
@@ -688,13 +702,6 @@ def _call_pddl(parser, text: str, file: str | None, exact_positions: bool):
         raise PddlError(message, file=file, line=line, column=column) from exc
 
 
-def _type_of(tags: Iterable[str], renames: dict[str, str]) -> str:
-    tags = sorted(tags)
-    if not tags:
-        return "object"
-    return renames.get(tags[0], tags[0])
-
-
 def _formula_literals(formula, where: str, file: str | None) -> list[Literal]:
     from pddl.logic.base import And, Not
     from pddl.logic.predicates import EqualTo
@@ -760,9 +767,7 @@ def parse_domain(text: str, file: str | None = None, description: str = "",
     text = clean_text(text)
     tree = read_sexpr(text, file)
     if not _declares_object_type(tree):
-        blanked = _blank_root_type(text, tree)
-        if blanked != text:
-            text, tree = blanked, read_sexpr(blanked, file)
+        text = _blank_root_type(text, tree)  # for the pddl package; psalm reads the tree
     normaliser = _Normaliser(file)
     fixed = normaliser.normalise_domain(tree)
     exact = not normaliser.quirks
@@ -771,21 +776,17 @@ def parse_domain(text: str, file: str | None = None, description: str = "",
     renames = normaliser.type_renames
     types = {renames.get(str(k), str(k)): renames.get(str(v), str(v)) if v else "object"
              for k, v in parsed.types.items()}
-    constants = tuple(sorted((TypedName(str(c.name).lower(), _type_of(c.type_tags, renames))
-                              for c in parsed.constants), key=lambda t: t.name))
-    predicates = tuple(
-        Predicate(str(p.name).lower(),
-                  tuple(TypedName(str(t).lower(), _type_of(t.type_tags, renames))
-                        for t in p.terms))
-        for p in sorted(parsed.predicates,
-                        key=lambda p: _declaration_index(tree, p.name, ":predicates")))
+    # Names and typed lists as psalm read them, in the file's order; formulas as the pddl
+    # package read them.
+    constants = tuple(sorted((TypedName(n, t) for n, t in normaliser.constant_types.items()),
+                             key=lambda t: t.name))
+    predicates = tuple(Predicate(name, params)
+                       for name, params in normaliser.predicate_parameters.items())
     descriptions = action_descriptions or {}
+    parsed_actions = {str(action.name).lower(): action for action in parsed.actions}
     actions = []
-    for action in sorted(parsed.actions,
-                         key=lambda a: _declaration_index(tree, a.name, ":action")):
-        name = str(action.name).lower()
-        params = tuple(TypedName(str(v).lower(), _type_of(v.type_tags, renames))
-                       for v in action.parameters)
+    for name, params in normaliser.action_parameters.items():
+        action = parsed_actions[name]
         pre = _formula_literals(action.precondition, f"the precondition of {name}", file)
         eff = _formula_literals(action.effect, f"the effect of {name}", file)
         actions.append(ActionSchema(name, params, descriptions.get(name, ""),
@@ -804,28 +805,12 @@ def _declares_object_type(tree: SList) -> bool:
     return False
 
 
-def _declaration_index(tree: SList, name: str, kind: str) -> int:
-    """Position of a predicate or action in the file, to keep the author's order."""
-    name = str(name).lower()
-    for index, section in enumerate(tree):
-        if isinstance(section, list) and section and section[0] == kind:
-            if kind == ":action" and len(section) > 1 and section[1] == name:
-                return index * 1000
-            if kind == ":predicates":
-                for j, pred in enumerate(section[1:]):
-                    if isinstance(pred, list) and pred and pred[0] == name:
-                        return index * 1000 + j
-    return 10**9
-
-
 def parse_task(text: str, domain: Domain, file: str | None = None) -> Task:
     """Parse problem text against ``domain`` (whose type renames and constants it follows)."""
     text = clean_text(text)
     tree = read_sexpr(text, file)
     if "object" not in domain.renamed_types:
-        blanked = _blank_root_type(text, tree)
-        if blanked != text:
-            text, tree = blanked, read_sexpr(blanked, file)
+        text = _blank_root_type(text, tree)  # for the pddl package; psalm reads the tree
     if len(tree) < 2 or tree[0] != "define" or not isinstance(tree[1], list) \
             or len(tree[1]) != 2 or tree[1][0] != "problem":
         raise PddlError("expected (define (problem NAME) ...)", file=file, **_where(tree))
@@ -890,8 +875,9 @@ def parse_task(text: str, domain: Domain, file: str | None = None) -> Task:
     exact = not quirks and not hidden_goal
     source = text if exact else render_sexpr(fixed)
     parsed = _call_pddl(_problem_parser(), source, file, exact)
-    objects = tuple(TypedName(str(o.name).lower(), _type_of(o.type_tags, domain.renamed_types))
-                    for o in sorted(parsed.objects, key=lambda o: str(o.name)))
+    # The objects as psalm read them (see _Normaliser.constant_types).
+    objects = tuple(sorted({name: TypedName(name, types[name]) for name, _ in declared
+                            if name not in constants}.values(), key=lambda t: t.name))
     init = []
     for fact in parsed.init:
         literals = _formula_literals(fact, "the initial state", file)

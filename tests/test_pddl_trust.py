@@ -14,6 +14,7 @@ from psalm_core.pddl_io import (
     load_task,
     parse_domain,
     parse_task,
+    render_domain,
 )
 from psalm_core.problems import load_domain_folder
 from psalm_core.types import Atom, Literal, TypedName
@@ -326,6 +327,37 @@ def test_comments_anywhere_are_accepted(shelf, tmp_path):
     assert parse_task(task, shelf) == parse_task(SHELF_TASK, shelf)
     (tmp_path / "domain.pddl").write_text(noisy.replace("\n", "\r\n"), newline="")
     same_domain(load_domain(tmp_path / "domain.pddl"), shelf)
+
+
+def test_a_root_type_before_a_comment_is_accepted():
+    text = SHELF_DOMAIN.replace("(:action put :parameters (?x - item ?b - box)",
+                                "(:action put :parameters (?x - object;any\n ?b - box)")
+    put = parse_domain(text).action("put")
+    assert [p.type for p in put.parameters] == ["object", "box"]
+
+
+OBJECT_FIRST_DOMAIN = """(define (domain hold) (:requirements :strips :typing)
+  (:types box)
+  (:constants any - object lid - box)
+  (:predicates (near ?x - object ?b - box))
+  (:action reach :parameters (?x - object ?b - box)
+    :precondition (near ?x lid) :effect (near ?x ?b)))
+"""
+
+
+def test_a_name_of_the_root_type_before_a_typed_one_keeps_its_type(tmp_path):
+    """``?x - object ?b - box`` is two types: the pddl package, which must not see ``- object``
+    outside :types, would read ?x as a box; psalm reads typed lists itself."""
+    domain = parse_domain(OBJECT_FIRST_DOMAIN)
+    expected = (TypedName("?x", "object"), TypedName("?b", "box"))
+    assert domain.action("reach").parameters == expected
+    assert domain.predicate("near").parameters == expected
+    assert domain.constants == (TypedName("any", "object"), TypedName("lid", "box"))
+    task = parse_task("(define (problem h) (:domain hold) (:objects a - object b - box)\n"
+                      " (:init (near a lid)) (:goal (near any b)))", domain)
+    assert task.objects == (TypedName("a", "object"), TypedName("b", "box"))
+    (tmp_path / "domain.pddl").write_text(render_domain(domain))
+    same_domain(load_domain(tmp_path / "domain.pddl"), domain)
 
 
 def test_a_task_file_that_is_not_utf8_is_refused_where_the_byte_is(shelf, tmp_path):
