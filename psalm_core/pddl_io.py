@@ -3,15 +3,23 @@
 Reading goes in two passes. A small S-expression reader of our own locates every token, so
 unbalanced parentheses and the quirks of published benchmark files are reported with file, line
 and column; the quirks are normalised on the tree, each with a warning that names it. The
-normalised text is then parsed by the ``pddl`` package, whose objects are converted to psalm's
-value types. Writing renders psalm's types to plain typed STRIPS that Fast Downward and VAL accept.
+normalised text is then parsed by the ``pddl`` package, whose formulas are converted to psalm's
+value types (names and typed lists psalm takes from its own tree). Writing renders psalm's types
+to plain typed STRIPS that Fast Downward and VAL accept.
 
 What is read: typed STRIPS with negative preconditions and equality, ``(= ?x ?y)`` and
 ``(not (= ?x ?y))`` in preconditions and goals (never in effects), as ``Atom("=", (x, y))``;
-constants anywhere; keywords in any case; a UTF-8 byte order mark. Anything beyond (``or``,
-``imply``, ``forall``, ``exists``, ``when``, numeric fluents, ``:derived``, durative actions) is
-refused where it stands, with its line and column, and so is a requirement that allows more
-(``:adl``, ``:fluents``, ``:conditional-effects`` ...), where it is declared.
+constants anywhere; keywords in any case; a UTF-8 byte order mark, CRLF line ends, comments
+anywhere; conjunctions nested to any depth (other lists at most MAX_NESTING deep). Anything
+beyond (``or``, ``imply``, ``forall``, ``exists``, ``when``, numeric fluents, ``:derived``,
+durative actions) is refused where it stands, with its line and column, and so is a requirement
+that allows more (``:adl``, ``:fluents``, ``:conditional-effects`` ...), where it is declared.
+
+What is checked, each error at its place: a domain declares each action and predicate once and
+at least one action, whose atoms use declared predicates with their number of arguments, and
+only the action's parameters as variables; a task names the domain, types its objects with the
+domain's types, and states facts and goals of declared predicates over declared objects, each
+of the parameter's type or one below it.
 
 Quirks normalised (all seen in the LLM+P benchmark set):
 - ``:types`` used without ``:typing`` (tyreworld);
@@ -147,7 +155,48 @@ def read_sexpr(text: str, file: str | None = None) -> SList:
     if top is None:
         raise PddlError("expected a PDDL definition, found an empty file", file=file, line=1,
                         column=1)
+    _check_nesting(top, file)
     return top
+
+
+# Deeper lists are refused, so that no pass over the tree (nor the pddl package) runs out of
+# stack; an (and ...) directly inside another does not count, as conjunctions are flattened.
+MAX_NESTING = 100
+
+
+def _check_nesting(top: SList, file: str | None) -> None:
+    stack = [(top, 1)]
+    while stack:
+        node, depth = stack.pop()
+        if depth > MAX_NESTING:
+            raise PddlError(f"this list is nested more than {MAX_NESTING} levels deep; "
+                            "expected shallower formulas (an (and ...) directly inside another "
+                            "does not count)", file=file, **_where(node))
+        conjunction = bool(node) and node[0] == "and"
+        for item in reversed(node):
+            if isinstance(item, list):
+                nested_and = conjunction and bool(item) and item[0] == "and"
+                stack.append((item, depth if nested_and else depth + 1))
+
+
+def flat_conjunction(node: object) -> object:
+    """``node`` with each (and ...) directly inside an (and ...) spliced into it, in order."""
+    if not _is_conjunction(node) or not any(_is_conjunction(item) for item in node[1:]):
+        return node
+    flat = SList([node[0]])
+    flat.line, flat.column, flat.start, flat.end = node.line, node.column, node.start, node.end
+    stack = list(reversed(node[1:]))
+    while stack:
+        item = stack.pop()
+        if _is_conjunction(item):
+            stack.extend(reversed(item[1:]))
+        else:
+            flat.append(item)
+    return flat
+
+
+def _is_conjunction(node: object) -> bool:
+    return isinstance(node, list) and bool(node) and node[0] == "and"
 
 
 def _lower_case(text: str) -> str:
@@ -160,9 +209,32 @@ def _lower_case(text: str) -> str:
 
 
 def render_sexpr(node: object) -> str:
-    if isinstance(node, list):
-        return "(" + " ".join(render_sexpr(item) for item in node) + ")"
-    return str(node)
+    if not isinstance(node, list):
+        return str(node)
+    parts: list[str] = []
+    stack: list[tuple[list, int]] = [(node, 0)]  # (a list, the index of its next item)
+    while stack:
+        current, index = stack.pop()
+        if index == 0:
+            parts.append("(")
+        if index == len(current):
+            parts.append(")")
+            continue
+        if index:
+            parts.append(" ")
+        stack.append((current, index + 1))
+        item = current[index]
+        if isinstance(item, list):
+            stack.append((item, 0))
+        else:
+            parts.append(str(item))
+    return "".join(parts)
+
+
+def _excerpt(node: object, limit: int = 60) -> str:
+    """The node as written, cut short for a message."""
+    text = render_sexpr(node)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 def _where(node: object) -> dict:
@@ -256,16 +328,21 @@ def check_literals(node: object, where: str, file: str | None, *, effect: bool =
     """Refuse, at its position, anything in a precondition, goal or (``effect``) effect that is
     not a conjunction of literals; ``functions`` are the declared numeric fluents."""
     shape = _EFFECT_SHAPE if effect else _PRECONDITION_SHAPE
-    if not isinstance(node, list):
-        raise PddlError(f"expected a parenthesised formula in {where}, found {node!r}; {shape}",
-                        file=file, **_where(node))
-    if not node:
-        return
+    stack = [node]
+    while stack:
+        node = stack.pop()
+        if not isinstance(node, list):
+            raise PddlError(f"expected a parenthesised formula in {where}, found {node!r}; "
+                            f"{shape}", file=file, **_where(node))
+        if node and node[0] == "and":
+            stack.extend(reversed(node[1:]))
+        elif node:
+            _check_literal(node, where, file, effect, functions, shape)
+
+
+def _check_literal(node: SList, where: str, file: str | None, effect: bool,
+                   functions: frozenset[str], shape: str) -> None:
     head = node[0]
-    if head == "and":
-        for item in node[1:]:
-            check_literals(item, where, file, effect=effect, functions=functions)
-        return
     if effect and _is_cost_increase(node):
         return
     if head == "not":
@@ -311,16 +388,19 @@ def _check_atom(node: object, where: str, file: str | None, effect: bool,
 
 
 def _tree_literals(formula: object, positive: bool = True) -> Iterator[tuple[bool, SList]]:
-    """(polarity, atom) of every literal of a conjunction that :func:`check_literals` passed."""
-    if not isinstance(formula, list) or not formula:
-        return
-    if formula[0] == "and":
-        for item in formula[1:]:
-            yield from _tree_literals(item, positive)
-    elif formula[0] == "not":
-        yield from _tree_literals(formula[1], not positive)
-    elif not _is_cost_increase(formula):
-        yield positive, formula
+    """(polarity, atom) of every literal of a conjunction that :func:`check_literals` passed,
+    in the file's order."""
+    stack = [(formula, positive)]
+    while stack:
+        node, positive = stack.pop()
+        if not isinstance(node, list) or not node:
+            continue
+        if node[0] == "and":
+            stack.extend((item, positive) for item in reversed(node[1:]))
+        elif node[0] == "not" and len(node) == 2:
+            stack.append((node[1], not positive))
+        elif not _is_cost_increase(node):
+            yield positive, node
 
 
 # --------------------------------------------------------------------------- normalisation
@@ -339,6 +419,7 @@ class _Normaliser:
     requirements: list[str] = attrs.field(factory=list)
     functions: frozenset[str] = frozenset()  # declared numeric fluents but total-cost
     arities: dict[str, int] = attrs.field(factory=dict)  # declared predicates
+    rewritten: bool = False  # a nested conjunction flattened: the pddl package reads the tree
     # The typed names as the file gives them, in its order (the pddl package reads
     # ``?x - object ?y - t`` as two t where ``- object`` must be left out for it).
     constant_types: dict[str, str] = attrs.field(factory=dict)
@@ -359,6 +440,10 @@ class _Normaliser:
             if not node or node[0] != "either":
                 raise PddlError("expected a type name or (either ...)", file=self.file,
                                 **_where(node))
+            for member in node[1:]:
+                if isinstance(member, list):
+                    raise PddlError("expected type names in (either ...), found a "
+                                    "parenthesised list", file=self.file, **_where(member))
             members = [self.type_renames.get(str(m), str(m)) for m in node[1:]]
             common = self.common_supertype(members)
             self.note("either_type", members=members, replaced_by=common)
@@ -419,7 +504,7 @@ class _Normaliser:
     def fix_predicates(self, section: SList) -> SList:
         fixed = SList([section[0]])
         for pred in section[1:]:
-            if not isinstance(pred, list) or not pred:
+            if not isinstance(pred, list) or not pred or isinstance(pred[0], list):
                 raise PddlError("expected a predicate declaration like (name ?x - type)",
                                 file=self.file, **_where(pred))
             fixed_pred, names = self.fix_typed_section(pred)
@@ -427,17 +512,19 @@ class _Normaliser:
             fixed.append(fixed_pred)
         return fixed
 
-    def strip_costs(self, formula: object) -> object:
+    @staticmethod
+    def strip_costs(formula: object) -> object:
+        """A flat effect (see :func:`flat_conjunction`) without its cost increases, None if it
+        is one: :func:`check_literals` allows them nowhere else."""
         if not isinstance(formula, list) or not formula:
             return formula
         if _is_cost_increase(formula):
             return None
-        kept = SList()
+        if formula[0] != "and":
+            return formula
+        kept = SList(item for item in formula
+                     if not (isinstance(item, list) and item and _is_cost_increase(item)))
         kept.line, kept.column = formula.line, formula.column
-        for item in formula:
-            stripped = self.strip_costs(item)
-            if stripped is not None:
-                kept.append(stripped)
         return kept
 
     def read_predicates(self, sections: list[SList]) -> None:
@@ -529,14 +616,15 @@ class _Normaliser:
                 i += 2
                 continue
             if key in (":precondition", ":effect") and i + 1 < len(section):
-                body = section[i + 1]
+                body = flat_conjunction(section[i + 1])
+                self.rewritten |= body is not section[i + 1]
                 effect = key == ":effect"
                 where = f"the {key[1:]} of {name}"
                 check_literals(body, where, self.file, effect=effect, functions=self.functions)
                 self.check_atoms(body, where, name, variables)
                 if effect:
                     stripped = self.strip_costs(body)
-                    if stripped != body:
+                    if stripped is None or len(stripped) != len(body):
                         self.note("action_costs", action=name)
                     body = stripped if stripped is not None else SList(["and"])
                 self.collect_constants(body)
@@ -548,7 +636,11 @@ class _Normaliser:
 
     def read_functions(self, section: SList) -> None:
         """Note the declared numeric fluents; only ``total-cost`` may be used (and dropped)."""
-        names = [str(item[0]) for item in section[1:] if isinstance(item, list) and item]
+        for item in section[1:]:
+            if isinstance(item, list) and (not item or any(isinstance(x, list) for x in item)):
+                raise PddlError("expected a function declaration like (name ?x - type)",
+                                file=self.file, **_where(item))
+        names = [str(item[0]) for item in section[1:] if isinstance(item, list)]
         self.functions = frozenset(names) - {"total-cost"}
         if "total-cost" in names:
             self.note("action_costs")
@@ -564,7 +656,7 @@ class _Normaliser:
                                 file=self.file, **_where(requirement))
             if isinstance(requirement, list) or (requirement not in SUPPORTED_REQUIREMENTS
                                                  and requirement not in UNSUPPORTED_REQUIREMENTS):
-                raise PddlError(f"unknown requirement {render_sexpr(requirement)!r}; expected "
+                raise PddlError(f"unknown requirement {_excerpt(requirement)!r}; expected "
                                 f"PDDL requirements such as {', '.join(SUPPORTED_REQUIREMENTS)}",
                                 file=self.file, **_where(requirement))
         return [str(requirement) for requirement in declared]
@@ -576,7 +668,7 @@ class _Normaliser:
                             **_where(tree))
         sections = list(tree[2:])
         for section in sections:
-            if not isinstance(section, list) or not section:
+            if not isinstance(section, list) or not section or isinstance(section[0], list):
                 raise PddlError("expected a section such as (:predicates ...)", file=self.file,
                                 **_where(section))
             head = section[0]
@@ -585,7 +677,7 @@ class _Normaliser:
                                 f"STRIPS actions, expected one of: {', '.join(_SECTIONS)}",
                                 file=self.file, **_where(head))
             if head not in _SECTIONS:
-                raise PddlError(f"unexpected section {render_sexpr(head)!r}; expected one of: "
+                raise PddlError(f"unexpected section {_excerpt(head)!r}; expected one of: "
                                 f"{', '.join(_SECTIONS)}", file=self.file, **_where(head))
         keys = [str(s[0]) for s in sections]
         out = SList([tree[0], tree[1]])
@@ -770,7 +862,7 @@ def parse_domain(text: str, file: str | None = None, description: str = "",
         text = _blank_root_type(text, tree)  # for the pddl package; psalm reads the tree
     normaliser = _Normaliser(file)
     fixed = normaliser.normalise_domain(tree)
-    exact = not normaliser.quirks
+    exact = not normaliser.quirks and not normaliser.rewritten
     source = text if exact else render_sexpr(fixed)
     parsed = _call_pddl(_domain_parser(), source, file, exact)
     renames = normaliser.type_renames
@@ -818,7 +910,7 @@ def parse_task(text: str, domain: Domain, file: str | None = None) -> Task:
     fixed = SList(tree[:2])
     constants = {c.name for c in domain.constants}
     goal: list[Literal] = []
-    hidden_goal = False  # the pddl package reads no equality in a goal: psalm reads the goal
+    goal_rewritten = False  # for the pddl package, which reads no equality in a goal
     declared: list[tuple[str, object]] = []  # (name, type) of :objects
     facts: list[tuple[str, object]] = []  # (where, atom) of the initial state and the goal
     for section in tree[2:]:
@@ -836,10 +928,13 @@ def parse_task(text: str, domain: Domain, file: str | None = None) -> Task:
             quirks.append("action_costs")
             continue
         if head == ":goal":
+            flat = flat_conjunction(section[1]) if len(section) == 2 else None
+            if flat is not None and flat is not section[1]:
+                section, goal_rewritten = SList([head, flat]), True
             goal = _goal_literals(section, file)
             facts.extend(("the goal", atom) for _, atom in _tree_literals(section[1]))
             if any(lit.atom.is_equality for lit in goal):
-                hidden_goal = True
+                goal_rewritten = True
                 section = SList([head, SList(["and"])])
             fixed.append(section)
             continue
@@ -872,7 +967,7 @@ def parse_task(text: str, domain: Domain, file: str | None = None) -> Task:
     _check_facts(facts, types, domain, file)
     for quirk in sorted(set(quirks)):
         log.warning("pddl_quirk_normalised", file=file, quirk=quirk)
-    exact = not quirks and not hidden_goal
+    exact = not quirks and not goal_rewritten
     source = text if exact else render_sexpr(fixed)
     parsed = _call_pddl(_problem_parser(), source, file, exact)
     # The objects as psalm read them (see _Normaliser.constant_types).
@@ -953,6 +1048,9 @@ def _check_facts(facts: list[tuple[str, object]], types: dict[str, str], domain:
             raise PddlError(f"expected a fact like (p a b) in {where}", file=file,
                             **_where(atom))
         head = str(atom[0])
+        if head in ("and", "not", *_CONSTRUCTS):
+            raise PddlError(f"expected a fact like (p a b) in {where}, found ({head} ...)",
+                            file=file, **_where(atom))
         if head == "=":
             expected = (TypedName("?x"), TypedName("?y"))
         elif head in parameters:
@@ -960,14 +1058,15 @@ def _check_facts(facts: list[tuple[str, object]], types: dict[str, str], domain:
         else:
             raise PddlError(f"unknown predicate {head!r} in {where}; expected one of: "
                             f"{', '.join(sorted(parameters))}", file=file, **_where(atom[0]))
-        if len(atom) - 1 != len(expected):
-            raise PddlError(f"{render_sexpr(atom)} in {where} has {len(atom) - 1} arguments; "
-                            f"expected {len(expected)}", file=file, **_where(atom))
-        for arg, parameter in zip(atom[1:], expected):
+        for arg in atom[1:]:
             if isinstance(arg, list):
                 raise PddlError(f"expected an object as an argument of ({head} ...) in "
                                 f"{where}, found a parenthesised term", file=file,
                                 **_where(arg))
+        if len(atom) - 1 != len(expected):
+            raise PddlError(f"{render_sexpr(atom)} in {where} has {len(atom) - 1} arguments; "
+                            f"expected {len(expected)}", file=file, **_where(atom))
+        for arg, parameter in zip(atom[1:], expected):
             if arg not in types:
                 raise PddlError(f"unknown object {str(arg)!r} in {render_sexpr(atom)} of "
                                 f"{where}; expected an object of :objects or a constant of "
@@ -989,7 +1088,8 @@ def adopt_constant_types(domain: Domain, task_text: str, file: str | None = None
     for section in tree[2:]:
         if isinstance(section, list) and section and section[0] == ":objects":
             for name, type_node in _parse_typed_list(section[1:], file):
-                declared[name] = domain.renamed_types.get(str(type_node), str(type_node))
+                if not isinstance(type_node, list):  # parse_task refuses it
+                    declared[name] = domain.renamed_types.get(str(type_node), str(type_node))
     constants = tuple(
         TypedName(c.name, declared[c.name])
         if c.name in domain.inferred_constants and c.name in declared and c.type == "object"

@@ -405,3 +405,98 @@ def test_only_the_asked_task_of_a_folder_is_read(tmp_path, capsys):
     assert main(["learn", str(tmp_path), "--task", "1"]) == 1
     assert capsys.readouterr().err.splitlines() == [
         f"psalm: error: {tmp_path / 'p01.pddl'}:5:3: expected UTF-8 text"]
+
+
+# --------------------------------------------------------------------------- nesting
+
+DEPTH = 10_000
+
+
+def nested(literals: str, depth: int = DEPTH) -> str:
+    """``literals`` inside ``depth`` conjunctions, each directly inside the one before."""
+    return "(and " * depth + literals + ")" * depth
+
+
+def test_deeply_nested_conjunctions_are_accepted_in_actions_and_goals(shelf):
+    text = SHELF_DOMAIN.replace(
+        "(and (on ?x ?y) (clear ?x) (not (holding lid)))",
+        "(and (on ?x ?y) " + nested("(clear ?x) " + nested("(not (holding lid))")) + ")")
+    text = text.replace("(and (on ?x ?b) (not (holding ?x)))",
+                        nested("(on ?x ?b) (and) " + nested("(not (holding ?x))")))
+    same_domain(parse_domain(text), shelf)
+    task = SHELF_TASK.replace("(and (holding cup) (not (on cup crate)))",
+                              nested("(holding cup) " + nested("(not (on cup crate))")))
+    assert parse_task(task, shelf) == parse_task(SHELF_TASK, shelf)
+    goal = SHELF_TASK.replace("(not (on cup crate))", nested("(not (= cup crate))"))
+    assert parse_task(goal, shelf).goal == (Literal.of("holding", "cup"),
+                                            Literal(Atom("=", ("cup", "crate")), False))
+
+
+def test_deeply_nested_conjunctions_with_costs_are_accepted(shelf):
+    """Costs are dropped (a quirk: the domain is rendered for the pddl package) at any
+    depth."""
+    text = SHELF_DOMAIN.replace(":equality)", ":equality :action-costs)\n"
+                                "  (:functions (total-cost) - number)")
+    text = text.replace("(and (on ?x ?b) (not (holding ?x)))", nested(
+        "(on ?x ?b) (increase (total-cost) 1) " + nested("(not (holding ?x)) "
+                                                         "(increase (total-cost) 2)")))
+    same_domain(parse_domain(text), shelf)
+
+
+@pytest.mark.parametrize("kind", ["not", "or", "list"])
+def test_other_deep_nesting_is_refused_in_one_line(kind):
+    inner = {"not": "(not " * DEPTH + "(clear ?x)" + ")" * DEPTH,
+             "or": "(or " * DEPTH + "(clear ?x)" + ")" * DEPTH,
+             "list": "(on " + "(" * DEPTH + "?x" + ")" * DEPTH + " ?y)"}[kind]
+    text = SHELF_DOMAIN.replace("(clear ?x) (not (holding lid))", inner)
+    error = refused(parse_domain, text)
+    assert error.message == "this list is nested more than 100 levels deep; expected " \
+                            "shallower formulas (an (and ...) directly inside another does not " \
+                            "count)"
+    # The first list too deep, at depth 101: the 98th of ``inner``, which is at depth 4.
+    offset = text.index(inner)
+    for _ in range(97):
+        offset = text.index("(", offset + 1)
+    assert (error.line, error.column) == position(text, offset)
+
+
+def test_a_deeply_nested_initial_state_is_refused_as_no_fact(shelf):
+    text = SHELF_TASK.replace("(:init (on cup crate)", "(:init " + nested("(on cup crate)"))
+    error = refused(parse_task, text, shelf)
+    assert error.message == "expected a fact like (p a b) in the initial state, found (and ...)"
+    at(error, text, "(and (and")
+
+
+DEEP = nested("x")
+# (where, the old text, the new text, the start of the marked text, the message) of deep
+# lists where no formula may be; the error points at the marked text, first found in the new
+DEEP_ELSEWHERE = {
+    "section": ("domain", "(:constants", f"({DEEP}) (:constants", "((and",
+                "expected a section such as (:predicates ...)"),
+    "requirement": ("domain", ":equality)", f":equality {DEEP})", "(and",
+                    "unknown requirement '(and (and (and (and (and (and (and (and (and (and "
+                    "(and (a...'; expected PDDL requirements such as :strips"),
+    "either-type": ("domain", "box - item)", f"box - (either {DEEP}))", "(and",
+                    "expected type names in (either ...), found a parenthesised list"),
+    "predicate": ("domain", "(open ?b - box)", f"({DEEP})", "((and",
+                  "expected a predicate declaration like (name ?x - type)"),
+    "function": ("domain", "(:constants", f"(:functions {DEEP}) (:constants", "(and",
+                 "expected a function declaration like (name ?x - type)"),
+    "object-type": ("task", "crate - box", f"crate - {DEEP}", "(and",
+                    "expected a type name for object 'crate', found a parenthesised list"),
+    "fact-argument": ("task", "(clear cup)", f"(clear {DEEP})", "(and", "expected an object as "
+                      "an argument of (clear ...) in the initial state, found a parenthesised "
+                      "term"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(DEEP_ELSEWHERE))
+def test_a_deep_list_where_no_formula_may_be_is_refused_in_one_line(case, shelf):
+    kind, old, new, marker, message = DEEP_ELSEWHERE[case]
+    plain = SHELF_DOMAIN if kind == "domain" else SHELF_TASK
+    assert plain.count(old) == 1
+    text = plain.replace(old, new)
+    error = refused(parse_domain, text) if kind == "domain" else \
+        refused(parse_task, text, shelf)
+    assert error.message.startswith(message), error.message
+    assert (error.line, error.column) == position(text, text.index(marker, plain.index(old)))
