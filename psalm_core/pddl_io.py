@@ -858,7 +858,7 @@ def parse_domain(text: str, file: str | None = None, description: str = "",
     """Parse domain text into a :class:`Domain`, normalising known quirks with warnings."""
     text = clean_text(text)
     tree = read_sexpr(text, file)
-    if not _declares_object_type(tree):
+    if not _declares_object_type(tree, file):
         text = _blank_root_type(text, tree)  # for the pddl package; psalm reads the tree
     normaliser = _Normaliser(file)
     fixed = normaliser.normalise_domain(tree)
@@ -890,10 +890,10 @@ def parse_domain(text: str, file: str | None = None, description: str = "",
                   requirements=normaliser.requirements)
 
 
-def _declares_object_type(tree: SList) -> bool:
+def _declares_object_type(tree: SList, file: str | None) -> bool:
     for section in tree[2:]:
         if isinstance(section, list) and section and section[0] == ":types":
-            return any(name == "object" for name, _ in _parse_typed_list(section[1:], None))
+            return any(name == "object" for name, _ in _parse_typed_list(section[1:], file))
     return False
 
 

@@ -3,7 +3,10 @@ text; each accepted variant reads to the same domain or task as the plain text."
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
+from conftest import reference_root
 
 from psalm_core.cli import main
 from psalm_core.errors import PddlError
@@ -500,3 +503,28 @@ def test_a_deep_list_where_no_formula_may_be_is_refused_in_one_line(case, shelf)
         refused(parse_task, text, shelf)
     assert error.message.startswith(message), error.message
     assert (error.line, error.column) == position(text, text.index(marker, plain.index(old)))
+
+
+# --------------------------------------------------------------------------- benchmarks
+
+
+def _benchmark_folders() -> list[Path]:
+    root = reference_root()
+    sets = [root.parent / kind for kind in ("llmp", "ipc-dev")] if root is not None else []
+    bundled = Path(__file__).resolve().parents[1] / "domains"
+    return sorted(folder for where in (*sets, bundled) if where.is_dir()
+                  for folder in where.iterdir() if (folder / "domain.pddl").is_file())
+
+
+@pytest.mark.parametrize("folder", _benchmark_folders(), ids=lambda f: f"{f.parent.name}/{f.name}")
+def test_every_benchmark_domain_and_task_file_reads(folder):
+    """Every domain.pddl and pNN.pddl of the benchmark sets and the bundled domains, each read
+    with load_domain and load_task as they are (tyreworld's undeclared constants typed by each
+    task that declares them)."""
+    domain = load_domain(folder / "domain.pddl")
+    assert domain.actions
+    tasks = sorted(folder.glob("p*.pddl"))
+    assert tasks
+    for path in tasks:
+        task = load_task(path, domain)
+        assert task.domain_name == domain.name
