@@ -283,11 +283,14 @@ def _render_typed_list(pairs: Iterable[tuple[str, str]], keep_object: bool = Fal
 # read and dropped. Everything else is refused where it is declared or used, with its position.
 SUPPORTED_REQUIREMENTS = (":strips", ":typing", ":negative-preconditions", ":equality",
                           ":action-costs")
+# Accepted where declared, since many STRIPS domains declare them without using them: a
+# disjunction, quantifier or conditional effect is refused where it stands instead.
+PRECONDITION_LANGUAGE_REQUIREMENTS = (
+    ":adl", ":disjunctive-preconditions", ":existential-preconditions",
+    ":universal-preconditions", ":quantified-preconditions")
 # Refused where they are declared: each allows more than psalm implements.
 UNSUPPORTED_REQUIREMENTS = (
-    ":disjunctive-preconditions", ":existential-preconditions", ":universal-preconditions",
-    ":quantified-preconditions", ":conditional-effects", ":adl", ":fluents",
-    ":numeric-fluents", ":object-fluents", ":durative-actions", ":duration-inequalities",
+    ":conditional-effects", ":fluents", ":numeric-fluents", ":object-fluents", ":durative-actions", ":duration-inequalities",
     ":continuous-effects", ":derived-predicates", ":timed-initial-literals", ":preferences",
     ":constraints", ":non-deterministic")
 # Requirements that allow equality in a precondition (NEGATION_REQUIREMENTS: negated atoms).
@@ -654,8 +657,9 @@ class _Normaliser:
                 raise PddlError(f"psalm does not support the requirement {requirement}; "
                                 f"expected only {', '.join(SUPPORTED_REQUIREMENTS)}",
                                 file=self.file, **_where(requirement))
-            if isinstance(requirement, list) or (requirement not in SUPPORTED_REQUIREMENTS
-                                                 and requirement not in UNSUPPORTED_REQUIREMENTS):
+            if isinstance(requirement, list) or (
+                    requirement not in SUPPORTED_REQUIREMENTS
+                    and requirement not in PRECONDITION_LANGUAGE_REQUIREMENTS):
                 raise PddlError(f"unknown requirement {_excerpt(requirement)!r}; expected "
                                 f"PDDL requirements such as {', '.join(SUPPORTED_REQUIREMENTS)}",
                                 file=self.file, **_where(requirement))

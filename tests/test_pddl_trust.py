@@ -11,6 +11,7 @@ from conftest import reference_root
 from psalm_core.cli import main
 from psalm_core.errors import PddlError
 from psalm_core.pddl_io import (
+    PRECONDITION_LANGUAGE_REQUIREMENTS,
     SUPPORTED_REQUIREMENTS,
     UNSUPPORTED_REQUIREMENTS,
     load_domain,
@@ -84,6 +85,15 @@ def test_a_requirement_psalm_does_not_implement_is_refused_where_it_is_declared(
     assert error.message.startswith(f"psalm does not support the requirement {requirement}; "
                                     "expected only :strips, :typing"), error.message
     at(error, text, requirement.upper())
+
+
+@pytest.mark.parametrize("requirement", PRECONDITION_LANGUAGE_REQUIREMENTS)
+def test_a_precondition_language_declared_but_unused_is_accepted(shelf, requirement):
+    # Many STRIPS domains declare :adl; what it allows is refused where it is used.
+    text = SHELF_DOMAIN.replace(":equality)", f":equality {requirement})")
+    same_domain(parse_domain(text), shelf)
+    used = text.replace("(clear ?x) (not", "(or (clear ?x) (clear ?y)) (not", 1)
+    assert "is not supported" in refused(parse_domain, used).message
 
 
 def test_the_requirements_psalm_implements_are_accepted(shelf):
