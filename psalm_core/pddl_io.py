@@ -3,15 +3,23 @@
 Reading goes in two passes. A small S-expression reader of our own locates every token, so
 unbalanced parentheses and the quirks of published benchmark files are reported with file, line
 and column; the quirks are normalised on the tree, each with a warning that names it. The
-normalised text is then parsed by the ``pddl`` package, whose objects are converted to psalm's
-value types. Writing renders psalm's types to plain typed STRIPS that Fast Downward and VAL accept.
+normalised text is then parsed by the ``pddl`` package, whose formulas are converted to psalm's
+value types (names and typed lists psalm takes from its own tree). Writing renders psalm's types
+to plain typed STRIPS that Fast Downward and VAL accept.
 
 What is read: typed STRIPS with negative preconditions and equality, ``(= ?x ?y)`` and
 ``(not (= ?x ?y))`` in preconditions and goals (never in effects), as ``Atom("=", (x, y))``;
-constants anywhere; keywords in any case; a UTF-8 byte order mark. Anything beyond (``or``,
-``imply``, ``forall``, ``exists``, ``when``, numeric fluents, ``:derived``, durative actions) is
-refused where it stands, with its line and column. A requirement that allows more is accepted,
-with a warning, while the domain uses none of it.
+constants anywhere; keywords in any case; a UTF-8 byte order mark, CRLF line ends, comments
+anywhere; conjunctions nested to any depth (other lists at most MAX_NESTING deep). Anything
+beyond (``or``, ``imply``, ``forall``, ``exists``, ``when``, numeric fluents, ``:derived``,
+durative actions) is refused where it stands, with its line and column, and so is a requirement
+that allows more (``:adl``, ``:fluents``, ``:conditional-effects`` ...), where it is declared.
+
+What is checked, each error at its place: a domain declares each action and predicate once and
+at least one action, whose atoms use declared predicates with their number of arguments, and
+only the action's parameters as variables; a task names the domain, types its objects with the
+domain's types, and states facts and goals of declared predicates over declared objects, each
+of the parameter's type or one below it.
 
 Quirks normalised (all seen in the LLM+P benchmark set):
 - ``:types`` used without ``:typing`` (tyreworld);
@@ -69,18 +77,31 @@ class Symbol(str):
 
 
 class SList(list):
-    """A parenthesised list that remembers where it opened."""
+    """A parenthesised list that remembers where it opened, and (``start``, ``end``) the
+    offsets of its parentheses in the text read."""
 
     line: int = 0
     column: int = 0
+    start: int = 0
+    end: int = 0
 
 
 _BYTE_ORDER_MARK = "\ufeff"
 
 
-def read_sexpr(text: str, file: str | None = None) -> SList:
-    """Read one top-level S-expression, lower-casing names as PDDL is case-insensitive."""
+def clean_text(text: str) -> str:
+    """The text without a UTF-8 byte order mark, each line ended by LF (CRLF and a lone CR
+    become LF, which keeps every line and column where an editor shows it)."""
     text = text.removeprefix(_BYTE_ORDER_MARK)
+    if "\r" in text:
+        text = text.replace("\r\n", "\n").replace("\r", "\n")
+    return text
+
+
+def read_sexpr(text: str, file: str | None = None) -> SList:
+    """Read one top-level S-expression of :func:`clean_text` text, lower-casing names as PDDL
+    is case-insensitive."""
+    text = clean_text(text)
     stack: list[SList] = []
     top: SList | None = None
     line, column = 1, 0
@@ -99,7 +120,7 @@ def read_sexpr(text: str, file: str | None = None) -> SList:
                 i += 1
         elif ch == "(":
             node = SList()
-            node.line, node.column = line, column
+            node.line, node.column, node.start = line, column, i
             if stack:
                 stack[-1].append(node)
             elif top is not None:
@@ -113,7 +134,7 @@ def read_sexpr(text: str, file: str | None = None) -> SList:
             if not stack:
                 raise PddlError("unexpected ')' with no matching '('", file=file, line=line,
                                 column=column)
-            stack.pop()
+            stack.pop().end = i
             i += 1
         else:
             start_col = column
@@ -126,7 +147,7 @@ def read_sexpr(text: str, file: str | None = None) -> SList:
             if not stack:
                 raise PddlError(f"expected '(' but found {word!r}", file=file, line=line,
                                 column=start_col)
-            stack[-1].append(Symbol(word.lower(), line, start_col))
+            stack[-1].append(Symbol(_lower_case(word), line, start_col))
     if stack:
         opened = stack[-1]
         raise PddlError("this '(' is never closed; expected ')' before the end of the file",
@@ -134,7 +155,48 @@ def read_sexpr(text: str, file: str | None = None) -> SList:
     if top is None:
         raise PddlError("expected a PDDL definition, found an empty file", file=file, line=1,
                         column=1)
+    _check_nesting(top, file)
     return top
+
+
+# Deeper lists are refused, so that no pass over the tree (nor the pddl package) runs out of
+# stack; an (and ...) directly inside another does not count, as conjunctions are flattened.
+MAX_NESTING = 100
+
+
+def _check_nesting(top: SList, file: str | None) -> None:
+    stack = [(top, 1)]
+    while stack:
+        node, depth = stack.pop()
+        if depth > MAX_NESTING:
+            raise PddlError(f"this list is nested more than {MAX_NESTING} levels deep; "
+                            "expected shallower formulas (an (and ...) directly inside another "
+                            "does not count)", file=file, **_where(node))
+        conjunction = bool(node) and node[0] == "and"
+        for item in reversed(node):
+            if isinstance(item, list):
+                nested_and = conjunction and bool(item) and item[0] == "and"
+                stack.append((item, depth if nested_and else depth + 1))
+
+
+def flat_conjunction(node: object) -> object:
+    """``node`` with each (and ...) directly inside an (and ...) spliced into it, in order."""
+    if not _is_conjunction(node) or not any(_is_conjunction(item) for item in node[1:]):
+        return node
+    flat = SList([node[0]])
+    flat.line, flat.column, flat.start, flat.end = node.line, node.column, node.start, node.end
+    stack = list(reversed(node[1:]))
+    while stack:
+        item = stack.pop()
+        if _is_conjunction(item):
+            stack.extend(reversed(item[1:]))
+        else:
+            flat.append(item)
+    return flat
+
+
+def _is_conjunction(node: object) -> bool:
+    return isinstance(node, list) and bool(node) and node[0] == "and"
 
 
 def _lower_case(text: str) -> str:
@@ -147,9 +209,32 @@ def _lower_case(text: str) -> str:
 
 
 def render_sexpr(node: object) -> str:
-    if isinstance(node, list):
-        return "(" + " ".join(render_sexpr(item) for item in node) + ")"
-    return str(node)
+    if not isinstance(node, list):
+        return str(node)
+    parts: list[str] = []
+    stack: list[tuple[list, int]] = [(node, 0)]  # (a list, the index of its next item)
+    while stack:
+        current, index = stack.pop()
+        if index == 0:
+            parts.append("(")
+        if index == len(current):
+            parts.append(")")
+            continue
+        if index:
+            parts.append(" ")
+        stack.append((current, index + 1))
+        item = current[index]
+        if isinstance(item, list):
+            stack.append((item, 0))
+        else:
+            parts.append(str(item))
+    return "".join(parts)
+
+
+def _excerpt(node: object, limit: int = 60) -> str:
+    """The node as written, cut short for a message."""
+    text = render_sexpr(node)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 def _where(node: object) -> dict:
@@ -195,14 +280,17 @@ def _render_typed_list(pairs: Iterable[tuple[str, str]], keep_object: bool = Fal
 # --------------------------------------------------------------------------- supported fragment
 
 # What psalm reads: typed STRIPS with negative preconditions and equality; action costs are
-# read and dropped. Everything else is refused where it is used, with its position.
+# read and dropped. Everything else is refused where it is declared or used, with its position.
 SUPPORTED_REQUIREMENTS = (":strips", ":typing", ":negative-preconditions", ":equality",
                           ":action-costs")
-# Accepted while the domain uses none of what they allow, with a warning.
+# Accepted where declared, since many STRIPS domains declare them without using them: a
+# disjunction, quantifier or conditional effect is refused where it stands instead.
+PRECONDITION_LANGUAGE_REQUIREMENTS = (
+    ":adl", ":disjunctive-preconditions", ":existential-preconditions",
+    ":universal-preconditions", ":quantified-preconditions")
+# Refused where they are declared: each allows more than psalm implements.
 UNSUPPORTED_REQUIREMENTS = (
-    ":disjunctive-preconditions", ":existential-preconditions", ":universal-preconditions",
-    ":quantified-preconditions", ":conditional-effects", ":adl", ":fluents",
-    ":numeric-fluents", ":object-fluents", ":durative-actions", ":duration-inequalities",
+    ":conditional-effects", ":fluents", ":numeric-fluents", ":object-fluents", ":durative-actions", ":duration-inequalities",
     ":continuous-effects", ":derived-predicates", ":timed-initial-literals", ":preferences",
     ":constraints", ":non-deterministic")
 # Requirements that allow equality in a precondition (NEGATION_REQUIREMENTS: negated atoms).
@@ -243,16 +331,21 @@ def check_literals(node: object, where: str, file: str | None, *, effect: bool =
     """Refuse, at its position, anything in a precondition, goal or (``effect``) effect that is
     not a conjunction of literals; ``functions`` are the declared numeric fluents."""
     shape = _EFFECT_SHAPE if effect else _PRECONDITION_SHAPE
-    if not isinstance(node, list):
-        raise PddlError(f"expected a parenthesised formula in {where}, found {node!r}; {shape}",
-                        file=file, **_where(node))
-    if not node:
-        return
+    stack = [node]
+    while stack:
+        node = stack.pop()
+        if not isinstance(node, list):
+            raise PddlError(f"expected a parenthesised formula in {where}, found {node!r}; "
+                            f"{shape}", file=file, **_where(node))
+        if node and node[0] == "and":
+            stack.extend(reversed(node[1:]))
+        elif node:
+            _check_literal(node, where, file, effect, functions, shape)
+
+
+def _check_literal(node: SList, where: str, file: str | None, effect: bool,
+                   functions: frozenset[str], shape: str) -> None:
     head = node[0]
-    if head == "and":
-        for item in node[1:]:
-            check_literals(item, where, file, effect=effect, functions=functions)
-        return
     if effect and _is_cost_increase(node):
         return
     if head == "not":
@@ -298,16 +391,19 @@ def _check_atom(node: object, where: str, file: str | None, effect: bool,
 
 
 def _tree_literals(formula: object, positive: bool = True) -> Iterator[tuple[bool, SList]]:
-    """(polarity, atom) of every literal of a conjunction that :func:`check_literals` passed."""
-    if not isinstance(formula, list) or not formula:
-        return
-    if formula[0] == "and":
-        for item in formula[1:]:
-            yield from _tree_literals(item, positive)
-    elif formula[0] == "not":
-        yield from _tree_literals(formula[1], not positive)
-    elif not _is_cost_increase(formula):
-        yield positive, formula
+    """(polarity, atom) of every literal of a conjunction that :func:`check_literals` passed,
+    in the file's order."""
+    stack = [(formula, positive)]
+    while stack:
+        node, positive = stack.pop()
+        if not isinstance(node, list) or not node:
+            continue
+        if node[0] == "and":
+            stack.extend((item, positive) for item in reversed(node[1:]))
+        elif node[0] == "not" and len(node) == 2:
+            stack.append((node[1], not positive))
+        elif not _is_cost_increase(node):
+            yield positive, node
 
 
 # --------------------------------------------------------------------------- normalisation
@@ -325,6 +421,13 @@ class _Normaliser:
     quirks: list[str] = attrs.field(factory=list)
     requirements: list[str] = attrs.field(factory=list)
     functions: frozenset[str] = frozenset()  # declared numeric fluents but total-cost
+    arities: dict[str, int] = attrs.field(factory=dict)  # declared predicates
+    rewritten: bool = False  # a nested conjunction flattened: the pddl package reads the tree
+    # The typed names as the file gives them, in its order (the pddl package reads
+    # ``?x - object ?y - t`` as two t where ``- object`` must be left out for it).
+    constant_types: dict[str, str] = attrs.field(factory=dict)
+    predicate_parameters: dict[str, tuple[TypedName, ...]] = attrs.field(factory=dict)
+    action_parameters: dict[str, tuple[TypedName, ...]] = attrs.field(factory=dict)
 
     def note(self, quirk: str, **data: object) -> None:
         if quirk not in self.quirks:
@@ -340,6 +443,10 @@ class _Normaliser:
             if not node or node[0] != "either":
                 raise PddlError("expected a type name or (either ...)", file=self.file,
                                 **_where(node))
+            for member in node[1:]:
+                if isinstance(member, list):
+                    raise PddlError("expected type names in (either ...), found a "
+                                    "parenthesised list", file=self.file, **_where(member))
             members = [self.type_renames.get(str(m), str(m)) for m in node[1:]]
             common = self.common_supertype(members)
             self.note("either_type", members=members, replaced_by=common)
@@ -388,36 +495,102 @@ class _Normaliser:
         fixed.line, fixed.column = section.line, section.column
         return fixed
 
-    def fix_typed_section(self, section: SList, head: int = 1) -> SList:
-        pairs = _parse_typed_list(section[head:], self.file)
-        fixed = SList([*section[:head],
-                       *_render_typed_list((n, self.type_name(t)) for n, t in pairs)])
+    def fix_typed_section(self, section: SList,
+                          head: int = 1) -> tuple[SList, tuple[TypedName, ...]]:
+        """The section with its typed list normalised, and the typed names in it."""
+        names = tuple(TypedName(n, self.type_name(t))
+                      for n, t in _parse_typed_list(section[head:], self.file))
+        fixed = SList([*section[:head], *_render_typed_list((t.name, t.type) for t in names)])
         fixed.line, fixed.column = section.line, section.column
-        return fixed
+        return fixed, names
 
     def fix_predicates(self, section: SList) -> SList:
         fixed = SList([section[0]])
         for pred in section[1:]:
-            if not isinstance(pred, list) or not pred:
+            if not isinstance(pred, list) or not pred or isinstance(pred[0], list):
                 raise PddlError("expected a predicate declaration like (name ?x - type)",
                                 file=self.file, **_where(pred))
-            fixed.append(self.fix_typed_section(pred))
+            fixed_pred, names = self.fix_typed_section(pred)
+            self.predicate_parameters[str(pred[0])] = names
+            fixed.append(fixed_pred)
         return fixed
 
-    def strip_costs(self, formula: object) -> object:
+    @staticmethod
+    def strip_costs(formula: object) -> object:
+        """A flat effect (see :func:`flat_conjunction`) without its cost increases, None if it
+        is one: :func:`check_literals` allows them nowhere else."""
         if not isinstance(formula, list) or not formula:
             return formula
         if _is_cost_increase(formula):
             return None
-        kept = SList()
+        if formula[0] != "and":
+            return formula
+        kept = SList(item for item in formula
+                     if not (isinstance(item, list) and item and _is_cost_increase(item)))
         kept.line, kept.column = formula.line, formula.column
-        for item in formula:
-            stripped = self.strip_costs(item)
-            if stripped is not None:
-                kept.append(stripped)
         return kept
 
-    def collect_constants(self, formula: object, variables: set[str]) -> None:
+    def read_predicates(self, sections: list[SList]) -> None:
+        """Note each declared predicate's arity; a name declared twice is an error."""
+        declared: dict[str, Symbol] = {}
+        for section in sections:
+            if section[0] != ":predicates":
+                continue
+            for pred in section[1:]:
+                if not isinstance(pred, list) or not pred or isinstance(pred[0], list):
+                    continue  # fix_predicates refuses it
+                name = pred[0]
+                if name in declared:
+                    raise PddlError(f"predicate {name!r} is declared twice (first at line "
+                                    f"{declared[name].line}); expected each predicate once",
+                                    file=self.file, **_where(name))
+                declared[name] = name
+                self.arities[str(name)] = len(_parse_typed_list(pred[1:], self.file))
+
+    def check_actions(self, tree: SList, sections: list[SList]) -> None:
+        """At least one action, each with a name of its own."""
+        declared: dict[str, Symbol] = {}
+        for section in sections:
+            if section[0] != ":action":
+                continue
+            if len(section) < 2 or isinstance(section[1], list) or section[1].startswith(":"):
+                raise PddlError("expected an action name after :action", file=self.file,
+                                **_where(section[1] if len(section) > 1 else section))
+            name = section[1]
+            if name in declared:
+                raise PddlError(f"action {name!r} is declared twice (first at line "
+                                f"{declared[name].line}); expected each action once",
+                                file=self.file, **_where(name))
+            declared[name] = name
+        if not declared:
+            raise PddlError("expected at least one (:action ...) in the domain; psalm learns "
+                            "the semantics of actions", file=self.file, **_where(tree))
+
+    def check_atoms(self, formula: object, where: str, action: str,
+                    variables: list[str]) -> None:
+        """Refuse an atom of a predicate not declared, with another number of arguments than
+        declared, or with a variable that is not a parameter of ``action``."""
+        for _, atom in _tree_literals(formula):
+            head = str(atom[0])
+            if head != "=":
+                if head not in self.arities:
+                    known = ", ".join(sorted(self.arities)) or "none is declared"
+                    raise PddlError(f"unknown predicate {head!r} in {where}; expected one of "
+                                    f"the declared predicates: {known}", file=self.file,
+                                    **_where(atom[0]))
+                if len(atom) - 1 != self.arities[head]:
+                    raise PddlError(f"{render_sexpr(atom)} in {where} has {len(atom) - 1} "
+                                    f"arguments; expected {self.arities[head]}, as "
+                                    f"(:predicates ...) declares {head}", file=self.file,
+                                    **_where(atom))
+            for arg in atom[1:]:
+                if arg.startswith("?") and arg not in variables:
+                    params = " ".join(variables) or "none"
+                    raise PddlError(f"variable {arg!r} in {where} is not a parameter of "
+                                    f"{action}; expected one of its parameters: {params}",
+                                    file=self.file, **_where(arg))
+
+    def collect_constants(self, formula: object) -> None:
         for _, atom in _tree_literals(formula):
             for arg in atom[1:]:
                 if not arg.startswith("?") and arg not in self.declared_constants \
@@ -428,7 +601,8 @@ class _Normaliser:
         fixed = SList([section[0]])
         fixed.line, fixed.column = section.line, section.column
         name = str(section[1]) if len(section) > 1 else "?"
-        variables: set[str] = set()
+        variables: list[str] = []
+        self.action_parameters[name] = ()
         i = 1
         while i < len(section):
             key = section[i]
@@ -438,22 +612,25 @@ class _Normaliser:
                 if not isinstance(params, list):
                     raise PddlError("expected a parameter list after :parameters",
                                     file=self.file, **_where(params))
-                new_params = self.fix_typed_section(params, head=0)
-                variables = {str(p) for p in new_params if str(p).startswith("?")}
+                new_params, names = self.fix_typed_section(params, head=0)
+                self.action_parameters[name] = names
+                variables = [t.name for t in names if t.name.startswith("?")]
                 fixed.append(new_params)
                 i += 2
                 continue
             if key in (":precondition", ":effect") and i + 1 < len(section):
-                body = section[i + 1]
+                body = flat_conjunction(section[i + 1])
+                self.rewritten |= body is not section[i + 1]
                 effect = key == ":effect"
-                check_literals(body, f"the {key[1:]} of {name}", self.file, effect=effect,
-                               functions=self.functions)
+                where = f"the {key[1:]} of {name}"
+                check_literals(body, where, self.file, effect=effect, functions=self.functions)
+                self.check_atoms(body, where, name, variables)
                 if effect:
                     stripped = self.strip_costs(body)
-                    if stripped != body:
+                    if stripped is None or len(stripped) != len(body):
                         self.note("action_costs", action=name)
                     body = stripped if stripped is not None else SList(["and"])
-                self.collect_constants(body, variables)
+                self.collect_constants(body)
                 fixed.append(body)
                 i += 2
                 continue
@@ -462,18 +639,28 @@ class _Normaliser:
 
     def read_functions(self, section: SList) -> None:
         """Note the declared numeric fluents; only ``total-cost`` may be used (and dropped)."""
-        names = [str(item[0]) for item in section[1:] if isinstance(item, list) and item]
+        for item in section[1:]:
+            if isinstance(item, list) and (not item or any(isinstance(x, list) for x in item)):
+                raise PddlError("expected a function declaration like (name ?x - type)",
+                                file=self.file, **_where(item))
+        names = [str(item[0]) for item in section[1:] if isinstance(item, list)]
         self.functions = frozenset(names) - {"total-cost"}
         if "total-cost" in names:
             self.note("action_costs")
 
     def check_requirements(self, section: SList | None) -> list[str]:
-        """The declared requirements; one that PDDL does not define is an error."""
+        """The declared requirements; one that PDDL does not define, or that allows more than
+        psalm implements, is an error."""
         declared = list(section[1:]) if section is not None else []
         for requirement in declared:
-            if isinstance(requirement, list) or (requirement not in SUPPORTED_REQUIREMENTS
-                                                 and requirement not in UNSUPPORTED_REQUIREMENTS):
-                raise PddlError(f"unknown requirement {render_sexpr(requirement)!r}; expected "
+            if requirement in UNSUPPORTED_REQUIREMENTS:
+                raise PddlError(f"psalm does not support the requirement {requirement}; "
+                                f"expected only {', '.join(SUPPORTED_REQUIREMENTS)}",
+                                file=self.file, **_where(requirement))
+            if isinstance(requirement, list) or (
+                    requirement not in SUPPORTED_REQUIREMENTS
+                    and requirement not in PRECONDITION_LANGUAGE_REQUIREMENTS):
+                raise PddlError(f"unknown requirement {_excerpt(requirement)!r}; expected "
                                 f"PDDL requirements such as {', '.join(SUPPORTED_REQUIREMENTS)}",
                                 file=self.file, **_where(requirement))
         return [str(requirement) for requirement in declared]
@@ -485,7 +672,7 @@ class _Normaliser:
                             **_where(tree))
         sections = list(tree[2:])
         for section in sections:
-            if not isinstance(section, list) or not section:
+            if not isinstance(section, list) or not section or isinstance(section[0], list):
                 raise PddlError("expected a section such as (:predicates ...)", file=self.file,
                                 **_where(section))
             head = section[0]
@@ -494,7 +681,7 @@ class _Normaliser:
                                 f"STRIPS actions, expected one of: {', '.join(_SECTIONS)}",
                                 file=self.file, **_where(head))
             if head not in _SECTIONS:
-                raise PddlError(f"unexpected section {render_sexpr(head)!r}; expected one of: "
+                raise PddlError(f"unexpected section {_excerpt(head)!r}; expected one of: "
                                 f"{', '.join(_SECTIONS)}", file=self.file, **_where(head))
         keys = [str(s[0]) for s in sections]
         out = SList([tree[0], tree[1]])
@@ -505,6 +692,8 @@ class _Normaliser:
             req_names.append(":typing")
         if ":action-costs" in req_names:
             req_names.remove(":action-costs")
+        self.read_predicates(sections)
+        self.check_actions(tree, sections)
         for section in sections:
             if section[0] == ":constants":
                 self.declared_constants |= {n for n, _ in _parse_typed_list(section[1:],
@@ -519,7 +708,9 @@ class _Normaliser:
             if head == ":types":
                 body.append(self.fix_types(section))
             elif head == ":constants":
-                body.append(self.fix_typed_section(section))
+                fixed_section, names = self.fix_typed_section(section)
+                self.constant_types.update((t.name, t.type) for t in names)
+                body.append(fixed_section)
             elif head == ":predicates":
                 body.append(self.fix_predicates(section))
             elif head == ":action":
@@ -531,6 +722,7 @@ class _Normaliser:
             existing = next((s for s in body if isinstance(s, list) and s[0] == ":constants"),
                             None)
             extra = _render_typed_list((c, "object") for c in self.undeclared_constants)
+            self.constant_types.update((c, "object") for c in self.undeclared_constants)
             if existing is not None:
                 existing.extend(extra)
             else:
@@ -550,9 +742,6 @@ class _Normaliser:
             if not EQUALITY_REQUIREMENTS & set(req_names):
                 self.note("equality_not_declared")
                 req_names.append(":equality")
-        unused = [r for r in req_names if r in UNSUPPORTED_REQUIREMENTS]
-        if unused:
-            self.note("unsupported_requirements_unused", requirements=unused)
         if self.functions:
             self.note("functions_dropped", functions=sorted(self.functions))
         self.requirements = list(req_names)
@@ -593,6 +782,10 @@ def _call_pddl(parser, text: str, file: str | None, exact_positions: bool):
     try:
         return parser(_lower_case(text))
     except Exception as exc:  # lark and pddl raise many kinds; each becomes one line
+        # The pddl package's transformer keeps state between files: a failure leaves it
+        # refusing every later domain ("parser is in an unexpected state"). A fresh one is built.
+        _domain_parser.cache_clear()
+        _problem_parser.cache_clear()
         line = getattr(exc, "line", None) if exact_positions else None
         column = getattr(exc, "column", None) if exact_positions else None
         expected = getattr(exc, "expected", None) or getattr(exc, "allowed", None)
@@ -603,13 +796,6 @@ def _call_pddl(parser, text: str, file: str | None, exact_positions: bool):
         else:
             message = first
         raise PddlError(message, file=file, line=line, column=column) from exc
-
-
-def _type_of(tags: Iterable[str], renames: dict[str, str]) -> str:
-    tags = sorted(tags)
-    if not tags:
-        return "object"
-    return renames.get(tags[0], tags[0])
 
 
 def _formula_literals(formula, where: str, file: str | None) -> list[Literal]:
@@ -643,38 +829,30 @@ def _atom(predicate) -> Atom:
 # --------------------------------------------------------------------------- public reading
 
 
-def _read_text(path: str | Path) -> str:
+def read_text(path: str | Path) -> str:
+    """The text of a file, which must be UTF-8; a byte that is not is reported where it is."""
     try:
-        return Path(path).read_text(encoding="utf-8")
+        data = Path(path).read_bytes()
     except OSError as exc:
         raise PddlError(f"cannot read file: {exc.strerror}", file=str(path)) from exc
+    try:
+        return data.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise PddlError("expected UTF-8 text", file=str(path)) from exc
+        line_start = data.rfind(b"\n", 0, exc.start) + 1
+        column = len(data[line_start:exc.start].decode("utf-8", errors="replace")) + 1
+        raise PddlError("expected UTF-8 text", file=str(path),
+                        line=data.count(b"\n", 0, exc.start) + 1, column=column) from exc
 
 
-_ROOT_TYPE = re.compile(r"-(\s+)object(?=[\s()])", re.IGNORECASE)
+_ROOT_TYPE = re.compile(r"-(\s+)object(?=[\s();]|$)", re.IGNORECASE)
 
 
-def _types_section_span(text: str) -> tuple[int, int]:
-    start = text.lower().find("(:types")
-    if start < 0:
-        return (0, 0)
-    depth = 0
-    for offset in range(start, len(text)):
-        if text[offset] == "(":
-            depth += 1
-        elif text[offset] == ")":
-            depth -= 1
-            if depth == 0:
-                return (start, offset)
-    return (start, len(text))
-
-
-def _blank_root_type(text: str) -> str:
+def _blank_root_type(text: str, tree: SList) -> str:
     """Blank out ``- object`` outside ``:types`` (the implicit root type, which the ``pddl``
     package refuses to see written out), keeping every other character where it was so that
-    error positions stay right."""
-    low, high = _types_section_span(text)
+    error positions stay right; ``tree`` is the text read."""
+    types = next((s for s in tree[2:] if isinstance(s, list) and s and s[0] == ":types"), None)
+    low, high = (types.start, types.end) if types is not None else (0, 0)
     return _ROOT_TYPE.sub(
         lambda m: m.group(0) if low <= m.start() < high else " " * len(m.group(0)), text)
 
@@ -682,34 +860,29 @@ def _blank_root_type(text: str) -> str:
 def parse_domain(text: str, file: str | None = None, description: str = "",
                  action_descriptions: dict[str, str] | None = None) -> Domain:
     """Parse domain text into a :class:`Domain`, normalising known quirks with warnings."""
-    text = text.removeprefix(_BYTE_ORDER_MARK)
+    text = clean_text(text)
     tree = read_sexpr(text, file)
-    if not _declares_object_type(tree):
-        text = _blank_root_type(text)
-        tree = read_sexpr(text, file)
+    if not _declares_object_type(tree, file):
+        text = _blank_root_type(text, tree)  # for the pddl package; psalm reads the tree
     normaliser = _Normaliser(file)
     fixed = normaliser.normalise_domain(tree)
-    exact = not normaliser.quirks
+    exact = not normaliser.quirks and not normaliser.rewritten
     source = text if exact else render_sexpr(fixed)
     parsed = _call_pddl(_domain_parser(), source, file, exact)
     renames = normaliser.type_renames
     types = {renames.get(str(k), str(k)): renames.get(str(v), str(v)) if v else "object"
              for k, v in parsed.types.items()}
-    constants = tuple(sorted((TypedName(str(c.name).lower(), _type_of(c.type_tags, renames))
-                              for c in parsed.constants), key=lambda t: t.name))
-    predicates = tuple(
-        Predicate(str(p.name).lower(),
-                  tuple(TypedName(str(t).lower(), _type_of(t.type_tags, renames))
-                        for t in p.terms))
-        for p in sorted(parsed.predicates,
-                        key=lambda p: _declaration_index(tree, p.name, ":predicates")))
+    # Names and typed lists as psalm read them, in the file's order; formulas as the pddl
+    # package read them.
+    constants = tuple(sorted((TypedName(n, t) for n, t in normaliser.constant_types.items()),
+                             key=lambda t: t.name))
+    predicates = tuple(Predicate(name, params)
+                       for name, params in normaliser.predicate_parameters.items())
     descriptions = action_descriptions or {}
+    parsed_actions = {str(action.name).lower(): action for action in parsed.actions}
     actions = []
-    for action in sorted(parsed.actions,
-                         key=lambda a: _declaration_index(tree, a.name, ":action")):
-        name = str(action.name).lower()
-        params = tuple(TypedName(str(v).lower(), _type_of(v.type_tags, renames))
-                       for v in action.parameters)
+    for name, params in normaliser.action_parameters.items():
+        action = parsed_actions[name]
         pre = _formula_literals(action.precondition, f"the precondition of {name}", file)
         eff = _formula_literals(action.effect, f"the effect of {name}", file)
         actions.append(ActionSchema(name, params, descriptions.get(name, ""),
@@ -721,33 +894,19 @@ def parse_domain(text: str, file: str | None = None, description: str = "",
                   requirements=normaliser.requirements)
 
 
-def _declares_object_type(tree: SList) -> bool:
+def _declares_object_type(tree: SList, file: str | None) -> bool:
     for section in tree[2:]:
         if isinstance(section, list) and section and section[0] == ":types":
-            return any(name == "object" for name, _ in _parse_typed_list(section[1:], None))
+            return any(name == "object" for name, _ in _parse_typed_list(section[1:], file))
     return False
-
-
-def _declaration_index(tree: SList, name: str, kind: str) -> int:
-    """Position of a predicate or action in the file, to keep the author's order."""
-    name = str(name).lower()
-    for index, section in enumerate(tree):
-        if isinstance(section, list) and section and section[0] == kind:
-            if kind == ":action" and len(section) > 1 and section[1] == name:
-                return index * 1000
-            if kind == ":predicates":
-                for j, pred in enumerate(section[1:]):
-                    if isinstance(pred, list) and pred and pred[0] == name:
-                        return index * 1000 + j
-    return 10**9
 
 
 def parse_task(text: str, domain: Domain, file: str | None = None) -> Task:
     """Parse problem text against ``domain`` (whose type renames and constants it follows)."""
-    text = text.removeprefix(_BYTE_ORDER_MARK)
-    if "object" not in domain.renamed_types:
-        text = _blank_root_type(text)
+    text = clean_text(text)
     tree = read_sexpr(text, file)
+    if "object" not in domain.renamed_types:
+        text = _blank_root_type(text, tree)  # for the pddl package; psalm reads the tree
     if len(tree) < 2 or tree[0] != "define" or not isinstance(tree[1], list) \
             or len(tree[1]) != 2 or tree[1][0] != "problem":
         raise PddlError("expected (define (problem NAME) ...)", file=file, **_where(tree))
@@ -755,12 +914,16 @@ def parse_task(text: str, domain: Domain, file: str | None = None) -> Task:
     fixed = SList(tree[:2])
     constants = {c.name for c in domain.constants}
     goal: list[Literal] = []
-    hidden_goal = False  # the pddl package reads no equality in a goal: psalm reads the goal
+    goal_rewritten = False  # for the pddl package, which reads no equality in a goal
+    declared: list[tuple[str, object]] = []  # (name, type) of :objects
+    facts: list[tuple[str, object]] = []  # (where, atom) of the initial state and the goal
     for section in tree[2:]:
         if not isinstance(section, list) or not section:
             raise PddlError("expected a section such as (:init ...)", file=file,
                             **_where(section))
         head = section[0]
+        if head == ":domain":
+            _check_domain_name(section, domain, file)
         if head == ":constraints":
             raise PddlError("constraints (:constraints) are not supported; expected the sections "
                             ":domain, :objects, :init, :goal and :metric", file=file,
@@ -769,9 +932,13 @@ def parse_task(text: str, domain: Domain, file: str | None = None) -> Task:
             quirks.append("action_costs")
             continue
         if head == ":goal":
+            flat = flat_conjunction(section[1]) if len(section) == 2 else None
+            if flat is not None and flat is not section[1]:
+                section, goal_rewritten = SList([head, flat]), True
             goal = _goal_literals(section, file)
+            facts.extend(("the goal", atom) for _, atom in _tree_literals(section[1]))
             if any(lit.atom.is_equality for lit in goal):
-                hidden_goal = True
+                goal_rewritten = True
                 section = SList([head, SList(["and"])])
             fixed.append(section)
             continue
@@ -782,10 +949,13 @@ def parse_task(text: str, domain: Domain, file: str | None = None) -> Task:
                     quirks.append("action_costs")
                     continue
                 kept.append(fact)
+                facts.append(("the initial state", fact))
             fixed.append(kept)
             continue
         if head == ":objects":
             pairs = _parse_typed_list(section[1:], file)
+            _check_object_types(pairs, domain, file)
+            declared.extend(pairs)
             shared = [n for n, _ in pairs if n in constants]
             if shared:
                 quirks.append("objects_declared_as_domain_constants")
@@ -797,21 +967,22 @@ def parse_task(text: str, domain: Domain, file: str | None = None) -> Task:
             fixed.append(SList([head, *_render_typed_list(pairs)]))
             continue
         fixed.append(section)
+    types = _task_types(declared, domain)
+    _check_facts(facts, types, domain, file)
     for quirk in sorted(set(quirks)):
         log.warning("pddl_quirk_normalised", file=file, quirk=quirk)
-    exact = not quirks and not hidden_goal
+    exact = not quirks and not goal_rewritten
     source = text if exact else render_sexpr(fixed)
     parsed = _call_pddl(_problem_parser(), source, file, exact)
-    objects = tuple(TypedName(str(o.name).lower(), _type_of(o.type_tags, domain.renamed_types))
-                    for o in sorted(parsed.objects, key=lambda o: str(o.name)))
+    # The objects as psalm read them (see _Normaliser.constant_types).
+    objects = tuple(sorted({name: TypedName(name, types[name]) for name, _ in declared
+                            if name not in constants}.values(), key=lambda t: t.name))
     init = []
     for fact in parsed.init:
         literals = _formula_literals(fact, "the initial state", file)
         init.extend(lit.atom for lit in literals if lit.positive)
-    task = Task(name=str(parsed.name).lower(), domain_name=str(parsed.domain_name).lower(),
+    return Task(name=str(parsed.name).lower(), domain_name=str(parsed.domain_name).lower(),
                 objects=objects, init=frozenset(init), goal=tuple(goal))
-    _check_task(task, domain, file)
-    return task
 
 
 def _goal_literals(section: SList, file: str | None) -> list[Literal]:
@@ -826,22 +997,90 @@ def _goal_literals(section: SList, file: str | None) -> list[Literal]:
     return list(dict.fromkeys(literals))
 
 
-def _check_task(task: Task, domain: Domain, file: str | None) -> None:
-    known = {o.name for o in task.objects} | {c.name for c in domain.constants}
-    arity = {p.name: p.arity for p in domain.predicates}
-    for where, atoms in (("initial state", task.init), ("goal", [g.atom for g in task.goal])):
-        for atom in atoms:
-            expected = 2 if atom.is_equality else arity.get(atom.predicate)
-            if expected is None:
-                raise PddlError(f"unknown predicate {atom.predicate!r} in the {where}; expected "
-                                f"one of: {', '.join(sorted(arity))}", file=file)
-            if len(atom.args) != expected:
-                raise PddlError(f"{atom} in the {where} has {len(atom.args)} arguments; "
-                                f"expected {expected}", file=file)
-            for arg in atom.args:
-                if arg not in known:
-                    raise PddlError(f"unknown object {arg!r} in {atom} of the {where}",
-                                    file=file)
+def _check_domain_name(section: SList, domain: Domain, file: str | None) -> None:
+    if len(section) != 2 or isinstance(section[1], list):
+        raise PddlError("expected (:domain NAME)", file=file, **_where(section))
+    if section[1].lower() != domain.name.lower():
+        raise PddlError(f"the task is for domain {str(section[1])!r}, not {domain.name!r}; "
+                        f"expected (:domain {domain.name})", file=file, **_where(section[1]))
+
+
+def _check_object_types(pairs: list[tuple[str, object]], domain: Domain,
+                        file: str | None) -> None:
+    """Refuse an object of a type the domain does not declare."""
+    known = {"object", *domain.types}
+    for name, type_node in pairs:
+        if isinstance(type_node, list):
+            raise PddlError(f"expected a type name for object {name!r}, found a parenthesised "
+                            "list", file=file, **_where(type_node))
+        if domain.renamed_types.get(str(type_node), str(type_node)) not in known:
+            raise PddlError(f"unknown type {str(type_node)!r} of object {name!r}; expected a "
+                            f"type the domain declares: {', '.join(sorted(known))}", file=file,
+                            **_where(type_node))
+
+
+def _task_types(pairs: list[tuple[str, object]], domain: Domain) -> dict[str, str]:
+    """The type of each name a task may use: the domain's constants, and the task's objects
+    (which also type a constant inferred from the actions, as in :func:`adopt_constant_types`)."""
+    types = {c.name: c.type for c in domain.constants}
+    for name, type_node in pairs:
+        if name not in types or (name in domain.inferred_constants and types[name] == "object"):
+            types[name] = domain.renamed_types.get(str(type_node), str(type_node))
+    return types
+
+
+def _is_subtype(name: str, ancestor: str, parents: dict[str, str]) -> bool:
+    seen: set[str] = set()
+    while ancestor != "object" and name != ancestor:
+        if name == "object" or name in seen:
+            return False
+        seen.add(name)
+        name = parents.get(name, "object")
+    return True
+
+
+def _check_facts(facts: list[tuple[str, object]], types: dict[str, str], domain: Domain,
+                 file: str | None) -> None:
+    """Refuse a fact of the initial state or an atom of the goal whose predicate the domain does
+    not declare, with another number of arguments than declared, or with an object that is not
+    declared or whose type is neither the parameter's type nor below it."""
+    parameters = {p.name: p.parameters for p in domain.predicates}
+    for where, atom in facts:
+        if isinstance(atom, list) and len(atom) == 2 and atom[0] == "not":
+            atom = atom[1]
+        if not isinstance(atom, list) or not atom or isinstance(atom[0], list):
+            raise PddlError(f"expected a fact like (p a b) in {where}", file=file,
+                            **_where(atom))
+        head = str(atom[0])
+        if head in ("and", "not", *_CONSTRUCTS):
+            raise PddlError(f"expected a fact like (p a b) in {where}, found ({head} ...)",
+                            file=file, **_where(atom))
+        if head == "=":
+            expected = (TypedName("?x"), TypedName("?y"))
+        elif head in parameters:
+            expected = parameters[head]
+        else:
+            raise PddlError(f"unknown predicate {head!r} in {where}; expected one of: "
+                            f"{', '.join(sorted(parameters))}", file=file, **_where(atom[0]))
+        for arg in atom[1:]:
+            if isinstance(arg, list):
+                raise PddlError(f"expected an object as an argument of ({head} ...) in "
+                                f"{where}, found a parenthesised term", file=file,
+                                **_where(arg))
+        if len(atom) - 1 != len(expected):
+            raise PddlError(f"{render_sexpr(atom)} in {where} has {len(atom) - 1} arguments; "
+                            f"expected {len(expected)}", file=file, **_where(atom))
+        for arg, parameter in zip(atom[1:], expected):
+            if arg not in types:
+                raise PddlError(f"unknown object {str(arg)!r} in {render_sexpr(atom)} of "
+                                f"{where}; expected an object of :objects or a constant of "
+                                "the domain", file=file, **_where(arg))
+            if not _is_subtype(types[arg], parameter.type, domain.types):
+                raise PddlError(f"object {str(arg)!r} of type {types[arg]} in "
+                                f"{render_sexpr(atom)} of {where}; expected type "
+                                f"{parameter.type} or one below it, as (:predicates ...) "
+                                f"declares {head}",
+                                file=file, **_where(arg))
 
 
 def adopt_constant_types(domain: Domain, task_text: str, file: str | None = None) -> Domain:
@@ -853,7 +1092,8 @@ def adopt_constant_types(domain: Domain, task_text: str, file: str | None = None
     for section in tree[2:]:
         if isinstance(section, list) and section and section[0] == ":objects":
             for name, type_node in _parse_typed_list(section[1:], file):
-                declared[name] = domain.renamed_types.get(str(type_node), str(type_node))
+                if not isinstance(type_node, list):  # parse_task refuses it
+                    declared[name] = domain.renamed_types.get(str(type_node), str(type_node))
     constants = tuple(
         TypedName(c.name, declared[c.name])
         if c.name in domain.inferred_constants and c.name in declared and c.type == "object"
@@ -865,10 +1105,10 @@ def adopt_constant_types(domain: Domain, task_text: str, file: str | None = None
 def load_domain(path: str | Path, description: str | None = None) -> Domain:
     """Read a domain file, and the plain-language descriptions in ``domain.nl`` beside it."""
     path = Path(path)
-    text = _read_text(path)
+    text = read_text(path)
     if description is None:
         nl = path.with_suffix(".nl")
-        description = nl.read_text(encoding="utf-8") if nl.exists() else ""
+        description = read_text(nl) if nl.exists() else ""
     domain = parse_domain(text, file=str(path), description=description.strip())
     return attrs.evolve(domain, actions=tuple(
         attrs.evolve(a, description=describe_action(a.name, description)) for a in domain.actions))
@@ -888,7 +1128,7 @@ def describe_action(action: str, description: str) -> str:
 
 def load_task(path: str | Path, domain: Domain) -> Task:
     path = Path(path)
-    return parse_task(_read_text(path), domain, file=str(path))
+    return parse_task(read_text(path), domain, file=str(path))
 
 
 # --------------------------------------------------------------------------- writing
