@@ -416,8 +416,9 @@ def test_only_the_asked_task_of_a_folder_is_read(tmp_path, capsys):
     assert (caught.value.file, caught.value.line, caught.value.column) == (
         str(tmp_path / "p01.pddl"), 5, 3)
     assert main(["learn", str(tmp_path), "--task", "1"]) == 1
-    assert capsys.readouterr().err.splitlines() == [
-        f"psalm: error: {tmp_path / 'p01.pddl'}:5:3: expected UTF-8 text"]
+    # One line of error (warnings logged before it depend on how the suite set up logging).
+    errors = [line for line in capsys.readouterr().err.splitlines() if "error" in line]
+    assert errors == [f"psalm: error: {tmp_path / 'p01.pddl'}:5:3: expected UTF-8 text"]
 
 
 # --------------------------------------------------------------------------- nesting
