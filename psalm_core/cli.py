@@ -10,7 +10,7 @@ import os
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import structlog
 
@@ -266,8 +266,25 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """Usage errors as every other bad input: one line, exit code 1."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(1, f"psalm: error: {self.prog}: {message} (see {self.prog} --help)\n")
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="psalm", description="Learn the action semantics of a planning domain from "
                                   "environment feedback.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks and debug logs")
@@ -301,7 +318,7 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--learned", required=True, help="learned domain PDDL file")
     evaluate.add_argument("--time-limit", type=float, default=30.0)
     evaluate.add_argument("--alias", help="Fast Downward alias (default lama-first)")
-    evaluate.add_argument("--jobs", type=int, default=2, help="tasks planned in parallel")
+    evaluate.add_argument("--jobs", type=_positive_int, default=2, help="tasks planned in parallel")
     evaluate.add_argument("--out", help="folder for evaluation.json (default: beside --learned)")
     evaluate.set_defaults(func=cmd_evaluate)
 
@@ -311,7 +328,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--list", action="store_true", help="list the shipped grids")
     bench.add_argument("--out", help="results folder (default bench/GRID); a grid run again "
                                      "there skips the cells that finished")
-    bench.add_argument("--jobs", type=int, default=2, help="cells run in parallel")
+    bench.add_argument("--jobs", type=_positive_int, default=2, help="cells run in parallel")
     bench.add_argument("--engine", default="local", choices=["local", "dask", "serial"],
                        help="local process pool, a Dask cluster, or one cell at a time")
     bench.add_argument("--scheduler", metavar="ADDRESS",
@@ -350,7 +367,10 @@ def main(argv: list[str] | None = None) -> int:
     except PsalmError as exc:  # a broken plugin, found while loading
         print(f"psalm: error: {exc}", file=sys.stderr)
         return 1
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # a usage error (one line printed) or --help
+        return int(exc.code or 0)
     _configure_logging(args.verbose, args.debug)
     try:
         return args.func(args)

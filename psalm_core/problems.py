@@ -132,4 +132,9 @@ def open_domain(ref: str | Path, registry: Registry | None = None) -> DomainFold
     known = bundled_domains(registry)
     if str(ref) in known:
         return _cached_folder(str(known[str(ref)]), str(ref), True)
+    if path.exists():
+        raise ConfigError(f"{ref}: expected a folder with domain.pddl and pNN.pddl, or the "
+                          f"name of a bundled domain; this is a file")
+    if len(path.parts) > 1 or str(ref).startswith("."):
+        raise ConfigError(f"{ref}: no such folder")
     raise UnknownComponentError("domain", str(ref), known)

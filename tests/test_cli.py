@@ -80,6 +80,33 @@ def test_unknown_domain_lists_the_known_ones():
     assert "blocksworld" in result.stderr
 
 
+@pytest.mark.parametrize("argv, expected", [
+    (["learn", "blocksworld", "--seed", "x"],
+     "psalm: error: psalm learn: argument --seed: invalid int value: 'x' "
+     "(see psalm learn --help)"),
+    (["bench", "generality", "--jobs", "0"],
+     "psalm: error: psalm bench: argument --jobs: expected an integer >= 1, got '0' "
+     "(see psalm bench --help)"),
+    (["evaluate", "blocksworld"],
+     "psalm: error: psalm evaluate: the following arguments are required: --learned "
+     "(see psalm evaluate --help)"),
+    (["learn", "/no/such/folder"], "psalm: error: /no/such/folder: no such folder"),
+])
+def test_usage_errors_and_missing_folders_give_one_line_and_exit_code_1(argv, expected,
+                                                                        capsys):
+    assert main(argv) == 1
+    assert capsys.readouterr().err.splitlines() == [expected]
+
+
+def test_a_file_given_as_the_domain_folder_is_named_as_such(tmp_path, capsys):
+    file = tmp_path / "domain.pddl"
+    file.write_text("(define (domain d))")
+    assert main(["learn", str(file)]) == 1
+    assert capsys.readouterr().err.splitlines() == [
+        f"psalm: error: {file}: expected a folder with domain.pddl and pNN.pddl, or the name "
+        f"of a bundled domain; this is a file"]
+
+
 def test_unknown_configuration_lists_the_known_ones(reference):
     result = _psalm("learn", str(reference("blocksworld").path), "--config", "nope")
     assert result.returncode == 1

@@ -541,8 +541,7 @@ def test_hook_psalm_cli_commands(cli_plugin, capsys):
 
 
 def test_hook_psalm_cli_learn_arguments(cli_plugin, capsys):
-    with pytest.raises(SystemExit):
-        _cli("learn", "--help")
+    assert _cli("learn", "--help") == 0
     assert "--forgetting-gamma" in capsys.readouterr().out
 
 
