@@ -15,7 +15,7 @@ from typing import Any, NoReturn
 import structlog
 
 from psalm_core.config import DEFAULT_CONFIG
-from psalm_core.errors import PsalmError
+from psalm_core.errors import ConfigError, PsalmError
 from psalm_core.registry import default_registry
 
 log = structlog.get_logger(__name__)
@@ -179,6 +179,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
     folder = open_domain(args.domain)
     learned = load_domain(args.learned, description="")
+    out = Path(args.out) if args.out else Path(args.learned).resolve().parent
+    _refuse_overwrite(out / "evaluation.json", folder.name, args.force)
     planner = EVALUATION_PLANNER if not args.alias else ComponentSpec(
         EVALUATION_PLANNER.name, {**EVALUATION_PLANNER.params, "alias": args.alias})
     report = evaluate(folder, learned, time_limit=args.time_limit, planner=planner,
@@ -192,11 +194,23 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     print(f"solved with the learned domain: {report.tasks_solved_learned}/{report.tasks_total}; "
           f"with the true domain: {report.tasks_solved_true}/{report.tasks_total} "
           f"(same planner, {args.time_limit:g} s limit)")
-    out = Path(args.out) if args.out else Path(args.learned).resolve().parent
     out.mkdir(parents=True, exist_ok=True)
     (out / "evaluation.json").write_text(json.dumps(report.to_json(), indent=2))
     print(f"written: {out / 'evaluation.json'}")
     return 0
+
+
+def _refuse_overwrite(path: Path, domain: str, force: bool) -> None:
+    """An evaluation of another domain already at ``path`` is kept unless ``force``."""
+    if force or not path.is_file():
+        return
+    try:
+        earlier = json.loads(path.read_text(encoding="utf-8")).get("domain")
+    except (OSError, ValueError, AttributeError):
+        earlier = None
+    if earlier != domain:
+        raise ConfigError(f"{path} holds an evaluation of {earlier or 'something else'}, not "
+                          f"of {domain}; give --out elsewhere, or --force to replace it")
 
 
 def cmd_plugins(args: argparse.Namespace) -> int:
@@ -320,6 +334,8 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--alias", help="Fast Downward alias (default lama-first)")
     evaluate.add_argument("--jobs", type=_positive_int, default=2, help="tasks planned in parallel")
     evaluate.add_argument("--out", help="folder for evaluation.json (default: beside --learned)")
+    evaluate.add_argument("--force", action="store_true",
+                          help="replace an evaluation of another domain in that folder")
     evaluate.set_defaults(func=cmd_evaluate)
 
     bench = sub.add_parser("bench", help="run a grid of domains x configurations x seeds")

@@ -134,6 +134,29 @@ def _cached_outcome(planner_spec: Any, planner: Any, environment_spec: Any, doma
     return outcome
 
 
+def check_fits(folder: DomainFolder, learned: Domain, learned_file: str = "") -> None:
+    """Refuse a learned domain that is not of ``folder``'s domain: its actions and their
+    parameter types must be those of the folder's (a learned domain of another domain would
+    plan nothing, or plans that VAL refuses, without a word about why)."""
+    def signatures(domain: Domain) -> dict[str, tuple[str, ...]]:
+        return {a.name: tuple(p.type for p in a.parameters) for a in domain.actions}
+
+    where = f"{learned_file}: " if learned_file else ""
+    expected, found = signatures(folder.domain), signatures(learned)
+    for name, types in expected.items():
+        if name not in found:
+            raise ConfigError(f"{where}the learned domain has no action {name!r}; expected "
+                              f"the actions of {folder.path} ({', '.join(expected)})")
+        if found[name] != types:
+            raise ConfigError(f"{where}action {name!r} has parameters of types "
+                              f"({' '.join(found[name])}); expected ({' '.join(types)}) as in "
+                              f"{folder.path}")
+    extra = [name for name in found if name not in expected]
+    if extra:
+        raise ConfigError(f"{where}the learned domain has an action {extra[0]!r} that "
+                          f"{folder.path} does not declare")
+
+
 def evaluate(folder: DomainFolder, learned: Domain, *, time_limit: float = 30.0,
              planner: Any = EVALUATION_PLANNER, environment: Any = "val", jobs: int = 2,
              learned_file: str = "", registry: Registry | None = None) -> EvaluationReport:
@@ -141,6 +164,7 @@ def evaluate(folder: DomainFolder, learned: Domain, *, time_limit: float = 30.0,
     ``time_limit`` seconds."""
     if not time_limit > 0:
         raise ConfigError(f"the evaluation time limit must be positive, got {time_limit!r}")
+    check_fits(folder, learned, learned_file)
     registry = registry or default_registry()[1]
     planner_spec = as_component(planner)
     environment_spec = as_component(environment)

@@ -176,3 +176,24 @@ def test_the_summary_counts_undecided_literals_of_either_generator(reference, tm
     printed = capsys.readouterr().out
     assert ambiguous == 3  # lift's first failure: (connected ...), (in ...), (on ...)
     assert f"undecided: {ambiguous} literals ({ambiguous} ambiguous lifting)" in printed
+
+
+def test_evaluate_refuses_a_learned_domain_of_another_domain(reference, tmp_path, capsys):
+    grippers = reference("grippers")
+    learned = tmp_path / "learned-domain.pddl"
+    learned.write_text((grippers.path / "domain.pddl").read_text())
+    assert main(["evaluate", str(reference("storage").path), "--learned", str(learned)]) == 1
+    (line,) = [x for x in capsys.readouterr().err.splitlines() if "error" in x]
+    assert line.startswith(f"psalm: error: {learned}: the learned domain has no action ")
+    assert not (tmp_path / "evaluation.json").exists()
+
+
+def test_evaluate_keeps_another_domains_evaluation_unless_forced(reference, tmp_path, capsys):
+    storage = reference("storage")
+    learned = tmp_path / "learned-domain.pddl"
+    learned.write_text((storage.path / "domain.pddl").read_text())
+    earlier = {"domain": "grippers", "tasks": []}
+    (tmp_path / "evaluation.json").write_text(json.dumps(earlier))
+    assert main(["evaluate", str(storage.path), "--learned", str(learned)]) == 1
+    assert "holds an evaluation of grippers, not of storage" in capsys.readouterr().err
+    assert json.loads((tmp_path / "evaluation.json").read_text()) == earlier
