@@ -22,7 +22,13 @@ log = structlog.get_logger(__name__)
 
 # ``psalm learn``'s exit code when a run ended other than with the goal reached and nothing
 # decidable left open (its stop_reason says why); 1 is for errors.
-EXIT_STOPPED_SHORT = 2
+# Exit codes of ``psalm learn`` (README, "What a run does"): 0 for goal_reached, 1 for bad
+# input, and for a run that stopped short, one code per kind of ending.
+EXIT_STOPPED_SHORT = 2  # what is open cannot be settled: undecided_left, nothing_to_settle...
+EXIT_BACKEND_FAILED = 3  # the planner, VAL or the model kept failing
+EXIT_OUT_OF_BUDGET = 4  # max_iterations or the budget ran out
+EXIT_CODES = {"goal_reached": 0, "backend_error": EXIT_BACKEND_FAILED,
+              "max_iterations": EXIT_OUT_OF_BUDGET, "budget": EXIT_OUT_OF_BUDGET}
 
 
 class _StderrLogger:
@@ -141,11 +147,18 @@ def cmd_learn(args: argparse.Namespace) -> int:
         return 130
     for line in _summary_lines(summary, out):
         print(line)
-    if summary.stop_reason == "budget":
-        print(f"the run's budget is used up; continue with a larger one: "
-              f"psalm learn --resume {out} ...")
+    code = EXIT_CODES.get(summary.stop_reason, EXIT_STOPPED_SHORT)
+    if summary.stop_reason == "max_iterations":
+        print(f"the run's iterations ran out; continue with more: "
+              f"psalm learn --resume {out} --max-iterations N", file=sys.stderr)
+    elif summary.stop_reason == "budget":
+        print(f"the run's model budget is used up; continue with a larger one: "
+              f"psalm learn --resume {out} --max-llm-calls N (or --max-usd X)", file=sys.stderr)
+    elif code == EXIT_BACKEND_FAILED:
+        print(f"a backend kept failing (see {out / 'log.jsonl'}); once it is mended, retry "
+              f"with: psalm learn --resume {out}", file=sys.stderr)
     # A run that stopped short never looks like a result.
-    return 0 if summary.stop_reason == "goal_reached" else EXIT_STOPPED_SHORT
+    return code
 
 
 def _earlier_config(run_dir: Path) -> Any:

@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from psalm_core.cli import EXIT_STOPPED_SHORT, main
+from psalm_core.cli import EXIT_OUT_OF_BUDGET, main
 
 
 def _psalm(*args, timeout=300):
@@ -168,12 +168,13 @@ def test_the_summary_counts_undecided_literals_of_either_generator(reference, tm
     code = main(["learn", str(reference("storage").path), "--task", "1", "--seed", "0",
                  "--config", "paper-random", "--max-iterations", "3",
                  "--out", str(tmp_path / "random")])
-    # Three iterations do not reach the goal: the run stopped short, and says so.
-    assert code == EXIT_STOPPED_SHORT
+    # Three iterations do not reach the goal: the run stopped short, and says how to go on.
+    assert code == EXIT_OUT_OF_BUDGET
+    printed, errors = capsys.readouterr()
+    assert f"psalm learn --resume {tmp_path / 'random'} --max-iterations N" in errors
     summary = json.loads((tmp_path / "random" / "summary.json").read_text())
     assert summary["stop_reason"] == "max_iterations" and not summary["success"]
     ambiguous = sum(len(items) for items in summary["undecided"].values())
-    printed = capsys.readouterr().out
     assert ambiguous == 3  # lift's first failure: (connected ...), (in ...), (on ...)
     assert f"undecided: {ambiguous} literals ({ambiguous} ambiguous lifting)" in printed
 

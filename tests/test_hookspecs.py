@@ -19,6 +19,7 @@ from psalm_plugins.rules import build_rules
 from psalm_plugins.simulator import SimulatorEnvironment
 
 from psalm_core import hookspecs
+from psalm_core.cli import EXIT_OUT_OF_BUDGET
 from psalm_core.config import ComponentSpec, LearnConfig
 from psalm_core.errors import ConfigError, UnknownComponentError
 from psalm_core.hookspecs import hookimpl
@@ -547,9 +548,9 @@ def test_hook_psalm_cli_learn_arguments(cli_plugin, capsys):
 
 def test_hook_psalm_cli_learn_config(cli_plugin, tmp_path):
     out = tmp_path / "run"
-    # Two iterations end the run short of the goal (exit code 2), with its state saved.
+    # Two iterations end the run short of the goal (out of iterations), with its state saved.
     assert _cli("learn", "blocksworld", "--forgetting-gamma", "0.5", "--max-iterations", "2",
-                "--quiet", "--out", str(out)) == 2
+                "--quiet", "--out", str(out)) == EXIT_OUT_OF_BUDGET
     state = Learner.resume(out).state
     assert state.config.memory == ComponentSpec("forgetting", {"gamma": 0.5})
     assert state.components.memory.gamma == 0.5
@@ -559,6 +560,7 @@ def test_hook_psalm_cli_learn_config(cli_plugin, tmp_path):
 def test_hook_psalm_cli_resume(cli_plugin, tmp_path):
     out = tmp_path / "run"
     assert _cli("learn", "blocksworld", "--max-iterations", "2", "--quiet", "--out",
-                str(out)) == 2
-    assert _cli("learn", "--resume", str(out), "--max-iterations", "4", "--quiet") == 2
+                str(out)) == EXIT_OUT_OF_BUDGET
+    assert _cli("learn", "--resume", str(out), "--max-iterations", "4",
+                "--quiet") == EXIT_OUT_OF_BUDGET
     assert cli_plugin.resumed == [2]

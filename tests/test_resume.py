@@ -132,8 +132,8 @@ def test_ctrl_c_on_the_cli_then_resume(reference, tmp_path):
                              str(out), "--max-iterations", str(done + 3), "--quiet"],
                             capture_output=True, text=True, timeout=120,
                             env={**os.environ})
-    # Three more iterations end the run at its limit, short of the goal: exit code 2.
-    assert result.returncode == 2, result.stderr
+    # Three more iterations end the run at its limit, short of the goal: exit code 4.
+    assert result.returncode == 4, result.stderr
     assert len((out / "log.jsonl").read_text().splitlines()) == done + 3
     summary = json.loads((out / "summary.json").read_text())
     assert summary["iterations"] == done + 3
