@@ -530,6 +530,14 @@ class _Normaliser:
         kept.line, kept.column = formula.line, formula.column
         return kept
 
+    def _declare_once(self, declared: dict[str, Symbol], name: Symbol, kind: str) -> None:
+        """Note ``name`` as declared; a second declaration is an error at it."""
+        if name in declared:
+            raise PddlError(f"{kind} {name!r} is declared twice (first at line "
+                            f"{declared[name].line}); expected each {kind} once",
+                            file=self.file, **_where(name))
+        declared[name] = name
+
     def read_predicates(self, sections: list[SList]) -> None:
         """Note each declared predicate's arity; a name declared twice is an error."""
         declared: dict[str, Symbol] = {}
@@ -540,11 +548,7 @@ class _Normaliser:
                 if not isinstance(pred, list) or not pred or isinstance(pred[0], list):
                     continue  # fix_predicates refuses it
                 name = pred[0]
-                if name in declared:
-                    raise PddlError(f"predicate {name!r} is declared twice (first at line "
-                                    f"{declared[name].line}); expected each predicate once",
-                                    file=self.file, **_where(name))
-                declared[name] = name
+                self._declare_once(declared, name, "predicate")
                 self.arities[str(name)] = len(_parse_typed_list(pred[1:], self.file))
 
     def check_actions(self, tree: SList, sections: list[SList]) -> None:
@@ -556,12 +560,7 @@ class _Normaliser:
             if len(section) < 2 or isinstance(section[1], list) or section[1].startswith(":"):
                 raise PddlError("expected an action name after :action", file=self.file,
                                 **_where(section[1] if len(section) > 1 else section))
-            name = section[1]
-            if name in declared:
-                raise PddlError(f"action {name!r} is declared twice (first at line "
-                                f"{declared[name].line}); expected each action once",
-                                file=self.file, **_where(name))
-            declared[name] = name
+            self._declare_once(declared, section[1], "action")
         if not declared:
             raise PddlError("expected at least one (:action ...) in the domain; psalm learns "
                             "the semantics of actions", file=self.file, **_where(tree))

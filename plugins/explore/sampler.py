@@ -56,7 +56,6 @@ from __future__ import annotations
 
 import functools
 import itertools
-import operator
 import random
 from collections import deque
 from collections.abc import Callable, Mapping
@@ -156,7 +155,7 @@ class _Schema:
             self.literal_bit[f"(not {atom})"] = (i, False)
         self._ground_atoms: dict[int, tuple[int, ...]] = {}
         self._args: dict[int, tuple[str, ...]] = {}
-        self._truths: dict[tuple[int, frozenset[int]], tuple] = {}
+        self._truths: dict[tuple[int, frozenset[int]], frozenset] = {}
         self._test_cache: dict[tuple, Callable] = {}
         self._readers: dict[tuple | None, Callable] = {}
         self._unique: dict[tuple, int] = {}
@@ -318,7 +317,7 @@ class _Schema:
         if found is None:
             terms, values = [], {}
             for i in (range(len(self.recipes)) if indices is None else indices):
-                _, true_values = self._true_values(i, state)
+                true_values = self._true_values(i, state)
                 positions = [x for var, x in self.recipes[i][1] if var]
                 read = (f"a[{positions[0]}]" if len(positions) == 1
                         else "(" + "".join(f"a[{x}], " for x in positions) + ")")
@@ -330,15 +329,13 @@ class _Schema:
             self._test_cache[key] = found
         return found
 
-    def _true_values(self, i: int, state: frozenset[int]):
-        """How to read candidate ``i``'s arguments off a grounding's (an itemgetter over its
-        parameter positions), and the values that make it true in ``state``."""
+    def _true_values(self, i: int, state: frozenset[int]) -> frozenset:
+        """The values of candidate ``i``'s variable arguments (one, or a tuple in parameter
+        order) that make it true in ``state``."""
         key = (i, state)
         found = self._truths.get(key)
         if found is None:
             predicate, recipe = self.recipes[i]
-            positions = [x for var, x in recipe if var]
-            getter = operator.itemgetter(*positions) if positions else None
             values = set()
             keys = self.model.keys
             for atom in state:
@@ -355,7 +352,7 @@ class _Schema:
                 else:
                     picked = tuple(value for (var, _), value in zip(recipe, fact[1:]) if var)
                     values.add(picked[0] if len(picked) == 1 else picked)
-            found = (getter, frozenset(values))
+            found = frozenset(values)
             if len(self._truths) > 20_000:
                 self._truths.clear()
             self._truths[key] = found
