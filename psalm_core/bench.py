@@ -54,7 +54,7 @@ MEMORY_COLUMNS = ("learn_peak_mb", "learn_subprocess_peak_mb")
 
 COLUMNS = (
     "cell", "domain", "config", "series", "x", "seed", "task", "task_name", "status", "error",
-    "success", "stop_reason", "stop_when", "time_limits_hit", "iterations", "nr", "nes",
+    "success", "stop_reason", "exit_code", "stop_when", "time_limits_hit", "iterations", "nr", "nes",
     "recall", "precision", "f1", "learned_literals", "true_literals", "undecided", "missed",
     "missed_unproven", "extra",
     "missed_detail", "extra_detail",
@@ -358,6 +358,7 @@ def run_cell(cell: Cell, own_process: bool = False) -> dict:
         row["status"] = "ok"
     except Exception as exc:  # a grid goes on past a failed cell; the row says why
         row["status"] = "error"
+        row["exit_code"] = 1
         row["error"] = f"{type(exc).__name__}: {exc}".splitlines()[0][:500]
         run_dir = Path(cell.run_dir)
         run_dir.mkdir(parents=True, exist_ok=True)
@@ -415,7 +416,7 @@ def _learn_and_evaluate(cell: Cell, own_process: bool = False) -> dict:
     subprocess_peak_mb = _max_rss_mb(children=True) if own_process else None
     row: dict[str, Any] = {
         "task_name": summary.task, "success": summary.success,
-        "stop_reason": summary.stop_reason,
+        "stop_reason": summary.stop_reason, "exit_code": summary.exit_code,
         "stop_when": summary.stop_when,
         "time_limits_hit": sum((summary.time_limits_hit or {}).values()),
         "iterations": summary.iterations,

@@ -16,19 +16,11 @@ import structlog
 
 from psalm_core.config import DEFAULT_CONFIG
 from psalm_core.errors import ConfigError, PsalmError
+from psalm_core.metrics import EXIT_BACKEND_FAILED
 from psalm_core.registry import default_registry
 
 log = structlog.get_logger(__name__)
 
-# ``psalm learn``'s exit code when a run ended other than with the goal reached and nothing
-# decidable left open (its stop_reason says why); 1 is for errors.
-# Exit codes of ``psalm learn`` (README, "What a run does"): 0 for goal_reached, 1 for bad
-# input, and for a run that stopped short, one code per kind of ending.
-EXIT_STOPPED_SHORT = 2  # what is open cannot be settled: undecided_left, nothing_to_settle...
-EXIT_BACKEND_FAILED = 3  # the planner, VAL or the model kept failing
-EXIT_OUT_OF_BUDGET = 4  # max_iterations or the budget ran out
-EXIT_CODES = {"goal_reached": 0, "backend_error": EXIT_BACKEND_FAILED,
-              "max_iterations": EXIT_OUT_OF_BUDGET, "budget": EXIT_OUT_OF_BUDGET}
 
 
 class _StderrLogger:
@@ -147,7 +139,7 @@ def cmd_learn(args: argparse.Namespace) -> int:
         return 130
     for line in _summary_lines(summary, out):
         print(line)
-    code = EXIT_CODES.get(summary.stop_reason, EXIT_STOPPED_SHORT)
+    code = summary.exit_code
     if summary.stop_reason == "max_iterations":
         print(f"the run's iterations ran out; continue with more: "
               f"psalm learn --resume {out} --max-iterations N", file=sys.stderr)
@@ -293,6 +285,22 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_trust(args: argparse.Namespace) -> int:
+    from psalm_core.loop import STATE_FILE
+    from psalm_core.run_files import trust_state
+
+    path = Path(args.run_dir) / STATE_FILE
+    if not path.is_file():
+        raise ConfigError(f"{args.run_dir} holds no run state (no {STATE_FILE})")
+    try:
+        changed = trust_state(path)
+    except OSError as exc:
+        raise ConfigError(f"cannot sign {path}: {exc.strerror}") from exc
+    print(f"{path} {'is now signed with your key' if changed else 'was signed with your key'}"
+          "; psalm learn --resume, --continue-from and psalm report load it")
+    return 0
+
+
 class _Parser(argparse.ArgumentParser):
     """Usage errors as every other bad input: one line, exit code 1."""
 
@@ -386,6 +394,11 @@ def build_parser() -> argparse.ArgumentParser:
     components = sub.add_parser("components", help="registered component names per kind")
     components.add_argument("--json", action="store_true")
     components.set_defaults(func=cmd_components)
+
+    trust = sub.add_parser("trust", help="sign a run state you trust (copied from another "
+                                         "machine, or written by an older psalm)")
+    trust.add_argument("run_dir")
+    trust.set_defaults(func=cmd_trust)
     pm.hook.psalm_cli_commands(subparsers=sub)
     return parser
 

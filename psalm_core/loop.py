@@ -13,15 +13,14 @@ One iteration:
    candidates feed step 1 of the next iteration.
 
 After every iteration the run directory holds the log line, the learned domain so far and a
-pickled :class:`RunState`; ``Learner.resume`` continues from it. Every iteration draws from its
+signed, pickled :class:`RunState` (:mod:`psalm_core.run_files`); ``Learner.resume`` continues
+from it. Every iteration draws from its
 own ``random.Random(seed, iteration)``, so a resumed run repeats the uninterrupted one.
 """
 
 from __future__ import annotations
 
 import json
-import os
-import pickle
 import random
 import time
 from collections.abc import Sequence
@@ -53,6 +52,13 @@ from psalm_core.metrics import (
 from psalm_core.pddl_io import render_domain
 from psalm_core.prospection import prospect
 from psalm_core.registry import Registry, default_registry
+from psalm_core.run_files import (
+    dump_state,
+    load_state_bytes,
+    lock_run_dir,
+    unlock_run_dir,
+    write_atomic,
+)
 from psalm_core.types import (
     Domain,
     Feedback,
@@ -211,15 +217,6 @@ def _plugins(pm: pluggy.PluginManager | None, registry: Registry | None
     return default_registry()
 
 
-def _write_atomic(path: Path, data: bytes) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as handle:
-        handle.write(data)
-        handle.flush()
-        os.fsync(handle.fileno())
-    os.replace(tmp, path)
-
-
 @attrs.define
 class Learner:
     """Runs the loop over a :class:`RunState`, writing the run directory as it goes."""
@@ -246,7 +243,9 @@ class Learner:
         path = Path(run_dir) if run_dir is not None else None
         if path is not None:
             path.mkdir(parents=True, exist_ok=True)
+            lock_run_dir(path)
             if (path / STATE_FILE).exists():
+                unlock_run_dir(path)
                 raise ConfigError(f"{path} already holds a run; use --resume {path} to continue "
                                   "it, or choose another --out")
         context = BuildContext(skeleton=skeleton, task=task, true_domain=true_domain,
@@ -274,7 +273,13 @@ class Learner:
                pm: pluggy.PluginManager | None = None,
                max_iterations: int | None = None) -> Learner:
         path = Path(run_dir)
-        state = load_state(path, "to resume")
+        if path.is_dir():
+            lock_run_dir(path)
+        try:
+            state = load_state(path, "to resume")
+        except BaseException:
+            unlock_run_dir(path)
+            raise
         if max_iterations is not None:
             state.config = state.config.evolve(max_iterations=max_iterations)
         resumable = ["interrupted", "backend_error", "budget"]
@@ -500,7 +505,7 @@ class Learner:
             # which --resume (with a larger budget) repeats; cached answers make that free.
             log.warning("budget_exhausted", iteration=s.iteration, reason=str(exc))
             if self._last_saved is not None:
-                self.state = s = pickle.loads(self._last_saved)
+                self.state = s = load_state_bytes(self._last_saved, Path(STATE_FILE))
             s.stop_reason = "budget"
         except KeyboardInterrupt:
             # NOTE: the state on disk is that of the last finished iteration; the half-done
@@ -508,16 +513,25 @@ class Learner:
             log.warning("run_interrupted", iteration=s.iteration)
             s.stop_reason = "interrupted"
             self._notify("psalm_on_run_end", summary=self.summary())
+            self._release()
+            raise
+        except BaseException:
+            self._release()
             raise
         if not s.stop_reason:
             s.stop_reason = "max_iterations"
         self._save_state()
         summary = self.summary()
         if self.run_dir is not None:
-            _write_atomic(self.run_dir / SUMMARY_FILE,
+            write_atomic(self.run_dir / SUMMARY_FILE,
                           json.dumps(summary.to_json(), indent=2).encode())
         self._notify("psalm_on_run_end", summary=summary)
+        self._release()
         return summary
+
+    def _release(self) -> None:
+        if self.run_dir is not None:
+            unlock_run_dir(self.run_dir)
 
     # ------------------------------------------------------------------ outputs
 
@@ -572,13 +586,13 @@ class Learner:
 
     def _save_state(self) -> None:
         try:
-            data = pickle.dumps(self.state)
+            data = dump_state(self.state)
         except Exception as exc:
             raise PsalmError(f"cannot save the run state (a component is not picklable): "
                              f"{exc}") from exc
         self._last_saved = data
         if self.run_dir is not None:
-            _write_atomic(self.run_dir / STATE_FILE, data)
+            write_atomic(self.run_dir / STATE_FILE, data)
 
     def _persist(self, record: IterationRecord) -> None:
         if self.run_dir is None:
@@ -586,7 +600,7 @@ class Learner:
             return
         with open(self.run_dir / LOG_FILE, "a", encoding="utf-8") as handle:
             handle.write(json.dumps(record.to_json(), sort_keys=True) + "\n")
-        (self.run_dir / LEARNED_FILE).write_text(render_domain(self.learned_domain()))
+        write_atomic(self.run_dir / LEARNED_FILE, render_domain(self.learned_domain()).encode())
         self._save_state()
 
 
@@ -597,7 +611,13 @@ def load_state(run_dir: str | Path, purpose: str) -> RunState:
     if not path.exists():
         raise ConfigError(f"{run_dir} holds no run {purpose} (no {STATE_FILE})")
     try:
-        state = pickle.loads(path.read_bytes())
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ConfigError(f"cannot read {path}: {exc.strerror}") from exc
+    try:
+        state = load_state_bytes(data, path)
+    except ConfigError:
+        raise
     except Exception as exc:  # NOTE: unpickling raises anything a missing plugin class causes
         raise ConfigError(f"cannot read {path}: {exc}") from exc
     if not isinstance(state, RunState):

@@ -108,6 +108,19 @@ def total_usage(components) -> dict[str, float]:
     return totals
 
 
+# Exit codes of ``psalm learn``, kept by ``psalm bench`` rows: 0 for a run that stopped as
+# configured, 1 for bad input (and a crashed cell), and one code per way of stopping short.
+EXIT_STOPPED_SHORT = 2  # what is open cannot be settled: undecided_left, nothing_to_settle...
+EXIT_BACKEND_FAILED = 3  # the planner, VAL or the model kept failing
+EXIT_OUT_OF_BUDGET = 4  # max_iterations or the budget ran out
+EXIT_CODES = {"goal_reached": 0, "backend_error": EXIT_BACKEND_FAILED,
+              "max_iterations": EXIT_OUT_OF_BUDGET, "budget": EXIT_OUT_OF_BUDGET}
+
+
+def exit_code_for(stop_reason: str) -> int:
+    return EXIT_CODES.get(stop_reason, EXIT_STOPPED_SHORT)
+
+
 @frozen
 class RunSummary:
     """What ``summary.json`` holds."""
@@ -146,4 +159,9 @@ class RunSummary:
     time_limits_hit: dict = attrs.field(factory=dict)
 
     def to_json(self) -> dict:
-        return asdict(self)
+        return {**asdict(self), "exit_code": self.exit_code}
+
+    @property
+    def exit_code(self) -> int:
+        """``psalm learn``'s exit code for this run (README, "Exit codes")."""
+        return exit_code_for(self.stop_reason)

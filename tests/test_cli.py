@@ -8,7 +8,8 @@ import sys
 
 import pytest
 
-from psalm_core.cli import EXIT_OUT_OF_BUDGET, main
+from psalm_core.cli import main
+from psalm_core.metrics import EXIT_OUT_OF_BUDGET
 
 
 def _psalm(*args, timeout=300):

@@ -19,12 +19,11 @@ from psalm_plugins.rules import build_rules
 from psalm_plugins.simulator import SimulatorEnvironment
 
 from psalm_core import hookspecs
-from psalm_core.cli import EXIT_OUT_OF_BUDGET
 from psalm_core.config import ComponentSpec, LearnConfig
-from psalm_core.errors import ConfigError, UnknownComponentError
+from psalm_core.errors import BackendError, ConfigError, UnknownComponentError
 from psalm_core.hookspecs import hookimpl
 from psalm_core.loop import IterationRecord, Learner, RunInfo
-from psalm_core.metrics import RunSummary
+from psalm_core.metrics import EXIT_BACKEND_FAILED, EXIT_OUT_OF_BUDGET, RunSummary
 from psalm_core.problems import open_domain
 from psalm_core.registry import ENTRY_POINT_GROUP, Registry, get_plugin_manager
 from psalm_core.testing import BreadthFirstPlanner, RecordingObserver
@@ -492,6 +491,13 @@ def test_component_without_its_protocol_is_a_config_error(planner):
 # ---------------------------------------------------------------------- command line
 
 
+class BrokenPlanner:
+    """A planner whose every call fails as a backend does when its binary is gone."""
+
+    def plan(self, domain, task, time_limit):
+        raise BackendError("planner 'broken' failed: fast-downward: command not found")
+
+
 class CliPlugin:
     """Adds a subcommand, a learn flag that changes the configuration, and a resume step."""
 
@@ -508,9 +514,16 @@ class CliPlugin:
     @hookimpl
     def psalm_cli_learn_arguments(self, parser) -> None:
         parser.add_argument("--forgetting-gamma", type=float)
+        parser.add_argument("--broken-planner", action="store_true")
+
+    @hookimpl
+    def psalm_register_planners(self, register) -> None:
+        register("broken", lambda context, **params: BrokenPlanner())
 
     @hookimpl
     def psalm_cli_learn_config(self, config, args):
+        if getattr(args, "broken_planner", False):
+            return config.evolve(planner="broken")
         if args.forgetting_gamma is None:
             return None
         return config.evolve(memory=ComponentSpec("forgetting",
@@ -555,6 +568,19 @@ def test_hook_psalm_cli_learn_config(cli_plugin, tmp_path):
     assert state.config.memory == ComponentSpec("forgetting", {"gamma": 0.5})
     assert state.components.memory.gamma == 0.5
     assert state.config.max_iterations == 2  # the core's flags still apply after the plugin's
+
+
+def test_a_backend_that_keeps_failing_exits_3_with_the_command_that_resumes(cli_plugin, tmp_path,
+                                                                          capsys):
+    out = tmp_path / "run"
+    assert _cli("learn", "blocksworld", "--config", "paper-random", "--broken-planner",
+                "--quiet", "--out", str(out)) == EXIT_BACKEND_FAILED
+    captured = capsys.readouterr()
+    assert f"retry with: psalm learn --resume {out}" in captured.err
+    summary = json.loads((out / "summary.json").read_text())
+    assert (summary["stop_reason"], summary["exit_code"], summary["backend_errors"],
+            summary["iterations"]) == ("backend_error", EXIT_BACKEND_FAILED, 3, 3)
+    assert "stopped without the goal (backend_error)" in captured.out
 
 
 def test_hook_psalm_cli_resume(cli_plugin, tmp_path):

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import os
-import pickle
 import re
 import shutil
 import struct
@@ -30,8 +29,9 @@ from psalm_plugins.report.writer import _tasks_folder
 from psalm_core.cli import main
 from psalm_core.compare import domain_differences
 from psalm_core.config import LearnConfig
-from psalm_core.loop import LOG_FILE, STATE_FILE, Learner
+from psalm_core.loop import LOG_FILE, STATE_FILE, Learner, load_state
 from psalm_core.problems import open_domain
+from psalm_core.run_files import dump_state
 from psalm_core.types import Literal
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -47,10 +47,9 @@ def _learn(run_dir: Path, label: str = "grippers", **changes) -> Path:
 
 
 def _rewrite_state(run_dir: Path, change) -> None:
-    path = run_dir / STATE_FILE
-    state = pickle.loads(path.read_bytes())
+    state = load_state(run_dir, "to alter")
     change(state)
-    path.write_bytes(pickle.dumps(state))
+    (run_dir / STATE_FILE).write_bytes(dump_state(state))
 
 
 @pytest.fixture(scope="module")
@@ -64,7 +63,7 @@ def altered_run(tmp_path_factory) -> tuple[Path, str, Literal, Literal]:
     a precondition the run learned is taken out (so it is extra) and one it cannot have
     learned is put in (so it is missed)."""
     run_dir = _learn(tmp_path_factory.mktemp("report") / "altered", seed=0, max_iterations=1)
-    state = pickle.loads((run_dir / STATE_FILE).read_bytes())
+    state = load_state(run_dir, "to read")
     learned = state.skeleton.with_semantics(state.components.memory.final())
     action = next(a for a in learned.actions if a.semantics.preconditions)
     removed = sorted(action.semantics.preconditions)[0]
@@ -116,7 +115,7 @@ def test_missed_and_extra_literals_are_marked_where_they_differ(altered_run):
     html = render_report(run_dir)
     assert _marked(html, "extra") == [str(removed)]
     assert str(added) in _marked(html, "missed")
-    state = pickle.loads((run_dir / STATE_FILE).read_bytes())
+    state = load_state(run_dir, "to read")
     learned = state.skeleton.with_semantics(state.components.memory.final())
     literal_lines = [line for line in domain_differences(state.true_domain, learned)
                      if line.endswith((" missing", " extra"))]
