@@ -167,6 +167,8 @@ class _Schema:
         self._joined = 0  # groundings the joins cached hold
         self._effects: dict[int, tuple[frozenset[int], frozenset[int]]] = {}
         self._conditions: dict[tuple[int, int], dict] = {}
+        self._steps: dict[tuple[int, int, frozenset[int]], tuple[int, list]] = {}
+        self._stepped = 0  # steps the cache holds
         # Filled from the statuses on every proposal.
         self.cp = self.cn = self.op = self.on = 0
         self.effects: tuple[list, list] | None = None
@@ -244,6 +246,7 @@ class _Schema:
             self._test_cache.clear()
             self._readers.clear()
             self._conditions.clear()
+            self._steps.clear()
         return self.literal_bit[text] if text in self.literal_bit else (
             self.literal_bit[f"{atom}"][0], literal.positive)
 
@@ -512,6 +515,33 @@ class _Schema:
                 return True
         return False
 
+    def steps(self, required: int, forbidden: int, state: frozenset[int]
+              ) -> tuple[int, list[tuple[int, frozenset[int], frozenset[int], frozenset[int],
+                                         frozenset[int]]]]:
+        """The groundings looked at, and those that may be applied in ``state`` under these
+        masks and change it: (grounding, adds, deletes, atoms required, atoms forbidden).
+        The same states come back search after search."""
+        key = (required, forbidden, state)
+        found = self._steps.get(key)
+        if found is None:
+            # An action with many groundings joins all its required atoms at once.
+            groundings = (self.with_required(required, state) if self.numbered
+                          else self.join(required, state))
+            applicable = []
+            for g in groundings:
+                need, avoid = self.condition(g, required, forbidden)
+                if not need <= state or not avoid.isdisjoint(state):
+                    continue
+                adds, deletes = self.ground_effects(g)
+                if (state - deletes) | adds != state:
+                    applicable.append((g, adds, deletes, need, avoid))
+            if self._stepped > _CACHE_ENTRIES:
+                self._steps.clear()
+                self._stepped = 0
+            found = self._steps[key] = (len(groundings), applicable)
+            self._stepped += len(applicable) + 1
+        return found
+
     def ground_effects(self, g: int) -> tuple[frozenset[int], frozenset[int]]:
         found = self._effects.get(g)
         if found is None:
@@ -655,6 +685,8 @@ class _Model:
                 schema.hp, schema.hn = schema.masks(sorted(status.predicted_preconditions))
             if effects != schema.effects:
                 schema._effects.clear()
+                schema._steps.clear()
+                schema._stepped = 0
             schema.effects = effects
 
     def _alike(self, schema: _Schema, open_effects: list[str]) -> list[str] | None:
@@ -1148,19 +1180,13 @@ class ExploreSampler:
                 required, forbidden = s.cp | op, s.cn | on
             else:  # predicted: where the confirmed and the predicted preconditions hold
                 required, forbidden = s.cp | s.hp, s.cn | s.hn
-            # An action with many groundings joins all its required atoms at once.
-            found = s.with_required(required, state) if s.numbered else s.join(required, state)
-            self._scored += len(found)
-            for g in found:
-                need, avoid = s.condition(g, required, forbidden)
-                if not need <= state or not avoid.isdisjoint(state):
-                    continue
+            looked_at, applicable = s.steps(required, forbidden, state)
+            self._scored += looked_at
+            for g, adds, deletes, need, avoid in applicable:
                 if unknown and not (unknown.isdisjoint(need) and unknown.isdisjoint(avoid)):
                     continue  # it depends on an atom whose value is not known
-                adds, deletes = s.ground_effects(g)
-                nxt = (state - deletes) | adds
-                if nxt != state:
-                    yield s.name, g, nxt, (unknown - adds - deletes) if unknown else unknown
+                yield (s.name, g, (state - deletes) | adds,
+                       (unknown - adds - deletes) if unknown else unknown)
 
     def _worth_probing(self, model: _Model, masks, state: frozenset[int]) -> bool:
         """A cheap test before scoring: some open candidate can be false in ``state`` (or an
