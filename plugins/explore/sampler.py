@@ -169,6 +169,8 @@ class _Schema:
         self._conditions: dict[tuple[int, int], dict] = {}
         self._steps: dict[tuple[int, int, frozenset[int]], tuple[int, list]] = {}
         self._stepped = 0  # steps the cache holds
+        self._pool_bases: dict[tuple, tuple[list[int], bool]] = {}
+        self._pooled = 0  # groundings the pool bases hold
         # Filled from the statuses on every proposal.
         self.cp = self.cn = self.op = self.on = 0
         self.effects: tuple[list, list] | None = None
@@ -247,6 +249,7 @@ class _Schema:
             self._readers.clear()
             self._conditions.clear()
             self._steps.clear()
+            self._pool_bases.clear()
         return self.literal_bit[text] if text in self.literal_bit else (
             self.literal_bit[f"{atom}"][0], literal.positive)
 
@@ -299,6 +302,14 @@ class _Schema:
         if self.numbered:
             return self._atom_reader(indices)(self.ground_atoms(g), state)
         return self._args_reader(state, indices)(self.args(g))
+
+    def truth_reader(self, state: frozenset[int], indices: list[int]) -> Callable[[int], int]:
+        """``truth(g, state, indices)`` as a function of ``g``, for scoring many groundings."""
+        if self.numbered:
+            read, atoms_of = self._atom_reader(indices), self.ground_atoms
+            return lambda g: read(atoms_of(g), state)
+        read_args, args_of = self._args_reader(state, indices), self.args
+        return lambda g: read_args(args_of(g))
 
     def _atom_reader(self, indices: list[int] | None):
         """A function of (a grounding's atoms, a state) giving the bits of the candidates of
@@ -540,6 +551,28 @@ class _Schema:
                 self._stepped = 0
             found = self._steps[key] = (len(groundings), applicable)
             self._stepped += len(applicable) + 1
+        return found
+
+    def pool_base(self, op: int, on: int, state: frozenset[int], unknown: frozenset[int]
+                  ) -> tuple[list[int], bool]:
+        """What a probe pool holds before its random share: the groundings that may succeed
+        (their trigger atom holds or is unknown), then those that make an open negative
+        candidate false, in the order met; and whether an open positive candidate can be
+        false (then groundings are drawn at random too)."""
+        key = (self.cp, op, on, state, unknown)
+        found = self._pool_bases.get(key)
+        if found is None:
+            met = list(self.with_required(self.cp, state | unknown)) if self.cp else []
+            if on:
+                for atom in state:
+                    met.extend(self.negative_hits(on, atom))
+            first = list(dict.fromkeys(met))
+            found = (first, any(self.holding(i, state) < self.count for i in _indices(op)))
+            if self._pooled > _CACHE_ENTRIES:
+                self._pool_bases.clear()
+                self._pooled = 0
+            self._pool_bases[key] = found
+            self._pooled += len(first) + 1
         return found
 
     def ground_effects(self, g: int) -> tuple[frozenset[int], frozenset[int]]:
@@ -1217,13 +1250,8 @@ class ExploreSampler:
         atom holds: found through the index), and a random sample when an open positive
         candidate can be false."""
         count = s.count
-        pool: set[int] = set(s.with_required(s.cp, state | unknown)) if s.cp else set()
-        if on:
-            for atom in state:
-                hit = s.negative_hits(on, atom)
-                if hit:
-                    pool.update(hit)
-        need_sample = any(s.holding(i, state) < count for i in _indices(op))
+        first, need_sample = s.pool_base(op, on, state, unknown)
+        pool: set[int] = set(first)
         if need_sample:
             if count <= self.probe_samples:
                 pool.update(range(count))
@@ -1274,9 +1302,11 @@ class ExploreSampler:
                         s.ground_atoms(g)  # the order atoms are numbered in
                 continue
             indices = _indices(op | on | s.cp | s.cn | s.hp | s.hn)
+            true_of = s.truth_reader(state, indices)
+            unsure_of = s.truth_reader(unknown, indices) if unknown else None
             for g in pool:
-                truth = s.truth(g, state, indices)
-                unsure = s.truth(g, unknown, indices) if unknown else 0
+                truth = true_of(g)
+                unsure = unsure_of(g) if unknown else 0
                 may_succeed = not ((s.cp & ~truth | s.cn & truth) & ~unsure
                                    or s.fails_either(truth, unsure))
                 if unsure & (op | on | s.cp | s.cn) and may_succeed and s.effects is not None:
@@ -1348,7 +1378,7 @@ class ExploreSampler:
         preconditions true or unknown)."""
         if on and s.matches_any(on, state):
             return True
-        if any(s.holding(i, state) < s.count for i in _indices(op)):
+        if s.pool_base(op, on, state, unknown)[1]:
             return True
         if s.known or s.name in tried:
             return False
