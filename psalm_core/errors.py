@@ -87,3 +87,9 @@ class BackendError(PsalmError):
 
 class BackendUnavailableError(BackendError):
     """A backend is not installed or cannot start at all."""
+
+
+class BackendUnusableError(BackendUnavailableError):
+    """A backend that cannot serve this run as configured: retrying cannot help, so the loop
+    stops the run at once (an LLM provider that rejects the key or has none, forbids or does
+    not know the model, or has not answered a single request of the run)."""

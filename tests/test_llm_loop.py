@@ -174,7 +174,7 @@ def test_noisy_malformed_and_failing_answers_never_break_the_run(registry, tmp_p
     noise = OracleNoise(drop=0.2, add=0.3, malformed=0.3, error=0.15, timeout=0.15)
     learner, summary, oracle = _learn(registry, "blocksworld", tmp_path / "run",
                                       tmp_path / "cache", noise=noise, max_iterations=8,
-                                      retries=1)
+                                      retries=2)
     assert summary.stop_reason in ("goal_reached", "max_iterations", "backend_error")
     assert oracle.answered["malformed"] > 0 and oracle.answered["timeout"] > 0
     generator = learner.state.components.generators[1]
@@ -251,11 +251,13 @@ def test_the_sampler_falls_back_and_gives_up_after_repeated_failures(registry, t
     skeleton, task = folder.domain.skeleton(), folder.task(1)
     view = LearnerView(skeleton=skeleton, task=task, index=GroundingIndex.build(skeleton, task),
                        hypothesis=Semantics(), beliefs={})
-    model = ScriptedModel(default=SERVER_ERROR)
+    # The provider answers once (a provider that never did stops the run at once), then fails.
+    model = ScriptedModel(["Candidate: 0\n(pick robot1 ball1 room1 left1)"], default=SERVER_ERROR)
     with script_provider({"script": model}):
         sampler = llm.build_llm_sampler(BuildContext(skeleton=skeleton, task=task),
                                         model="psalm-script/script", cache="off", retries=0,
                                         max_consecutive_errors=2)
+        assert sampler.propose(view, random.Random(0), 1)[0].source == "llm"
         first = sampler.propose(view, random.Random(0), 1)
         assert first[0].source == "llm-fallback" and len(first[0]) == view.trajectory_length
         with pytest.raises(BackendError):

@@ -30,7 +30,7 @@ from psalm_plugins.llm.prompting import (
 
 from psalm_core.components import BuildContext
 from psalm_core.config import as_component
-from psalm_core.errors import BackendError
+from psalm_core.errors import BackendError, BackendUnusableError
 from psalm_core.evaluation import EvaluationReport, evaluate, outcome_message
 from psalm_core.loop import build_component
 from psalm_core.metrics import score_semantics
@@ -85,6 +85,8 @@ def direct_plan(folder: DomainFolder, model: str | LLMClient, *, tasks: Any = No
                                "status": "", "message": ""}
         try:
             answer = client.complete(prompt, purpose=f"direct plan {task.name}")
+        except BackendUnusableError:
+            raise  # no key, or a provider that never answers: every other task would fail too
         except BackendError as exc:
             row.update(status="llm_error", message=str(exc))
             rows.append(row)

@@ -5,7 +5,8 @@ answer against the skeleton. A provider failure that survives the client's retri
 proposal or one action's prediction, not the iteration: the sampler falls back to the random
 sampler's proposal and the generator predicts nothing for that action; only
 ``max_consecutive_errors`` failures in a row are passed on to the loop as a BackendError.
-A used-up budget always goes to the loop, which stops the run cleanly.
+A :class:`BackendUnusableError` (no key, a rejected one, a provider that has never answered)
+and a used-up budget always go to the loop, which stops the run.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ from psalm_plugins.llm.prompting import (
 
 from psalm_core.components import BuildContext, LearnerView
 from psalm_core.config import check_parameters
-from psalm_core.errors import BackendError, ConfigError
+from psalm_core.errors import BackendError, BackendUnusableError, ConfigError
 from psalm_core.types import ActionSchema, Feedback, Literal, SemanticsPrediction, Trajectory
 
 log = structlog.get_logger(__name__)
@@ -52,6 +53,8 @@ class _ErrorGuard:
     total: int = 0
 
     def failed(self, exc: BackendError, what: str) -> None:
+        if isinstance(exc, BackendUnusableError):
+            raise exc
         self.in_a_row += 1
         self.total += 1
         log.warning("llm_call_failed", purpose=what, in_a_row=self.in_a_row, error=str(exc))
@@ -142,7 +145,7 @@ class LLMTrajectorySampler:
         return Trajectory(prefix + tail, source="llm-fallback", prefix_length=len(prefix))
 
     def usage(self) -> dict[str, float]:
-        return self.client.usage()
+        return {**self.client.usage(), "llm_dropped_items": sum(self.report.dropped.values())}
 
 
 # --------------------------------------------------------------------------- generator
@@ -242,7 +245,7 @@ class LLMSemanticsGenerator:
         return predictions
 
     def usage(self) -> dict[str, float]:
-        return self.client.usage()
+        return {**self.client.usage(), "llm_dropped_items": sum(self.report.dropped.values())}
 
 
 # --------------------------------------------------------------------------- factories
