@@ -87,10 +87,14 @@ def _summary_lines(summary: Any, out: Path | None) -> list[str]:
         lines.append(f"undecided: {sum(reasons.values())} literals ("
                      + "; ".join(f"{n} {reason}" for reason, n in reasons.most_common())
                      + "); see summary.json")
-    if summary.llm_calls:
-        lines.append(f"LLM: {summary.llm_calls} calls ({summary.cached_calls} cached), "
-                     f"{summary.prompt_tokens}+{summary.completion_tokens} tokens, "
-                     f"${summary.llm_cost_usd:.4f}")
+    if summary.llm_calls or summary.llm_requests:
+        line = (f"LLM: {summary.llm_calls} calls ({summary.cached_calls} cached), "
+                f"{summary.prompt_tokens}+{summary.completion_tokens} tokens, "
+                f"${summary.llm_cost_usd:.4f}")
+        if summary.llm_failed_calls or summary.llm_retries:
+            line += (f"; {summary.llm_requests} requests, {summary.llm_retries} retried, "
+                     f"{summary.llm_failed_calls} calls failed")
+        lines.append(line)
     if out is not None:
         lines.append(f"learned domain: {out / 'learned-domain.pddl'}")
     return lines
@@ -155,8 +159,10 @@ def cmd_learn(args: argparse.Namespace) -> int:
         print(f"the run's model budget is used up; continue with a larger one: "
               f"psalm learn --resume {out} --max-llm-calls N (or --max-usd X)", file=sys.stderr)
     elif code == EXIT_BACKEND_FAILED:
-        print(f"a backend kept failing (see {out / 'log.jsonl'}); once it is mended, retry "
-              f"with: psalm learn --resume {out}", file=sys.stderr)
+        if summary.stop_detail:
+            print(f"psalm: error: {summary.stop_detail}", file=sys.stderr)
+        print(f"a backend failed (see {out / 'log.jsonl'}); what was learned is kept; once it "
+              f"is mended, go on with: psalm learn --resume {out}", file=sys.stderr)
     # A run that stopped short never looks like a result.
     return code
 

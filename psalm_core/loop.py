@@ -12,6 +12,13 @@ One iteration:
    as in step 3-4); if it reaches the goal the run succeeds. Without a plan, the planner's
    candidates feed step 1 of the next iteration.
 
+A generator that fails (a :class:`BackendError`) costs only its own predictions: memory still
+takes the other generators' predictions, the execution is recorded with the error, and the
+failed generator sits out the rest of the iteration, which goes on (planner, plan execution)
+and counts as a backend error. ``MAX_CONSECUTIVE_BACKEND_ERRORS`` such iterations in a row,
+or one :class:`BackendUnusableError` (a missing or rejected key: retrying cannot help), stop
+the run with stop_reason ``backend_error``; what was learned stays, and ``--resume`` goes on.
+
 After every iteration the run directory holds the log line, the learned domain so far and a
 pickled :class:`RunState`; ``Learner.resume`` continues from it. Every iteration draws from its
 own ``random.Random(seed, iteration)``, so a resumed run repeats the uninterrupted one.
@@ -40,7 +47,13 @@ from psalm_core.components import (
     ReportsTimeLimits,
 )
 from psalm_core.config import ComponentSpec, LearnConfig
-from psalm_core.errors import BackendError, BudgetExhaustedError, ConfigError, PsalmError
+from psalm_core.errors import (
+    BackendError,
+    BackendUnusableError,
+    BudgetExhaustedError,
+    ConfigError,
+    PsalmError,
+)
 from psalm_core.grounding import GroundingIndex
 from psalm_core.metrics import (
     PROVEN_UNDECIDABLE,
@@ -100,6 +113,8 @@ class ExecutionRecord:
     learned: dict
     # The fewest steps after which the state met the goal in this execution; None if none did.
     goal_seen_after: int | None = None
+    # The generators that failed on this execution: {"generator": name, "error": message}.
+    errors: tuple[dict, ...] = ()
 
 
 @attrs.frozen
@@ -158,6 +173,8 @@ class RunState:
     domain_folder: str = ""
     # (iteration, steps into its execution) where an executed state first met the goal.
     goal_seen_at: tuple[int, int] | None = None
+    # The error that stopped the run, when a backend did.
+    stop_detail: str = ""
 
     def __getstate__(self) -> dict:
         return saved_state(self)
@@ -282,6 +299,7 @@ class Learner:
             resumable.append("max_iterations")
         if state.stop_reason in resumable:
             state.stop_reason = ""
+            state.stop_detail = ""
             state.consecutive_backend_errors = 0
         _truncate_log(path / LOG_FILE, state.iteration)
         pm, registry = _plugins(pm, registry)
@@ -333,8 +351,10 @@ class Learner:
         fresh.sort(key=len, reverse=True)
         return tuple(fresh[:self.state.config.candidate_trajectories])
 
-    def _execute(self, trajectory: Trajectory, view: LearnerView
-                 ) -> tuple[Feedback, ExecutionRecord]:
+    def _execute(self, trajectory: Trajectory, view: LearnerView,
+                 failed: dict[int, BackendError]) -> tuple[Feedback, ExecutionRecord]:
+        """Execute ``trajectory`` and learn from it. A generator that fails is added to
+        ``failed`` (by position) and sits out the iteration's later executions."""
         s = self.state
         feedback = s.components.environment.execute(trajectory.actions)
         s.executed_steps += feedback.executed_steps
@@ -349,8 +369,18 @@ class Learner:
             s.failed.append(FailedTrajectory(trajectory, feedback))
             del s.failed[:-50]
         predictions = []
-        for generator in s.components.generators:
-            predictions.extend(generator.generate(feedback, view))
+        errors = []
+        for number, generator in enumerate(s.components.generators):
+            if number in failed:
+                continue
+            try:
+                predictions.extend(generator.generate(feedback, view))
+            except BackendError as exc:
+                failed[number] = exc
+                name = self._generator_name(number)
+                errors.append({"generator": name, "error": str(exc)})
+                log.error("generator_failed", iteration=s.iteration + 1, generator=name,
+                          error=str(exc))
         before = _literal_keys(s.components.memory.beliefs())
         s.components.memory.update(predictions)
         after = _literal_keys(s.components.memory.beliefs())
@@ -365,8 +395,24 @@ class Learner:
             source=trajectory.source, plan=tuple(str(a) for a in trajectory.actions),
             executed_steps=feedback.executed_steps, goal_reached=feedback.goal_reached,
             failure=failure, unsatisfied_goals=tuple(str(g) for g in feedback.unsatisfied_goals),
-            learned=learned, goal_seen_after=seen_after)
+            learned=learned, goal_seen_after=seen_after, errors=tuple(errors))
         return feedback, record
+
+    def _generator_name(self, number: int) -> str:
+        spec = self.state.config.generators[number]
+        return spec.name if isinstance(spec, ComponentSpec) else type(spec).__name__
+
+    def _backend_failed(self, exc: BackendError, number: int) -> None:
+        """Count an iteration in which a backend failed; stop the run when it cannot go on."""
+        s = self.state
+        s.backend_errors += 1
+        s.consecutive_backend_errors += 1
+        log.error("backend_error", iteration=number, error=str(exc))
+        unusable = isinstance(exc, BackendUnusableError)
+        if not s.stop_reason and (unusable or s.consecutive_backend_errors
+                                  >= MAX_CONSECUTIVE_BACKEND_ERRORS):
+            s.stop_reason = "backend_error"
+            s.stop_detail = str(exc)
 
     # ------------------------------------------------------------------ the loop
 
@@ -387,6 +433,8 @@ class Learner:
         memory = s.components.memory
         executions: list[ExecutionRecord] = []
         planner_info: dict[str, Any] = {}
+        failed: dict[int, BackendError] = {}
+        settled = s.config.stop_when == "settled"
         try:
             if number == 1 and not s.continued_from:
                 self._apply_priors()
@@ -396,9 +444,9 @@ class Learner:
             for proposal in proposals[:s.config.trajectories_per_iteration]:
                 trajectory = prospect(proposal, self.index, view.hypothesis,
                                       s.config.prospection_steps, rng)
-                _, record = self._execute(trajectory, view)
+                _, record = self._execute(trajectory, view, failed)
                 executions.append(record)
-            settled = s.config.stop_when == "settled"
+                _raise_unusable(failed)
             if settled and proposals:
                 # Still exploring: the planner may end the run only once nothing is left that
                 # the sampler can try.
@@ -424,8 +472,9 @@ class Learner:
                 s.idle_iterations = 0
             elif result.solved:
                 plan = Trajectory(result.plan, source="planner")
-                feedback, record = self._execute(plan, self._view(hypothesis))
+                feedback, record = self._execute(plan, self._view(hypothesis), failed)
                 executions.append(record)
+                _raise_unusable(failed)
                 if feedback.goal_reached and not settled:
                     s.success = True
                     s.stop_reason = "goal_reached"
@@ -443,14 +492,13 @@ class Learner:
                     s.idle_iterations += 1
                     if s.idle_iterations >= MAX_IDLE_ITERATIONS:
                         s.stop_reason = self._settled_stop_reason(goal=False)
-            s.consecutive_backend_errors = 0
+            if failed:
+                self._backend_failed(next(iter(failed.values())), number)
+            else:
+                s.consecutive_backend_errors = 0
         except BackendError as exc:
-            s.backend_errors += 1
-            s.consecutive_backend_errors += 1
             planner_info = {"status": "backend_error", "error": str(exc)}
-            log.error("backend_error", iteration=number, error=str(exc))
-            if s.consecutive_backend_errors >= MAX_CONSECUTIVE_BACKEND_ERRORS:
-                s.stop_reason = "backend_error"
+            self._backend_failed(exc, number)
         s.iteration = number
         seconds = time.perf_counter() - started
         s.wall_seconds += seconds
@@ -554,7 +602,10 @@ class Learner:
             if s.true_domain is not None else {},
             undecided=undecided, continued_from=s.continued_from,
             goal_seen_at=list(s.goal_seen_at) if s.goal_seen_at else None,
-            time_limits_hit=self.time_limits_hit())
+            time_limits_hit=self.time_limits_hit(), stop_detail=s.stop_detail,
+            llm_requests=int(usage["llm_requests"]), llm_retries=int(usage["llm_retries"]),
+            llm_failed_calls=int(usage["llm_failed_calls"]),
+            llm_dropped_items=int(usage["llm_dropped_items"]))
 
     def time_limits_hit(self) -> dict[str, int]:
         """The wall-clock safety nets that fired in this run, by component kind and name."""
@@ -625,6 +676,13 @@ def _carry_over(previous_dir: Path, config: LearnConfig, skeleton: Domain,
             carried.client = fresh.client
     components.memory = previous.components.memory
     components.generators = previous.components.generators
+
+
+def _raise_unusable(failed: dict[int, BackendError]) -> None:
+    """A generator's failure that retrying cannot mend ends the iteration, and the run."""
+    for exc in failed.values():
+        if isinstance(exc, BackendUnusableError):
+            raise exc
 
 
 def _literal_keys(beliefs: dict) -> set[tuple[str, str]]:

@@ -92,7 +92,11 @@ def unproven_missed(missed: dict, undecided: dict) -> dict[str, list[str]]:
     return found
 
 
-USAGE_KEYS = ("llm_calls", "prompt_tokens", "completion_tokens", "cached_calls", "llm_cost_usd")
+# llm_calls: calls answered (cached ones too); llm_requests: attempts to reach the provider,
+# llm_retries: attempts repeated, llm_failed_calls: calls given up; llm_dropped_items: parts of
+# answers that could not be read.
+USAGE_KEYS = ("llm_calls", "prompt_tokens", "completion_tokens", "cached_calls", "llm_cost_usd",
+              "llm_requests", "llm_retries", "llm_failed_calls", "llm_dropped_items")
 
 
 def total_usage(components) -> dict[str, float]:
@@ -144,6 +148,13 @@ class RunSummary:
     # How often each component's wall-clock safety nets fired ("planner.search": 2): non-zero
     # means the counters may differ on a less loaded machine.
     time_limits_hit: dict = attrs.field(factory=dict)
+    # The error that stopped the run, when a backend did (stop_reason backend_error).
+    stop_detail: str = ""
+    # The model's requests (every attempt), retries, calls given up and answer items dropped.
+    llm_requests: int = 0
+    llm_retries: int = 0
+    llm_failed_calls: int = 0
+    llm_dropped_items: int = 0
 
     def to_json(self) -> dict:
         return asdict(self)
