@@ -92,8 +92,9 @@ class LearnConfig:
     failed_trajectories: int = field(default=5, validator=_positive)
     planner_time_limit: float = field(default=30.0, validator=_positive)
     seed: int = 0
-    # "goal": stop when the planner's plan reaches the goal (the paper). "settled": go on
-    # exploring while the sampler proposes anything, and only then let a plan end the run.
+    # "goal": stop at the first execution that reaches the goal, the sampler's or the
+    # planner's (the paper). "settled": go on exploring while the sampler proposes anything,
+    # and only then let a plan end the run.
     stop_when: str = field(default="goal", validator=lambda inst, attr, value: _stop_rule(value))
 
     def evolve(self, **changes: Any) -> LearnConfig:

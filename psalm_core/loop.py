@@ -8,6 +8,7 @@ One iteration:
 3. the environment executes it; NES counts every executed action, the failing one too, and NR
    every execution that does not reach the goal;
 4. every semantics generator predicts literals from the feedback and memory folds them in;
+   with ``stop_when="goal"`` an execution that reaches the goal ends the run here;
 5. a hypothesis is sampled from memory and planned on; a plan is executed (and learned from,
    as in step 3-4); if it reaches the goal the run succeeds. Without a plan, the planner's
    candidates feed step 1 of the next iteration.
@@ -441,13 +442,24 @@ class Learner:
             view = self._view(memory.sample(rng))
             proposals = s.components.sampler.propose(view, rng,
                                                      s.config.trajectories_per_iteration)
+            reached = False
             for proposal in proposals[:s.config.trajectories_per_iteration]:
                 trajectory = prospect(proposal, self.index, view.hypothesis,
                                       s.config.prospection_steps, rng)
-                _, record = self._execute(trajectory, view, failed)
+                feedback, record = self._execute(trajectory, view, failed)
                 executions.append(record)
                 _raise_unusable(failed)
-            if settled and proposals:
+                if feedback.goal_reached and not settled:
+                    # The paper's loop ends at the first execution that reaches the goal.
+                    reached = True
+                    break
+            if reached:
+                planner_info = {"status": "skipped", "reason": "goal reached"}
+                result = None
+                s.success = True
+                s.stop_reason = "goal_reached"
+                s.candidates = ()
+            elif settled and proposals:
                 # Still exploring: the planner may end the run only once nothing is left that
                 # the sampler can try.
                 planner_info = {"status": "skipped", "reason": "exploring"}

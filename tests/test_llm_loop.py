@@ -37,6 +37,15 @@ from psalm_core.types import PlanResult, Trajectory
 MODEL = "psalm-script/oracle"
 
 
+class ShortPlanOracle(OracleModel):
+    """The oracle, but its plans stop after two steps: a run goes on past the first iteration
+    (an execution that reaches the goal ends a paper-llm run)."""
+
+    def _plan_answer(self, rng):
+        body = "\n".join(str(a) for a in self.true_plan()[:2])
+        return f"Candidate: 0\n```pddl\n{body}\n```\n"
+
+
 @pytest.fixture(scope="module")
 def registry() -> Registry:
     pm = get_plugin_manager()
@@ -96,7 +105,7 @@ def test_prompts_carry_beliefs_candidates_and_error_messages(registry, tmp_path)
     # A planner that finds no plan offers candidates; the next sampler prompt lists them.
     folder = open_domain("grippers")
     task = folder.task(folder.training_task)
-    sampler_oracle = OracleModel(folder.domain, task, seed=2)
+    sampler_oracle = ShortPlanOracle(folder.domain, task, seed=2)
     prefix = sampler_oracle.true_plan()[:2]
     planner = ScriptedPlanner([PlanResult("timeout", candidates=(
         Trajectory(prefix, source="planner"),))])
@@ -132,15 +141,16 @@ def test_a_call_budget_stops_the_run_and_resume_continues_with_a_larger_one(regi
                                                                             tmp_path):
     noise = OracleNoise(drop=0.3)
     run = tmp_path / "run"
-    _, stopped, _ = _learn(registry, "grippers", run, tmp_path / "cache", noise=noise,
+    folder = open_domain("grippers")
+    oracle = ShortPlanOracle(folder.domain, folder.task(folder.training_task), noise)
+    _, stopped, _ = _learn(registry, "grippers", run, tmp_path / "cache", oracle=oracle,
                            max_calls=9)
     assert stopped.stop_reason == "budget" and not stopped.success
     assert stopped.llm_calls - stopped.cached_calls <= 9
     assert json.loads((run / "summary.json").read_text())["stop_reason"] == "budget"
     lines = (run / "log.jsonl").read_text().splitlines()
     assert len(lines) == stopped.iterations
-    folder = open_domain("grippers")
-    oracle = OracleModel(folder.domain, folder.task(folder.training_task), noise)
+    oracle = ShortPlanOracle(folder.domain, folder.task(folder.training_task), noise)
     with script_provider({"oracle": oracle}):
         again = Learner.resume(run, registry=registry)
         assert again.run().stop_reason == "budget"  # the same budget: no progress
