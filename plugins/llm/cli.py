@@ -31,6 +31,7 @@ def add_llm_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--temperature", type=float, help="sampling temperature (default 0)")
     group.add_argument("--llm-param", action="append", default=[], metavar="KEY=VALUE",
                        help="another litellm parameter (JSON value), e.g. top_p=0.9; repeatable")
+    _add_failure_arguments(group)
     group.add_argument("--max-llm-calls", type=int,
                        help="stop the run cleanly after this many provider calls (cached "
                             "answers are free); --resume with a larger one continues")
@@ -39,6 +40,35 @@ def add_llm_arguments(parser: argparse.ArgumentParser) -> None:
                        help="response cache: a folder, the run directory's llm-cache/, the "
                             "user cache (default: $PSALM_CACHE_DIR/llm or ~/.cache/psalm/llm), "
                             "or off")
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
+    return value
+
+
+def _add_failure_arguments(group: Any) -> None:
+    group.add_argument("--llm-timeout", type=_positive_float, metavar="SECONDS",
+                       help="seconds one request may take (default 120)")
+    group.add_argument("--llm-retries", type=_non_negative_int, metavar="N",
+                       help="retries of a request on rate limits, timeouts, server and "
+                            "connection errors (default 4); a call takes at most "
+                            "timeout x (N + 1) plus the backoff between attempts")
 
 
 def _extra_params(pairs: list[str]) -> dict[str, Any]:
@@ -59,6 +89,8 @@ def llm_params(args: argparse.Namespace) -> dict[str, Any]:
     params: dict[str, Any] = {
         "api_base": getattr(args, "api_base", None),
         "temperature": getattr(args, "temperature", None),
+        "timeout": getattr(args, "llm_timeout", None),
+        "retries": getattr(args, "llm_retries", None),
         "max_calls": getattr(args, "max_llm_calls", None),
         "max_usd": getattr(args, "max_usd", None),
         "cache": getattr(args, "llm_cache", None),
@@ -76,19 +108,23 @@ def apply_llm_arguments(config: Any, args: argparse.Namespace) -> Any:
     params = llm_params(args)
     if not getattr(args, "llm", None):
         if params:
-            raise ConfigError("--api-base, --temperature, --llm-param, --max-llm-calls, "
-                              "--max-usd and --llm-cache need --llm MODEL")
+            raise ConfigError("--api-base, --temperature, --llm-param, --llm-timeout, "
+                              "--llm-retries, --max-llm-calls, --max-usd and --llm-cache need "
+                              "--llm MODEL")
         return config
     return with_model(config, args.llm, **params)
 
 
 def apply_llm_arguments_on_resume(learner: Any, args: argparse.Namespace) -> None:
-    """A resumed run keeps its model; only its budgets can change."""
-    from psalm_plugins.llm.configs import set_budget
+    """A resumed run keeps its model; only its budgets, timeout and retries can change."""
+    from psalm_plugins.llm.configs import set_budget, set_failure_handling
 
     if getattr(args, "max_llm_calls", None) is not None or getattr(args, "max_usd", None) \
             is not None:
         set_budget(learner, max_calls=args.max_llm_calls, max_usd=args.max_usd)
+    if getattr(args, "llm_timeout", None) is not None or getattr(args, "llm_retries", None) \
+            is not None:
+        set_failure_handling(learner, timeout=args.llm_timeout, retries=args.llm_retries)
 
 
 def add_baseline_parser(sub: Any) -> None:
@@ -103,6 +139,7 @@ def add_baseline_parser(sub: Any) -> None:
         cmd.add_argument("--api-base")
         cmd.add_argument("--temperature", type=float)
         cmd.add_argument("--llm-param", action="append", default=[], metavar="KEY=VALUE")
+        _add_failure_arguments(cmd)
         cmd.add_argument("--llm-cache", metavar="DIR|user|off")
         cmd.add_argument("--env", default="val", choices=["val", "simulator"])
         cmd.add_argument("--tasks", help="task numbers, e.g. 1,2,5 (default: all)")

@@ -65,3 +65,14 @@ def set_budget(learner: Any, max_calls: int | None = None, max_usd: float | None
     for client in clients:
         client.set_budget(max_calls=max_calls, max_usd=max_usd)
     return len(clients)
+
+
+def set_failure_handling(learner: Any, timeout: float | None = None,
+                         retries: int | None = None) -> int:
+    """Change the request timeout and retries of every LLM component of a learner (e.g. one
+    resumed after its provider hung); ``None`` leaves one as it is. Returns how many clients
+    changed."""
+    clients = llm_clients(learner.state.components)
+    for client in clients:
+        client.set_failure_handling(timeout=timeout, retries=retries)
+    return len(clients)
