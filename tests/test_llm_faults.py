@@ -223,13 +223,13 @@ def test_truncated_and_invalid_bodies_are_retried(provider, sleeps, body):
 
 
 def test_a_server_that_never_answers_times_out(provider, sleeps):
-    client = _client(provider, timeout=0.5, retries=1, backoff=0)
+    client = _client(provider, timeout=0.5, retries=1, backoff=0, max_backoff=0)
     provider.script(default=Reply(hang=True))
     with pytest.raises(BackendUnusableError, match="failed after 2 attempts: Timeout"):
         client.complete("hello?")
     assert len(provider.requests) == 2 and client.retried == 1
     assert client.worst_case_seconds() == 0.5 * 2
-    assert LLMClient(MODEL).worst_case_seconds() == 120 * 5 + 2 + 4 + 8 + 16
+    assert LLMClient(MODEL).worst_case_seconds() == 120 * 5 + 60 * 4
 
 
 def test_timeout_and_retries_in_params_are_the_clients_own(provider, sleeps):
@@ -360,6 +360,26 @@ def test_a_dead_provider_stops_the_run_and_keeps_the_rules_learning(provider, sl
     written = json.loads((tmp_path / "dead" / "summary.json").read_text())
     assert written["llm_requests"] == 3 and written["llm_failed_calls"] == 1
     assert written["stop_detail"] == summary.stop_detail
+
+
+def test_a_sampler_whose_provider_stays_down_stops_the_run(provider, sleeps, registry,
+                                                           tmp_path):
+    # The provider answers the first proposal, then fails: two fallbacks to random proposals,
+    # then every failure reaches the loop, and three failing iterations stop the run.
+    provider.script(Reply.ok("Candidate: 0\n(pick robot1 ball1 room1 left1)"),
+                    default=Reply.error(500, "down"))
+    config = llm.with_model(named_config("llm-no-llm-asg"), MODEL, api_base=provider.url,
+                            cache="off", retries=0)
+    learner, summary = _run(config.evolve(planner=ScriptedPlanner([PlanResult("timeout")])),
+                            tmp_path, "down", registry)
+    records = _log(tmp_path, "down")
+    assert summary.stop_reason == "backend_error" and summary.iterations == 6
+    assert [[e["source"].split("+")[0] for e in r["executions"]] for r in records] == \
+        [["llm"], ["llm-fallback"], ["llm-fallback"], [], [], []]
+    assert [r["planner"]["status"] for r in records] == ["timeout"] * 3 + ["backend_error"] * 3
+    assert summary.backend_errors == 3 and summary.learned_literals > 0
+    assert (summary.llm_calls, summary.llm_requests, summary.llm_failed_calls) == (1, 6, 5)
+    assert len(provider.requests) == 6 and sleeps == []
 
 
 def test_the_cli_exits_3_naming_what_is_missing(provider, sleeps, tmp_path, capsys,

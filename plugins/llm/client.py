@@ -14,10 +14,10 @@ cost.
 
 Failures: rate limits (429, honouring ``Retry-After``), timeouts (408), server errors (5xx) and
 lost connections are retried ``retries`` times with exponential backoff; every other error is
-not. A call therefore takes at most ``timeout * (retries + 1)`` seconds plus the backoff
-between attempts. A missing or rejected key, a forbidden or unknown model, and any failure of a
-client that has not had a single answer from its provider yet raise
-:class:`BackendUnusableError`, which stops the run at once. Once a call has failed for good,
+not. A call therefore takes at most ``timeout * (retries + 1)`` seconds plus the waits between
+attempts, each at most ``max_backoff``. A missing or rejected key, a forbidden or unknown
+model, and any failure of a client that has not had a single answer from its provider yet
+raise :class:`BackendUnusableError`, which stops the run at once. Once a call has failed for good,
 later calls make one attempt each until one is answered, so an outage costs one timeout per
 call, not the whole backoff.
 """
@@ -185,10 +185,9 @@ class LLMClient:
                 "llm_failed_calls": self.failures}
 
     def worst_case_seconds(self) -> float:
-        """The longest one call can take: every attempt timing out, with the backoff between
-        attempts (a ``Retry-After`` is bounded by ``max_backoff`` too)."""
-        waits = sum(min(self.max_backoff, self.backoff * 2 ** n) for n in range(self.retries))
-        return self.timeout * (self.retries + 1) + waits
+        """The longest one call can take: every attempt timing out, and every wait between
+        attempts as long as ``max_backoff`` allows (a ``Retry-After`` may ask for that)."""
+        return self.timeout * (self.retries + 1) + self.max_backoff * self.retries
 
     def _spent(self) -> tuple[int, float]:
         """Provider calls and dollars spent in this run so far (the ledger when there is one)."""

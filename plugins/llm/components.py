@@ -3,8 +3,9 @@
 Both render a template, ask their :class:`~psalm_plugins.llm.client.LLMClient`, and parse the
 answer against the skeleton. A provider failure that survives the client's retries costs one
 proposal or one action's prediction, not the iteration: the sampler falls back to the random
-sampler's proposal and the generator predicts nothing for that action; only
-``max_consecutive_errors`` failures in a row are passed on to the loop as a BackendError.
+sampler's proposal and the generator predicts nothing for that action; from the
+``max_consecutive_errors``-th failure in a row on, failures are passed on to the loop as a
+BackendError.
 A :class:`BackendUnusableError` (no key, a rejected one, a provider that has never answered)
 and a used-up budget always go to the loop, which stops the run.
 """
@@ -46,7 +47,9 @@ log = structlog.get_logger(__name__)
 
 @attrs.define
 class _ErrorGuard:
-    """Counts provider failures in a row; too many become the loop's BackendError."""
+    """Counts provider failures in a row; from the ``limit``-th on, each is passed on to the
+    loop as its BackendError (until a call succeeds), so a provider that stays down fails
+    every iteration and the loop's count of failing iterations in a row can stop the run."""
 
     limit: int = 3
     in_a_row: int = 0
@@ -59,7 +62,6 @@ class _ErrorGuard:
         self.total += 1
         log.warning("llm_call_failed", purpose=what, in_a_row=self.in_a_row, error=str(exc))
         if self.in_a_row >= self.limit:
-            self.in_a_row = 0
             raise exc
 
     def succeeded(self) -> None:
