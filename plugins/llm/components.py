@@ -3,9 +3,11 @@
 Both render a template, ask their :class:`~psalm_plugins.llm.client.LLMClient`, and parse the
 answer against the skeleton. A provider failure that survives the client's retries costs one
 proposal or one action's prediction, not the iteration: the sampler falls back to the random
-sampler's proposal and the generator predicts nothing for that action; only
-``max_consecutive_errors`` failures in a row are passed on to the loop as a BackendError.
-A used-up budget always goes to the loop, which stops the run cleanly.
+sampler's proposal and the generator predicts nothing for that action; from the
+``max_consecutive_errors``-th failure in a row on, failures are passed on to the loop as a
+BackendError.
+A :class:`BackendUnusableError` (no key, a rejected one, a provider that has never answered)
+and a used-up budget always go to the loop, which stops the run.
 """
 
 from __future__ import annotations
@@ -37,7 +39,7 @@ from psalm_plugins.llm.prompting import (
 
 from psalm_core.components import BuildContext, LearnerView
 from psalm_core.config import check_parameters
-from psalm_core.errors import BackendError, ConfigError
+from psalm_core.errors import BackendError, BackendUnusableError, ConfigError
 from psalm_core.types import ActionSchema, Feedback, Literal, SemanticsPrediction, Trajectory
 
 log = structlog.get_logger(__name__)
@@ -45,18 +47,21 @@ log = structlog.get_logger(__name__)
 
 @attrs.define
 class _ErrorGuard:
-    """Counts provider failures in a row; too many become the loop's BackendError."""
+    """Counts provider failures in a row; from the ``limit``-th on, each is passed on to the
+    loop as its BackendError (until a call succeeds), so a provider that stays down fails
+    every iteration and the loop's count of failing iterations in a row can stop the run."""
 
     limit: int = 3
     in_a_row: int = 0
     total: int = 0
 
     def failed(self, exc: BackendError, what: str) -> None:
+        if isinstance(exc, BackendUnusableError):
+            raise exc
         self.in_a_row += 1
         self.total += 1
         log.warning("llm_call_failed", purpose=what, in_a_row=self.in_a_row, error=str(exc))
         if self.in_a_row >= self.limit:
-            self.in_a_row = 0
             raise exc
 
     def succeeded(self) -> None:
@@ -142,7 +147,7 @@ class LLMTrajectorySampler:
         return Trajectory(prefix + tail, source="llm-fallback", prefix_length=len(prefix))
 
     def usage(self) -> dict[str, float]:
-        return self.client.usage()
+        return {**self.client.usage(), "llm_dropped_items": sum(self.report.dropped.values())}
 
 
 # --------------------------------------------------------------------------- generator
@@ -242,7 +247,7 @@ class LLMSemanticsGenerator:
         return predictions
 
     def usage(self) -> dict[str, float]:
-        return self.client.usage()
+        return {**self.client.usage(), "llm_dropped_items": sum(self.report.dropped.values())}
 
 
 # --------------------------------------------------------------------------- factories
