@@ -576,7 +576,7 @@ def test_a_backend_that_keeps_failing_exits_3_with_the_command_that_resumes(cli_
     assert _cli("learn", "blocksworld", "--config", "paper-random", "--broken-planner",
                 "--quiet", "--out", str(out)) == EXIT_BACKEND_FAILED
     captured = capsys.readouterr()
-    assert f"retry with: psalm learn --resume {out}" in captured.err
+    assert f"go on with: psalm learn --resume {out}" in captured.err
     summary = json.loads((out / "summary.json").read_text())
     assert (summary["stop_reason"], summary["exit_code"], summary["backend_errors"],
             summary["iterations"]) == ("backend_error", EXIT_BACKEND_FAILED, 3, 3)
