@@ -56,6 +56,7 @@ from __future__ import annotations
 
 import functools
 import itertools
+import math
 import random
 from collections import deque
 from collections.abc import Callable, Mapping
@@ -98,6 +99,8 @@ def _recipe(args: tuple[str, ...], variables: tuple[str, ...]) -> tuple:
 # Caches per action are cleared when they grow past this many entries, so memory stays bounded
 # however many groundings a search touches.
 _CACHE_ENTRIES = 200_000
+# Groundings the probe pools cached hold, at most (tens of MB).
+_POOL_ENTRIES = 1_000_000
 # Groundings listed for one ground atom of one candidate at most; past it, the groundings
 # that share the atom are found by a join on all required atoms instead.
 _ENTRY_LIMIT = 5_000
@@ -169,7 +172,7 @@ class _Schema:
         self._conditions: dict[tuple[int, int], dict] = {}
         self._steps: dict[tuple[int, int, frozenset[int]], tuple[int, list]] = {}
         self._stepped = 0  # steps the cache holds
-        self._pool_bases: dict[tuple, tuple[list[int], bool]] = {}
+        self._pool_bases: dict[tuple, _PoolBase] = {}
         self._pooled = 0  # groundings the pool bases hold
         # Filled from the statuses on every proposal.
         self.cp = self.cn = self.op = self.on = 0
@@ -554,11 +557,8 @@ class _Schema:
         return found
 
     def pool_base(self, op: int, on: int, state: frozenset[int], unknown: frozenset[int]
-                  ) -> tuple[list[int], bool]:
-        """What a probe pool holds before its random share: the groundings that may succeed
-        (their trigger atom holds or is unknown), then those that make an open negative
-        candidate false, in the order met; and whether an open positive candidate can be
-        false (then groundings are drawn at random too)."""
+                  ) -> _PoolBase:
+        """What a probe pool holds before its random share (:class:`_PoolBase`)."""
         key = (self.cp, op, on, state, unknown)
         found = self._pool_bases.get(key)
         if found is None:
@@ -566,13 +566,14 @@ class _Schema:
             if on:
                 for atom in state:
                     met.extend(self.negative_hits(on, atom))
-            first = list(dict.fromkeys(met))
-            found = (first, any(self.holding(i, state) < self.count for i in _indices(op)))
-            if self._pooled > _CACHE_ENTRIES:
+            members = frozenset(met)
+            found = _PoolBase(met, members, sorted(members),
+                              any(self.holding(i, state) < self.count for i in _indices(op)))
+            if self._pooled > _POOL_ENTRIES:
                 self._pool_bases.clear()
                 self._pooled = 0
             self._pool_bases[key] = found
-            self._pooled += len(first) + 1
+            self._pooled += len(met) + 1
         return found
 
     def ground_effects(self, g: int) -> tuple[frozenset[int], frozenset[int]]:
@@ -586,6 +587,52 @@ class _Schema:
                                for p, r in deletes))
             _bounded(self._effects)[g] = found
         return found
+
+
+@attrs.frozen
+class _PoolBase:
+    """A probe pool before its random share, in a state: the groundings that may succeed
+    (their trigger atom holds or is unknown), then those that make an open negative candidate
+    false, as met (``met``, repeats and all: a set built from it is the pool as it was built
+    one by one); the same as a set and sorted; and whether an open positive candidate can be
+    false (then groundings are drawn at random too)."""
+
+    met: list[int]
+    members: frozenset[int]
+    ordered: list[int]
+    need_sample: bool
+
+
+def _sample(rng: random.Random, population: list[int], k: int) -> list[int]:
+    """``random.Random.sample(population, k)`` as CPython 3.11 draws it: the same random
+    numbers and the same result, without a method call per draw (and the same on any Python
+    version, whatever its own ``sample`` does)."""
+    getrandbits = rng.getrandbits
+    n = len(population)
+    result = [0] * k
+    setsize = 21
+    if k > 5:
+        setsize += 4 ** math.ceil(math.log(k * 3, 4))
+    if n <= setsize:
+        pool = list(population)
+        for i in range(k):
+            below = n - i
+            bits = below.bit_length()
+            j = getrandbits(bits)
+            while j >= below:
+                j = getrandbits(bits)
+            result[i] = pool[j]
+            pool[j] = pool[below - 1]
+    else:
+        selected: set[int] = set()
+        bits = n.bit_length()
+        for i in range(k):
+            j = getrandbits(bits)
+            while j >= n or j in selected:
+                j = getrandbits(bits)
+            selected.add(j)
+            result[i] = population[j]
+    return result
 
 
 @functools.lru_cache(maxsize=65536)
@@ -1250,20 +1297,29 @@ class ExploreSampler:
         atom holds: found through the index), and a random sample when an open positive
         candidate can be false."""
         count = s.count
-        first, need_sample = s.pool_base(op, on, state, unknown)
-        pool: set[int] = set(first)
-        if need_sample:
+        base = s.pool_base(op, on, state, unknown)
+        drawn: list[int] | range = []
+        if base.need_sample:
             if count <= self.probe_samples:
-                pool.update(range(count))
+                drawn = range(count)
             elif count <= _STRIDE_LIMIT:
                 offset = rng.randrange(count)
-                pool.update((offset + k * 7919) % count for k in range(self.probe_samples))
+                drawn = [(offset + k * 7919) % count for k in range(self.probe_samples)]
             else:
-                pool.update(rng.randrange(count) for _ in range(self.probe_samples))
-        if len(pool) > 4 * self.probe_samples:
-            # Many groundings may succeed here: score a random share of them.
-            pool = set(rng.sample(sorted(pool), 4 * self.probe_samples))
-        return pool
+                drawn = [rng.randrange(count) for _ in range(self.probe_samples)]
+        limit = 4 * self.probe_samples
+        if len(base.members) <= limit:
+            pool = set(base.met)
+            pool.update(drawn)
+            if len(pool) <= limit:
+                return pool
+            population = sorted(pool)
+        else:
+            members = base.members
+            extra = {g for g in drawn if g not in members}
+            population = sorted([*base.ordered, *extra]) if extra else base.ordered
+        # Many groundings may succeed here: score a random share of them.
+        return set(_sample(rng, population, limit))
 
     def _best_probe(self, model: _Model, masks, state: frozenset[int],
                     unknown: frozenset[int], tried: set[str], rng: random.Random,
@@ -1297,7 +1353,7 @@ class ExploreSampler:
             if hopeless(bound) or not self._may_score(s, op, on, state, unknown, tried):
                 # None can, nor beat what the search has: not scored, but drawn and counted
                 # all the same, so that what follows is what it was when they were scored.
-                if s.numbered:
+                if s.numbered and not s._ground_atoms.keys() >= pool:
                     for g in pool:
                         s.ground_atoms(g)  # the order atoms are numbered in
                 continue
@@ -1378,7 +1434,7 @@ class ExploreSampler:
         preconditions true or unknown)."""
         if on and s.matches_any(on, state):
             return True
-        if s.pool_base(op, on, state, unknown)[1]:
+        if s.pool_base(op, on, state, unknown).need_sample:
             return True
         if s.known or s.name in tried:
             return False
