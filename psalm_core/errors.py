@@ -1,7 +1,11 @@
-"""One error hierarchy for psalm; the CLI turns each into a single line and exit code 1."""
+"""One error hierarchy for psalm; the CLI turns each into a single line and exit code 1.
+
+:class:`Interrupted` stands apart: it is a request to stop, not an error.
+"""
 
 from __future__ import annotations
 
+import signal
 from collections.abc import Iterable
 
 
@@ -87,3 +91,13 @@ class BackendError(PsalmError):
 
 class BackendUnavailableError(BackendError):
     """A backend is not installed or cannot start at all."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """psalm is asked to stop: SIGTERM or SIGHUP (the CLI raises this for them), or a backend
+    process ended because psalm is stopping. It is handled as Ctrl-C is, and is no
+    :class:`PsalmError`: nothing catches it as a failure of the run."""
+
+    def __init__(self, signum: int = signal.SIGINT, message: str = "") -> None:
+        self.signum = signum
+        super().__init__(message or f"received {signal.Signals(signum).name}")

@@ -692,10 +692,13 @@ def test_crash_is_a_backend_error(tmp_path, kept_inputs):
         ValEnvironment(domain, task, binary=crashing).execute(plan_of("(unstack b1 b3)"))
     assert caught.value.returncode == -11
     assert "dying" in str(caught.value)
-    (kept,) = kept_inputs.iterdir()
+    # Kept outside the process's own scratch folder, which goes when psalm exits.
+    (kept,) = kept_inputs.glob("psalm-failed-val-*")
     assert f"inputs kept in {kept}" in str(caught.value)
     assert sorted(p.name for p in kept.iterdir()) == ["domain.pddl", "plan.txt", "problem.pddl"]
     assert (kept / "plan.txt").read_text() == "(unstack b1 b3)\n"
+    # The command reruns as it is, on the kept files.
+    assert caught.value.command[-1] == str(kept / "plan.txt")
 
 
 def test_unparseable_output_is_a_backend_error(tmp_path, kept_inputs):
@@ -760,4 +763,7 @@ def test_inputs_are_removed_after_a_run(kept_inputs):
     val.execute(plan_of("(unstack b1 b3)"))
     with pytest.raises(InvalidPlanError):
         val.execute(plan_of("(fly b1)"))
-    assert list(kept_inputs.iterdir()) == []
+    # At most this process's own scratch folder is left, holding nothing but its lock.
+    for entry in kept_inputs.iterdir():
+        assert entry.name.startswith(f"psalm-{os.getpid()}-")
+        assert [p.name for p in entry.iterdir()] == ["lock"]

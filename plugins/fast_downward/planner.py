@@ -17,14 +17,13 @@ import importlib.util
 import math
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 from collections import OrderedDict
 from collections.abc import Mapping, Sequence
-from contextlib import suppress
 from pathlib import Path
 
 import attrs
@@ -37,6 +36,7 @@ from psalm_plugins.fast_downward.relaxed import (
     lifted_reachability,
 )
 
+from psalm_core import processes
 from psalm_core.errors import BackendError, BackendUnavailableError, ConfigError
 from psalm_core.grounding import simulate
 from psalm_core.pddl_io import render_domain, render_task
@@ -142,11 +142,6 @@ def _tail(path: Path, lines: int = 20) -> str:
     except OSError:
         return ""
     return "\n".join(text.strip().splitlines()[-lines:])
-
-
-def _kill_group(proc: subprocess.Popen) -> None:
-    with suppress(ProcessLookupError, PermissionError):
-        os.killpg(proc.pid, signal.SIGKILL)
 
 
 class _ExpansionWatch:
@@ -324,83 +319,92 @@ class FastDownwardPlanner:
         expansions than that, and an answer it gives after more is refused: the status is
         then ``expansion_limit``, decided by Fast Downward's counts alone.
         """
-        with tempfile.TemporaryDirectory(prefix="psalm-fd-") as tmp:
-            work = Path(tmp)
-            domain_file, problem_file = work / "domain.pddl", work / "problem.pddl"
-            plan_file, out_file, err_file = work / "plan", work / "stdout", work / "stderr"
-            domain_file.write_text(domain_text, encoding="utf-8")
-            problem_file.write_text(task_text, encoding="utf-8")
-            cmd = self.command(plan_file, domain_file, problem_file, time_limit, search)
-            # NOTE: the translator iterates over sets of strings; a fixed hash seed keeps its
-            # output, and so the plan, the same from run to run (the memo relies on that).
-            env = {**os.environ, "PYTHONHASHSEED": "0"}
-            wall_limit = time_limit + 1.0 + 0.05 * time_limit
-            watch = None if max_expansions is None else _ExpansionWatch(out_file, max_expansions)
-            self.fd_calls += 1
-            started = time.perf_counter()
-            timed_out = over = False
-            with out_file.open("wb") as out, err_file.open("wb") as err:
-                try:
-                    proc = subprocess.Popen(cmd, cwd=work, stdin=subprocess.DEVNULL, stdout=out,
-                                            stderr=err, env=env, start_new_session=True)
-                except OSError as exc:
-                    raise BackendUnavailableError(f"cannot start Fast Downward: {exc}",
-                                                  command=cmd) from exc
-                # The driver starts the translator and the search as children in its own
-                # process group; on a limit (or an interrupt) the whole group is killed
-                # before the driver is reaped, so that nothing outlives this call.
-                try:
-                    timed_out, over = self._wait(proc, started + wall_limit, watch)
-                except BaseException:
-                    _kill_group(proc)
-                    proc.wait()
-                    raise
-            seconds = time.perf_counter() - started
-            code = proc.returncode
-            expanded = None
-            if watch is not None:
-                expanded = watch.update(final=True)
-                # Counts only grow: one past the limit, seen at any time, decides.
-                over = expanded > max_expansions
-                timed_out = timed_out and not over
-            log.debug("fd_call", planner=PLANNER, returncode=None if timed_out or over else code,
-                      seconds=round(seconds, 3), timed_out=timed_out, expanded=expanded)
-            if over:
-                return FdOutcome("expansion_limit", seconds=seconds, expanded=expanded,
-                                 message=f"more than {max_expansions} states expanded")
-            # NOTE: an anytime alias (lama) may have written plans before a limit stopped it,
-            # and then exits 23 (or is killed); the best complete plan is still a plan.
-            best = self._best_plan(plan_file)
-            time_hit = timed_out or code in _TIME_LIMIT_CODES or code in _SIGXCPU_CODES or (
-                code in _SIGKILL_CODES and seconds >= time_limit)
-            if best is not None and (timed_out or code in _MAY_HAVE_PLAN):
-                plan, cost = best
-                return FdOutcome("solved", plan=plan, cost=cost,
-                                 returncode=None if timed_out else code, seconds=seconds,
-                                 message=f"plan cost {cost}", expanded=expanded,
-                                 time_limit_hit=time_hit)
-            if timed_out:
-                return FdOutcome("timeout", seconds=seconds, expanded=expanded,
-                                 time_limit_hit=True,
-                                 message=f"no answer within {wall_limit:.1f} s; killed")
-            if code in _SOLVED:
-                raise BackendError("Fast Downward reported a plan but wrote no complete plan file",
-                                   command=cmd, returncode=code,
-                                   output=_tail(err_file) + "\n" + _tail(out_file))
-            if code in _UNSOLVABLE:
-                return FdOutcome("unsolvable", returncode=code, seconds=seconds,
-                                 expanded=expanded,
-                                 message=f"Fast Downward found no plan (exit code {code})")
-            if time_hit:
-                return FdOutcome("timeout", returncode=code, seconds=seconds, expanded=expanded,
-                                 time_limit_hit=True,
-                                 message=f"Fast Downward ran out of time (exit code {code})")
-            if code in _OUT_OF_MEMORY:
-                return FdOutcome("error", returncode=code, seconds=seconds, expanded=expanded,
-                                 message=f"Fast Downward ran out of memory (exit code {code})")
-            meaning = _EXIT_MEANING.get(code, "unexpected exit")
-            raise BackendError(f"Fast Downward failed: {meaning}", command=cmd, returncode=code,
+        try:
+            work = processes.scratch_folder("fd")
+        except OSError as exc:
+            raise BackendError(f"cannot create a folder for Fast Downward's files: "
+                               f"{exc}") from exc
+        try:
+            return self._run_fd(work, domain_text, task_text, time_limit, search,
+                                max_expansions)
+        finally:
+            shutil.rmtree(work, ignore_errors=True)
+
+    def _run_fd(self, work: Path, domain_text: str, task_text: str, time_limit: float,
+                search: str | None, max_expansions: int | None) -> FdOutcome:
+        domain_file, problem_file = work / "domain.pddl", work / "problem.pddl"
+        plan_file, out_file, err_file = work / "plan", work / "stdout", work / "stderr"
+        domain_file.write_text(domain_text, encoding="utf-8")
+        problem_file.write_text(task_text, encoding="utf-8")
+        cmd = self.command(plan_file, domain_file, problem_file, time_limit, search)
+        # NOTE: the translator iterates over sets of strings; a fixed hash seed keeps its
+        # output, and so the plan, the same from run to run (the memo relies on that).
+        env = {**os.environ, "PYTHONHASHSEED": "0"}
+        wall_limit = time_limit + 1.0 + 0.05 * time_limit
+        watch = None if max_expansions is None else _ExpansionWatch(out_file, max_expansions)
+        self.fd_calls += 1
+        started = time.perf_counter()
+        timed_out = over = False
+        with out_file.open("wb") as out, err_file.open("wb") as err:
+            # The driver starts the translator and the search as children in its own
+            # process group; it is run so that the whole group dies with psalm, and is
+            # killed on a limit or any way out of this block.
+            try:
+                proc = subprocess.Popen(processes.python_command(cmd[1], cmd[2:]),
+                                        cwd=work, stdin=subprocess.DEVNULL, stdout=out,
+                                        stderr=err, env=env,
+                                        **processes.child_options(signal.SIGTERM))
+            except OSError as exc:
+                raise BackendUnavailableError(f"cannot start Fast Downward: {exc}",
+                                              command=cmd) from exc
+            with processes.running(proc):
+                timed_out, over = self._wait(proc, started + wall_limit, watch)
+        seconds = time.perf_counter() - started
+        code = proc.returncode
+        expanded = None
+        if watch is not None:
+            expanded = watch.update(final=True)
+            # Counts only grow: one past the limit, seen at any time, decides.
+            over = expanded > max_expansions
+            timed_out = timed_out and not over
+        log.debug("fd_call", planner=PLANNER, returncode=None if timed_out or over else code,
+                  seconds=round(seconds, 3), timed_out=timed_out, expanded=expanded)
+        if over:
+            return FdOutcome("expansion_limit", seconds=seconds, expanded=expanded,
+                             message=f"more than {max_expansions} states expanded")
+        # NOTE: an anytime alias (lama) may have written plans before a limit stopped it,
+        # and then exits 23 (or is killed); the best complete plan is still a plan.
+        best = self._best_plan(plan_file)
+        time_hit = timed_out or code in _TIME_LIMIT_CODES or code in _SIGXCPU_CODES or (
+            code in _SIGKILL_CODES and seconds >= time_limit)
+        if best is not None and (timed_out or code in _MAY_HAVE_PLAN):
+            plan, cost = best
+            return FdOutcome("solved", plan=plan, cost=cost,
+                             returncode=None if timed_out else code, seconds=seconds,
+                             message=f"plan cost {cost}", expanded=expanded,
+                             time_limit_hit=time_hit)
+        if timed_out:
+            return FdOutcome("timeout", seconds=seconds, expanded=expanded,
+                             time_limit_hit=True,
+                             message=f"no answer within {wall_limit:.1f} s; killed")
+        if code in _SOLVED:
+            raise BackendError("Fast Downward reported a plan but wrote no complete plan file",
+                               command=cmd, returncode=code,
                                output=_tail(err_file) + "\n" + _tail(out_file))
+        if code in _UNSOLVABLE:
+            return FdOutcome("unsolvable", returncode=code, seconds=seconds,
+                             expanded=expanded,
+                             message=f"Fast Downward found no plan (exit code {code})")
+        if time_hit:
+            return FdOutcome("timeout", returncode=code, seconds=seconds, expanded=expanded,
+                             time_limit_hit=True,
+                             message=f"Fast Downward ran out of time (exit code {code})")
+        if code in _OUT_OF_MEMORY:
+            return FdOutcome("error", returncode=code, seconds=seconds, expanded=expanded,
+                             message=f"Fast Downward ran out of memory (exit code {code})")
+        meaning = _EXIT_MEANING.get(code, "unexpected exit")
+        raise BackendError(f"Fast Downward failed: {meaning}", command=cmd, returncode=code,
+                           output=_tail(err_file) + "\n" + _tail(out_file))
 
     def satisficing(self) -> FastDownwardPlanner:
         """This planner without the optimal search, for plans where any plan will do (the
@@ -435,7 +439,7 @@ class FastDownwardPlanner:
             except subprocess.TimeoutExpired:
                 over = watch is not None and watch.update() > watch.limit
                 if over or time.perf_counter() >= deadline:
-                    _kill_group(proc)
+                    processes.kill_group(proc)
                     proc.wait()
                     return not over, over
 
