@@ -4,18 +4,23 @@ from __future__ import annotations
 
 import argparse
 import collections
+import contextlib
 import json
 import logging
+import math
 import os
+import signal
 import sys
+import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, NoReturn
 
 import structlog
 
 from psalm_core.config import DEFAULT_CONFIG
-from psalm_core.errors import ConfigError, PsalmError
+from psalm_core.errors import ConfigError, Interrupted, PsalmError
 from psalm_core.registry import default_registry
 
 log = structlog.get_logger(__name__)
@@ -29,6 +34,41 @@ EXIT_BACKEND_FAILED = 3  # the planner, VAL or the model kept failing
 EXIT_OUT_OF_BUDGET = 4  # max_iterations or the budget ran out
 EXIT_CODES = {"goal_reached": 0, "backend_error": EXIT_BACKEND_FAILED,
               "max_iterations": EXIT_OUT_OF_BUDGET, "budget": EXIT_OUT_OF_BUDGET}
+# SIGTERM and SIGHUP stop psalm as Ctrl-C does (see _orderly_stop).
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
+
+
+def _interrupted(exc: KeyboardInterrupt) -> tuple[str, int]:
+    """How an interruption is named, and its exit code (128 + the signal, as a shell has it)."""
+    signum = exc.signum if isinstance(exc, Interrupted) else signal.SIGINT
+    name = "interrupted" if signum == signal.SIGINT else \
+        f"stopped by {signal.Signals(signum).name}"
+    return name, 128 + signum
+
+
+@contextlib.contextmanager
+def _orderly_stop() -> Iterator[None]:
+    """SIGTERM and SIGHUP raise :class:`Interrupted` in the main thread, so that psalm stops
+    as on Ctrl-C: every ``finally`` runs, no backend process or scratch folder is left, and a
+    run directory keeps its last finished iteration. A second such signal ends psalm at once
+    (the backends still die with it). A signal ignored when psalm started (nohup) stays so."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def stop(signum: int, frame: Any) -> None:
+        signal.signal(signum, signal.SIG_DFL)
+        raise Interrupted(signum)
+
+    previous = {}
+    for signum in STOP_SIGNALS:
+        if signal.getsignal(signum) is not signal.SIG_IGN:
+            previous[signum] = signal.signal(signum, stop)
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, signal.SIG_DFL if handler is None else handler)
 
 
 class _StderrLogger:
@@ -131,6 +171,9 @@ def cmd_learn(args: argparse.Namespace) -> int:
             changes["environment"] = ComponentSpec(args.env)
         if args.planner_time_limit is not None:
             changes["planner_time_limit"] = args.planner_time_limit
+        if args.val_time_limit is not None:
+            changes["environment"] = _with_val_time_limit(
+                changes.get("environment", config.environment), args.val_time_limit)
         if not args.quiet:
             changes["observers"] = (ComponentSpec("progress"),)
         config = config.evolve(**changes)
@@ -141,10 +184,11 @@ def cmd_learn(args: argparse.Namespace) -> int:
                                  domain_folder=folder.path)
     try:
         summary = learner.run()
-    except KeyboardInterrupt:
-        print(f"\ninterrupted after iteration {learner.state.iteration}; continue with: "
+    except KeyboardInterrupt as exc:
+        name, code = _interrupted(exc)
+        print(f"\n{name} after iteration {learner.state.iteration}; continue with: "
               f"psalm learn --resume {out}", file=sys.stderr)
-        return 130
+        return code
     for line in _summary_lines(summary, out):
         print(line)
     code = EXIT_CODES.get(summary.stop_reason, EXIT_STOPPED_SHORT)
@@ -159,6 +203,16 @@ def cmd_learn(args: argparse.Namespace) -> int:
               f"with: psalm learn --resume {out}", file=sys.stderr)
     # A run that stopped short never looks like a result.
     return code
+
+
+def _with_val_time_limit(environment: Any, seconds: float) -> Any:
+    """The val environment's spec with ``timeout`` set; an error for any other environment."""
+    from psalm_core.config import ComponentSpec
+
+    if not (isinstance(environment, ComponentSpec) and environment.name == "val"):
+        raise ConfigError(f"--val-time-limit sets the val environment's limit; this run's "
+                          f"environment is {environment} (add --env val)")
+    return ComponentSpec("val", {**environment.params, "timeout": seconds})
 
 
 def _earlier_config(run_dir: Path) -> Any:
@@ -196,8 +250,10 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     _refuse_overwrite(out / "evaluation.json", folder.name, args.force)
     planner = EVALUATION_PLANNER if not args.alias else ComponentSpec(
         EVALUATION_PLANNER.name, {**EVALUATION_PLANNER.params, "alias": args.alias})
+    environment = ComponentSpec("val") if args.val_time_limit is None else \
+        _with_val_time_limit(ComponentSpec("val"), args.val_time_limit)
     report = evaluate(folder, learned, time_limit=args.time_limit, planner=planner,
-                      jobs=args.jobs, learned_file=str(args.learned))
+                      environment=environment, jobs=args.jobs, learned_file=str(args.learned))
     width = max((len(row["task"]) for row in report.rows), default=4)
     print(f"{'task':<{width}}  learned          true")
     for row in report.rows:
@@ -210,7 +266,14 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     (out / "evaluation.json").write_text(json.dumps(report.to_json(), indent=2))
     print(f"written: {out / 'evaluation.json'}")
-    return 0
+    failures = report.backend_errors()
+    for task, side, message in failures[:5]:
+        print(f"psalm: error: {task} ({side} domain): {message}", file=sys.stderr)
+    if len(failures) > 5:
+        print(f"psalm: error: and {len(failures) - 5} more backend failures; see "
+              f"{out / 'evaluation.json'}", file=sys.stderr)
+    # A task a backend failed on counts as unsolved: such numbers never pass for a result.
+    return EXIT_BACKEND_FAILED if failures else 0
 
 
 def _refuse_overwrite(path: Path, domain: str, force: bool) -> None:
@@ -300,6 +363,16 @@ class _Parser(argparse.ArgumentParser):
         self.exit(1, f"psalm: error: {self.prog}: {message} (see {self.prog} --help)\n")
 
 
+def _positive_seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not value > 0 or math.isinf(value):
+        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
+    return value
+
+
 def _positive_int(text: str) -> int:
     try:
         value = int(text)
@@ -330,6 +403,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="environment (default: the configuration's, simulator)")
     learn.add_argument("--config", help=f"named configuration (default {DEFAULT_CONFIG})")
     learn.add_argument("--planner-time-limit", type=float, help="seconds per planner call (W)")
+    learn.add_argument("--val-time-limit", type=_positive_seconds, metavar="SECONDS",
+                       help="seconds one VAL run may take before it is killed and counts as "
+                            "a backend error (default 60; with --env val)")
     learn.add_argument("--resume", help="continue the run in this directory")
     learn.add_argument("--continue-from", metavar="RUN_DIR",
                        help="start from the memory of the earlier run in RUN_DIR and learn "
@@ -344,6 +420,8 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("domain")
     evaluate.add_argument("--learned", required=True, help="learned domain PDDL file")
     evaluate.add_argument("--time-limit", type=float, default=30.0)
+    evaluate.add_argument("--val-time-limit", type=_positive_seconds, metavar="SECONDS",
+                          help="seconds one VAL run may take (default 60)")
     evaluate.add_argument("--alias", help="Fast Downward alias (default lama-first)")
     evaluate.add_argument("--jobs", type=_positive_int, default=2, help="tasks planned in parallel")
     evaluate.add_argument("--out", help="folder for evaluation.json (default: beside --learned)")
@@ -401,8 +479,16 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exc:  # a usage error (one line printed) or --help
         return int(exc.code or 0)
     _configure_logging(args.verbose, args.debug)
+    from psalm_core.processes import sweep
+
+    sweep()  # the scratch folders of psalm processes that were killed
     try:
-        return args.func(args)
+        with _orderly_stop():
+            return args.func(args)
+    except KeyboardInterrupt as exc:
+        name, code = _interrupted(exc)
+        print(f"\npsalm: {name}", file=sys.stderr)
+        return code
     except BrokenPipeError:
         # The reader of stdout went away (``| head``); the run directory is complete.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

@@ -10,19 +10,22 @@ several seeds arrive at.
 
 from __future__ import annotations
 
+import collections
 import hashlib
 import json
+import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, wait
 from pathlib import Path
 from typing import Any
 
 import attrs
 import structlog
 
-from psalm_core.components import BuildContext
+from psalm_core import processes
+from psalm_core.components import BuildContext, ReportsTimeLimits
 from psalm_core.config import ComponentSpec, as_component, cache_root
-from psalm_core.errors import BackendError, ConfigError
+from psalm_core.errors import BackendError, ConfigError, Interrupted
 from psalm_core.loop import build_component
 from psalm_core.pddl_io import render_domain, render_task
 from psalm_core.problems import DomainFolder
@@ -52,6 +55,9 @@ class EvaluationReport:
     learned_file: str
     time_limit: float
     rows: tuple[dict, ...]
+    # The wall-clock safety nets that fired, by component kind and name ("environment.validate":
+    # a VAL run stopped by its limit); answers taken from the cache count nothing.
+    time_limits_hit: dict = attrs.field(factory=dict)
 
     @property
     def tasks_total(self) -> int:
@@ -69,15 +75,31 @@ class EvaluationReport:
         return {"domain": self.domain, "learned_file": self.learned_file,
                 "time_limit": self.time_limit, "tasks_total": self.tasks_total,
                 "tasks_solved_learned": self.tasks_solved_learned,
-                "tasks_solved_true": self.tasks_solved_true, "tasks": list(self.rows)}
+                "tasks_solved_true": self.tasks_solved_true,
+                "time_limits_hit": dict(self.time_limits_hit), "tasks": list(self.rows)}
+
+    def backend_errors(self) -> list[tuple[str, str, str]]:
+        """``(task, "learned" or "true", message)`` of every plan or validation that failed."""
+        return [(row["task"], side, row[side]["message"]) for row in self.rows
+                for side in ("learned", "true") if row[side]["status"] == "backend_error"]
 
 
 def _cache_dir() -> Path:
     return cache_root() / "plans"
 
 
+def _limits(kind: str, component: Any) -> collections.Counter:
+    """The safety nets of ``component`` that fired so far (a ready-made one counts across
+    tasks: callers take differences)."""
+    if not isinstance(component, ReportsTimeLimits):
+        return collections.Counter()
+    return collections.Counter({f"{kind}.{name}": int(count)
+                                for name, count in component.time_limits_hit().items()})
+
+
 def _solve(planner: Any, environment_spec: Any, domain: Domain, true_domain: Domain,
-           task: Task, time_limit: float, registry: Registry) -> TaskOutcome:
+           task: Task, time_limit: float, registry: Registry,
+           hits: collections.Counter) -> TaskOutcome:
     started = time.perf_counter()
     try:
         result = planner.plan(domain, task, time_limit)
@@ -88,11 +110,14 @@ def _solve(planner: Any, environment_spec: Any, domain: Domain, true_domain: Dom
         return TaskOutcome(task.name, False, result.status, None, result.seconds, result.message)
     context = BuildContext(skeleton=true_domain.skeleton(), task=task, true_domain=true_domain)
     environment = build_component("environment", environment_spec, context, registry)
+    before = _limits("environment", environment)
     try:
         feedback = environment.execute(result.plan)
     except BackendError as exc:
         return TaskOutcome(task.name, False, "backend_error", len(result.plan), result.seconds,
                            str(exc))
+    finally:
+        hits.update(_limits("environment", environment) - before)
     status = "valid" if feedback.goal_reached else "invalid"
     return TaskOutcome(task.name, feedback.goal_reached, status, len(result.plan),
                        result.seconds, outcome_message(feedback))
@@ -109,14 +134,14 @@ def outcome_message(feedback: Feedback) -> str:
 
 
 def _cached_outcome(planner_spec: Any, planner: Any, environment_spec: Any, domain: Domain,
-                    folder: DomainFolder, task: Task, time_limit: float,
-                    registry: Registry) -> TaskOutcome:
+                    folder: DomainFolder, task: Task, time_limit: float, registry: Registry,
+                    hits: collections.Counter) -> TaskOutcome:
     """``_solve`` through a disk cache: a domain, a task, a planner and a limit give the same
     answer every time (seeds that learn the same domain are planned once). Planner objects
     passed in ready-made are not cached: their name says nothing of what they do."""
     if not isinstance(planner_spec, ComponentSpec):
         return _solve(planner, environment_spec, domain, folder.domain, task, time_limit,
-                      registry)
+                      registry, hits)
     key = hashlib.sha256(json.dumps([
         render_domain(domain), render_domain(folder.domain), render_task(task, folder.domain),
         str(planner_spec), str(environment_spec), time_limit]).encode()).hexdigest()[:24]
@@ -127,7 +152,7 @@ def _cached_outcome(planner_spec: Any, planner: Any, environment_spec: Any, doma
         except (ValueError, TypeError):
             pass
     outcome = _solve(planner, environment_spec, domain, folder.domain, task, time_limit,
-                     registry)
+                     registry, hits)
     if outcome.status in ("valid", "invalid", "unsolvable", "timeout"):
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(attrs.asdict(outcome)))
@@ -161,7 +186,8 @@ def evaluate(folder: DomainFolder, learned: Domain, *, time_limit: float = 30.0,
              planner: Any = EVALUATION_PLANNER, environment: Any = "val", jobs: int = 2,
              learned_file: str = "", registry: Registry | None = None) -> EvaluationReport:
     """Plan each task of ``folder`` with ``learned`` and with the true domain, each within
-    ``time_limit`` seconds."""
+    ``time_limit`` seconds, and execute each plan in ``environment`` (a VAL run's own limit
+    is the val environment's ``timeout``: ``ComponentSpec("val", {"timeout": 10})``)."""
     if not time_limit > 0:
         raise ConfigError(f"the evaluation time limit must be positive, got {time_limit!r}")
     check_fits(folder, learned, learned_file)
@@ -170,24 +196,44 @@ def evaluate(folder: DomainFolder, learned: Domain, *, time_limit: float = 30.0,
     environment_spec = as_component(environment)
     tasks = folder.tasks()
 
-    def one(task: Task) -> dict:
+    stopping = threading.Event()
+
+    def one(task: Task) -> tuple[dict, collections.Counter]:
+        hits: collections.Counter = collections.Counter()
         context = BuildContext(skeleton=folder.domain.skeleton(), task=task)
         task_planner = build_component("planner", planner_spec, context, registry)
-        learned_outcome = _cached_outcome(planner_spec, task_planner, environment_spec,
-                                          learned, folder, task, time_limit, registry)
-        true_outcome = _cached_outcome(planner_spec, task_planner, environment_spec,
-                                       folder.domain, folder, task, time_limit, registry)
-        log.info("task_evaluated", task=task.name, learned=learned_outcome.status,
-                 true=true_outcome.status)
-        return {"task": task.name, "learned": attrs.asdict(learned_outcome),
-                "true": attrs.asdict(true_outcome)}
+        before = _limits("planner", task_planner)
+        outcomes = []
+        for domain in (learned, folder.domain):
+            if stopping.is_set():
+                raise Interrupted(message="the evaluation is stopping")
+            outcomes.append(_cached_outcome(planner_spec, task_planner, environment_spec,
+                                            domain, folder, task, time_limit, registry, hits))
+        hits.update(_limits("planner", task_planner) - before)
+        log.info("task_evaluated", task=task.name, learned=outcomes[0].status,
+                 true=outcomes[1].status)
+        return {"task": task.name, "learned": attrs.asdict(outcomes[0]),
+                "true": attrs.asdict(outcomes[1])}, hits
 
     if isinstance(planner_spec, ComponentSpec) and jobs > 1:
         with ThreadPoolExecutor(max_workers=jobs) as pool:
-            rows = list(pool.map(one, tasks))
+            futures = [pool.submit(one, task) for task in tasks]
+            try:
+                results = [future.result() for future in futures]
+            except BaseException:
+                # Ctrl-C, SIGTERM or a failure: the other tasks stop too, and no backend
+                # process started by a worker outlives this call.
+                stopping.set()
+                for future in futures:
+                    future.cancel()
+                while wait(futures, timeout=0.05).not_done:
+                    processes.stop_children()
+                raise
     else:
-        rows = [one(task) for task in tasks]
+        results = [one(task) for task in tasks]
+    hits = sum((counts for _, counts in results), collections.Counter())
     return EvaluationReport(domain=folder.name, learned_file=learned_file,
-                            time_limit=time_limit, rows=tuple(rows))
+                            time_limit=time_limit, rows=tuple(row for row, _ in results),
+                            time_limits_hit=dict(sorted(hits.items())))
 
 
