@@ -5,7 +5,8 @@ against what is achievable at all (floortile's true domain itself times out on m
 The limit is a task's whole planning budget for each domain: the planner's own checks and
 grounding count against it. Answers of a registered planner are cached on disk per domain,
 task, planner and limit: the true domain is planned once, and so is a learned domain that
-several seeds arrive at.
+several seeds arrive at. The cache can never break an evaluation (:mod:`psalm_core.cache`): an
+entry that is not exactly one this module writes, for this task, is a miss.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from __future__ import annotations
 import collections
 import hashlib
 import json
+import math
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor, wait
@@ -23,6 +25,7 @@ import attrs
 import structlog
 
 from psalm_core import processes
+from psalm_core.cache import DiskCache
 from psalm_core.components import BuildContext, ReportsTimeLimits
 from psalm_core.config import ComponentSpec, as_component, cache_root
 from psalm_core.errors import BackendError, ConfigError, Interrupted
@@ -37,6 +40,8 @@ log = structlog.get_logger(__name__)
 # Only the plan is judged: the candidate partial trajectories a learning run asks for when
 # there is none would cost subgoal searches beyond the task's limit.
 EVALUATION_PLANNER = ComponentSpec("fast_downward", {"candidates": 0})
+# The statuses whose outcomes are cached: answers, not failures.
+CACHED_STATUSES = ("valid", "invalid", "unsolvable", "timeout")
 
 
 @attrs.frozen
@@ -145,18 +150,32 @@ def _cached_outcome(planner_spec: Any, planner: Any, environment_spec: Any, doma
     key = hashlib.sha256(json.dumps([
         render_domain(domain), render_domain(folder.domain), render_task(task, folder.domain),
         str(planner_spec), str(environment_spec), time_limit]).encode()).hexdigest()[:24]
-    path = _cache_dir() / f"{key}.json"
-    if path.exists():
-        try:
-            return TaskOutcome(**json.loads(path.read_text()))
-        except (ValueError, TypeError):
-            pass
+    cache = DiskCache(_cache_dir(), "plan cache")
+    cached = outcome_from_json(cache.read(f"{key}.json"), task.name)
+    if cached is not None:
+        return cached
     outcome = _solve(planner, environment_spec, domain, folder.domain, task, time_limit,
                      registry, hits)
-    if outcome.status in ("valid", "invalid", "unsolvable", "timeout"):
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(attrs.asdict(outcome)))
+    if outcome.status in CACHED_STATUSES:
+        cache.write(f"{key}.json", attrs.asdict(outcome))
     return outcome
+
+
+def outcome_from_json(entry: Any, task: str) -> TaskOutcome | None:
+    """The outcome a cache entry holds for ``task``, or None unless the entry is exactly what
+    ``attrs.asdict`` of a cached TaskOutcome of that task gives."""
+    names = {a.name for a in attrs.fields(TaskOutcome)}
+    if not isinstance(entry, dict) or set(entry) != names:
+        return None
+    length, seconds, status = entry["plan_length"], entry["seconds"], entry["status"]
+    planned = status in ("valid", "invalid")
+    if not (entry["task"] == task and status in CACHED_STATUSES
+            and entry["solved"] is (status == "valid")
+            and isinstance(entry["message"], str)
+            and (type(length) is int and length >= 0 if planned else length is None)
+            and type(seconds) in (int, float) and math.isfinite(seconds) and seconds >= 0):
+        return None
+    return TaskOutcome(**entry)
 
 
 def check_fits(folder: DomainFolder, learned: Domain, learned_file: str = "") -> None:

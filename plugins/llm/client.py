@@ -24,6 +24,7 @@ from typing import Any
 import attrs
 import structlog
 
+from psalm_core.cache import DiskCache
 from psalm_core.config import cache_root
 from psalm_core.errors import BackendError, BudgetExhaustedError, ConfigError
 
@@ -189,24 +190,23 @@ class LLMClient:
         return None if self.cache_dir is None else self.cache_dir / key[:2] / f"{key}.json"
 
     def _cached(self, key: str) -> str | None:
-        path = self._cache_path(key)
-        if path is None or not path.exists():
-            return None
-        try:
-            return json.loads(path.read_text(encoding="utf-8"))["content"]
-        except (ValueError, KeyError, TypeError):
-            log.warning("llm_cache_entry_unreadable", path=str(path))
-            return None
-
-    def _store(self, key: str, content: str, usage: dict) -> None:
+        # An entry that cannot be read, or holds no text, is a miss (psalm_core.cache).
         path = self._cache_path(key)
         if path is None:
-            return
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + f".{os.getpid()}.tmp")
-        tmp.write_text(json.dumps({"model": self.model, "content": content, "usage": usage}),
-                       encoding="utf-8")
-        os.replace(tmp, path)
+            return None
+        entry = DiskCache(self.cache_dir, "LLM cache").read(f"{key[:2]}/{key}.json")
+        content = entry.get("content") if isinstance(entry, dict) else None
+        if not isinstance(content, str):
+            if os.path.lexists(path):
+                log.warning("llm_cache_entry_unreadable", path=str(path))
+            return None
+        return content
+
+    def _store(self, key: str, content: str, usage: dict) -> None:
+        # A cache folder that cannot be written turns the cache off with one warning.
+        if self._cache_path(key) is not None:
+            DiskCache(self.cache_dir, "LLM cache").write(
+                f"{key[:2]}/{key}.json", {"model": self.model, "content": content, "usage": usage})
 
     # ------------------------------------------------------------------ calls
 
