@@ -51,11 +51,15 @@ _OWNER_FOLDER = re.compile(r"psalm-(\d+)-[a-z0-9_]{8}")
 _UNLOCKED_GRACE_SECONDS = 3600.0
 _PR_SET_PDEATHSIG = 1
 
-# Runs a Python script in this process after making SIGTERM kill the process group: the
-# signal Linux sends when psalm dies reaches the script's own children too.
+# Runs a Python script in this process after making SIGTERM kill the process group it leads:
+# the signal Linux sends when psalm dies reaches the script's own children too.
 _GUARD = """\
 import os, runpy, signal, sys
-signal.signal(signal.SIGTERM, lambda signum, frame: os.killpg(0, signal.SIGKILL))
+def stop(signum, frame):
+    if os.getpgrp() == os.getpid():
+        os.killpg(0, signal.SIGKILL)
+    os._exit(128 + signum)
+signal.signal(signal.SIGTERM, stop)
 script = sys.argv[1]
 sys.argv = sys.argv[1:]
 sys.path[0] = os.path.dirname(os.path.abspath(script))

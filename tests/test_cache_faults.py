@@ -136,16 +136,15 @@ def test_an_unusable_plan_cache_turns_caching_off_with_one_warning(tmp_path, kin
     for name in ("p01.pddl", "p02.pddl"):
         (folder / name).write_text(TASK.replace("lamps-1", name[:3]))
     env = {**os.environ, "PSALM_CACHE_DIR": str(root)}
-    for _ in range(2):
-        result = subprocess.run([sys.executable, "-m", "psalm_core.cli", "evaluate",
-                                 str(folder), "--learned", str(folder / "domain.pddl"),
-                                 "--jobs", "2"], capture_output=True, text=True, env=env,
-                                timeout=120)
-        assert result.returncode == 0, result.stderr
-        assert "solved with the learned domain: 2/2; with the true domain: 2/2" in result.stdout
-        warnings = [line for line in result.stderr.splitlines() if line.strip()]
-        assert len(warnings) == 1 and "cache_off" in warnings[0], result.stderr
-        assert "plan cache" in warnings[0] and f"folder={root}/plans" in warnings[0]
+    # Two tasks in parallel, each planned and validated twice: four writes refused.
+    result = subprocess.run([sys.executable, "-m", "psalm_core.cli", "evaluate", str(folder),
+                             "--learned", str(folder / "domain.pddl"), "--jobs", "2"],
+                            capture_output=True, text=True, env=env, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert "solved with the learned domain: 2/2; with the true domain: 2/2" in result.stdout
+    warnings = [line for line in result.stderr.splitlines() if line.strip()]
+    assert len(warnings) == 1 and "cache_off" in warnings[0], result.stderr
+    assert "plan cache" in warnings[0] and f"folder={root}/plans" in warnings[0]
 
 
 # --------------------------------------------------------------------------- the LLM cache

@@ -106,9 +106,9 @@ def _real_validate() -> str:
 
 
 def test_sigterm_during_a_fast_downward_search_leaves_nothing_and_resumes(llmp, tmp_path):
-    # paper-random plans on floortile with Fast Downward from iteration 11 on.
+    # paper-random plans on floortile with Fast Downward in iteration 11.
     learn = ["learn", str(llmp / "floortile"), "--config", "paper-random", "--env", "val",
-             "--seed", "1", "--max-iterations", "12", "--quiet"]
+             "--seed", "1", "--max-iterations", "11", "--quiet"]
     psalm = Psalm(tmp_path)
     reference = psalm.run(*learn, "--out", str(tmp_path / "whole"))
     assert reference.returncode == 4, reference.stderr
@@ -166,12 +166,18 @@ def test_sigterm_during_an_evaluation_stops_every_task(llmp, tmp_path):
 # --------------------------------------------------------------------------- SIGKILL
 
 
-def test_sigkill_during_a_fast_downward_search_leaves_no_process(llmp, tmp_path):
+# The driver as it starts, its translator, its search.
+FD_POINTS = {"driver": "fast-downward.py", "translator": "-m fast_downward.translate",
+             "search": "/bin/downward"}
+
+
+@pytest.mark.parametrize("word", FD_POINTS.values(), ids=FD_POINTS.keys())
+def test_sigkill_during_fast_downward_leaves_no_process(llmp, tmp_path, word):
     folder = llmp / "floortile"
     psalm = Psalm(tmp_path)
     process = psalm.start("evaluate", str(folder), "--learned", str(folder / "domain.pddl"),
                           "--out", str(tmp_path / "eval"), "--jobs", "2", "--time-limit", "40")
-    _wait_for(lambda: len(psalm.children("/bin/downward")) >= 2, "two Fast Downward searches")
+    _wait_for(lambda: psalm.children(word), f"Fast Downward's {word}")
     process.kill()
     process.communicate(timeout=TIMEOUT)
     _wait_for(lambda: not _marked(psalm.mark), "the searches to die with psalm")
