@@ -171,18 +171,12 @@ class _Owner:
 _owner = _Owner()
 
 
-def _reset_after_fork() -> None:
-    # NOTE: may run between fork and exec (subprocess with preexec_fn): it takes no lock.
-    # The inherited lock files stay open in the child until it exits or execs (they are
-    # close-on-exec), which only delays their sweep.
-    global _owner
-    _owner = _Owner()
-
-
-os.register_at_fork(after_in_child=_reset_after_fork)
-
-
 def _owner_folder() -> Path:
+    global _owner
+    if _owner.pid != os.getpid():
+        # A forked child has folders of its own. NOTE: the parent's lock files it inherited
+        # stay open until it exits or execs (they are close-on-exec): that only delays a sweep.
+        _owner = _Owner()
     base = tempfile.gettempdir()
     owner = _owner
     with owner.lock:
