@@ -5,6 +5,7 @@ LLM client's answer cache through litellm with a scripted model."""
 from __future__ import annotations
 
 import json
+import logging
 import os
 import subprocess
 import sys
@@ -35,8 +36,17 @@ def folder(tmp_path, monkeypatch):
     return load_domain_folder(path)
 
 
-def _warnings(logs: list[dict]) -> list[dict]:
-    return [log for log in logs if log["log_level"] in ("warning", "error")]
+@pytest.fixture
+def warnings():
+    """The warnings and errors logged while the test runs (whatever level an earlier test
+    configured structlog with)."""
+    before = structlog.get_config()
+    structlog.configure(wrapper_class=structlog.make_filtering_bound_logger(logging.WARNING))
+    try:
+        with structlog.testing.capture_logs() as logs:
+            yield logs
+    finally:
+        structlog.configure(**before)
 
 
 def _answers(report) -> list:
@@ -88,26 +98,26 @@ DAMAGES = {
 
 
 @pytest.mark.parametrize("damage", DAMAGES.values(), ids=DAMAGES.keys())
-def test_a_damaged_plan_cache_entry_is_a_miss_and_is_replaced(folder, tmp_path, damage):
+def test_a_damaged_plan_cache_entry_is_a_miss_and_is_replaced(folder, tmp_path, damage,
+                                                              warnings):
     entry = _entry(tmp_path, folder)
     damage(entry)
-    with structlog.testing.capture_logs() as logs:
-        assert _answers(evaluate(folder, folder.domain, time_limit=10, jobs=1)) == ANSWER
-    assert _warnings(logs) == []
+    assert _answers(evaluate(folder, folder.domain, time_limit=10, jobs=1)) == ANSWER
+    assert warnings == []
     assert entry.is_file() and not entry.is_symlink()
     assert outcome_from_json(json.loads(entry.read_text()), "lamps-1") is not None
     assert [p.name for p in entry.parent.iterdir()] == [entry.name]  # no temporary file left
 
 
-def test_a_full_directory_in_place_of_an_entry_is_left_and_planning_goes_on(folder, tmp_path):
+def test_a_full_directory_in_place_of_an_entry_is_left_and_planning_goes_on(folder, tmp_path,
+                                                                           warnings):
     entry = _entry(tmp_path, folder)
     entry.unlink()
     entry.mkdir()
     (entry / "something").write_text("not psalm's")
-    with structlog.testing.capture_logs() as logs:
-        for _ in range(2):
-            assert _answers(evaluate(folder, folder.domain, time_limit=10, jobs=1)) == ANSWER
-    assert [log["event"] for log in _warnings(logs)] == ["cache_entry_not_written"]
+    for _ in range(2):
+        assert _answers(evaluate(folder, folder.domain, time_limit=10, jobs=1)) == ANSWER
+    assert [log["event"] for log in warnings] == ["cache_entry_not_written"]
     assert (entry / "something").read_text() == "not psalm's"
 
 
@@ -184,7 +194,8 @@ def test_a_damaged_llm_cache_entry_is_a_miss_and_is_replaced(scripted, tmp_path,
 
 
 @pytest.mark.parametrize("kind", ("a file", "an unwritable folder"))
-def test_an_unusable_llm_cache_turns_caching_off_with_one_warning(scripted, tmp_path, kind):
+def test_an_unusable_llm_cache_turns_caching_off_with_one_warning(scripted, tmp_path, kind,
+                                                                   warnings):
     from psalm_plugins.llm.client import LLMClient
 
     folder = tmp_path / "llm-file"
@@ -193,9 +204,7 @@ def test_an_unusable_llm_cache_turns_caching_off_with_one_warning(scripted, tmp_
     else:
         folder = Path("/proc/self")
     client = LLMClient("psalm-script/script", cache_dir=folder)
-    with structlog.testing.capture_logs() as logs:
-        for prompt in ("one", "two", "one"):
-            assert client.complete(prompt) == "(on a)"
+    for prompt in ("one", "two", "one"):
+        assert client.complete(prompt) == "(on a)"
     assert len(scripted.prompts) == 3  # nothing cached
-    assert [(log["event"], log["cache"]) for log in _warnings(logs)] == [
-        ("cache_off", "LLM cache")]
+    assert [(log["event"], log["cache"]) for log in warnings] == [("cache_off", "LLM cache")]
