@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import tempfile
 
 from psalm_core.config import ComponentSpec, LearnConfig
 from psalm_core.loop import Learner
@@ -29,7 +30,9 @@ def test_missing_planner_binary_stops_the_run_cleanly(reference, tmp_path):
         "backend_error"
 
 
-def test_missing_validator_stops_the_run_cleanly(reference, tmp_path):
+def test_missing_validator_stops_the_run_cleanly(reference, tmp_path, monkeypatch):
+    # The inputs of each failed VAL call are kept, here rather than in /tmp.
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
     folder = reference("grippers")
     config = LearnConfig(max_iterations=50, environment=ComponentSpec(
         "val", {"binary": "/bin/false"}))
@@ -40,3 +43,4 @@ def test_missing_validator_stops_the_run_cleanly(reference, tmp_path):
     assert summary.executed_steps == 0
     error = json.loads((tmp_path / "run" / "log.jsonl").read_text().splitlines()[-1])
     assert "/bin/false" in error["planner"]["error"]
+    assert len(list(tmp_path.glob("psalm-failed-val-*"))) == 3
