@@ -1,7 +1,11 @@
-"""One error hierarchy for psalm; the CLI turns each into a single line and exit code 1."""
+"""One error hierarchy for psalm; the CLI turns each into a single line and exit code 1.
+
+:class:`Interrupted` stands apart: it is a request to stop, not an error.
+"""
 
 from __future__ import annotations
 
+import signal
 from collections.abc import Iterable
 
 
@@ -93,3 +97,13 @@ class BackendUnusableError(BackendUnavailableError):
     """A backend that cannot serve this run as configured: retrying cannot help, so the loop
     stops the run at once (an LLM provider that rejects the key or has none, forbids or does
     not know the model, or has not answered a single request of the run)."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """psalm is asked to stop: SIGTERM or SIGHUP (the CLI raises this for them), or a backend
+    process ended because psalm is stopping. It is handled as Ctrl-C is, and is no
+    :class:`PsalmError`: nothing catches it as a failure of the run."""
+
+    def __init__(self, signum: int = signal.SIGINT, message: str = "") -> None:
+        self.signum = signum
+        super().__init__(message or f"received {signal.Signals(signum).name}")
