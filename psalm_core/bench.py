@@ -19,6 +19,7 @@ import hashlib
 import io
 import json
 import logging
+import os
 import re
 import runpy
 import sys
@@ -508,15 +509,26 @@ def _local(cells: Sequence[Cell], jobs: int, scheduler: str | None) -> Iterator[
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    # A fresh process per cell, so that a row's peak memory is that cell's alone.
+    from psalm_core.processes import die_with_parent
+
+    # A fresh process per cell, so that a row's peak memory is that cell's alone. A worker
+    # ends with psalm bench, however that ends, and ends its own backends on the way out.
     pool = ProcessPoolExecutor(max_workers=max(1, jobs), max_tasks_per_child=1,
-                               mp_context=multiprocessing.get_context("spawn"))
+                               mp_context=multiprocessing.get_context("spawn"),
+                               initializer=die_with_parent, initargs=(os.getpid(),))
     try:
         futures = [pool.submit(run_cell, cell, True) for cell in cells]
         for future in as_completed(futures):
             yield future.result()
+    except BaseException:
+        # Ctrl-C or SIGTERM: the cells running stop at once (their run directories keep
+        # their last finished iteration, which the next run of the grid resumes).
+        for worker in list((getattr(pool, "_processes", None) or {}).values()):
+            if worker.is_alive():
+                worker.terminate()
+        raise
     finally:
-        # On Ctrl-C the queued cells are dropped, not run; the rows written so far stay.
+        # The queued cells are dropped, not run; the rows written so far stay.
         pool.shutdown(wait=False, cancel_futures=True)
 
 

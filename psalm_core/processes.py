@@ -91,6 +91,22 @@ def _die_with(parent: int, death_signal: int) -> Callable[[], None]:
     return setup
 
 
+def die_with_parent(parent: int, death_signal: int = signal.SIGTERM) -> None:
+    """Called first thing in a worker process of psalm's (a ``psalm bench`` cell): on Linux
+    ``death_signal`` comes when ``parent`` dies, and SIGTERM stops the worker as Ctrl-C would
+    (:class:`~psalm_core.errors.Interrupted`), so its own backends are ended on its way out."""
+
+    def stop(signum: int, frame: Any) -> None:
+        signal.signal(signum, signal.SIG_DFL)
+        raise Interrupted(signum)
+
+    signal.signal(signal.SIGTERM, stop)
+    if _prctl is not None:
+        _prctl(_PR_SET_PDEATHSIG, death_signal, 0, 0, 0)
+    if os.getppid() != parent:  # the parent died before the line above
+        os.kill(os.getpid(), death_signal)
+
+
 def child_options(death_signal: int = signal.SIGKILL) -> dict[str, Any]:
     """Keyword arguments of :class:`subprocess.Popen` for a child that psalm can always end:
     a session (and so a process group) of its own and, on Linux, ``death_signal`` when psalm

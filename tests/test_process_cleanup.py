@@ -202,6 +202,27 @@ def test_sigkill_during_validate_leaves_no_process(llmp, tmp_path):
     assert psalm.left() == []
 
 
+@pytest.mark.parametrize("stop", [signal.SIGTERM, signal.SIGKILL])
+def test_stopping_psalm_bench_ends_its_workers_and_their_backends(llmp, tmp_path, stop):
+    # The cell learns grippers, then hangs in the evaluation's first VAL run.
+    hanging = _script(tmp_path / "Validate", "#!/bin/sh\nexec sleep 300\n")
+    grid = tmp_path / "grid.toml"
+    grid.write_text('name = "hang"\ndomains = ["grippers"]\nconfigs = ["explore"]\n'
+                    'seeds = [0]\n')
+    psalm = Psalm(tmp_path, PSALM_VAL_BINARY=str(hanging))
+    process = psalm.start("bench", str(grid), "--out", str(tmp_path / "bench"), "--jobs", "1",
+                          "--domains-root", str(llmp), "--quiet", "--no-plots")
+    _wait_for(lambda: psalm.children("sleep 300"), "a VAL run in a bench worker")
+    assert any("multiprocessing" in c for c in _marked(psalm.mark))  # the worker
+    process.send_signal(stop)
+    _, stderr = process.communicate(timeout=TIMEOUT)
+    assert process.returncode == (128 + stop if stop == signal.SIGTERM else -stop), stderr
+    _wait_for(lambda: not _marked(psalm.mark), "the worker and VAL to end")
+    if stop == signal.SIGKILL:  # nothing ran psalm's exit code: the next start sweeps
+        assert psalm.run("components").returncode == 0
+    assert psalm.left() == []
+
+
 # --------------------------------------------------------------------------- VAL's limit
 
 
