@@ -119,12 +119,17 @@ _STRIDE_LIMIT = 1 << 20
 _NUMBERED_LIMIT = 100_000
 
 
-def _compiled(parameters: str, terms: list[str], constants: dict) -> Callable:
-    """``lambda PARAMETERS: TERM | TERM | ...``, with ``constants`` bound as locals."""
+def _compiled(parameters: str, terms: list[str], constants: dict,
+              locals_first: dict[str, str] | None = None) -> Callable:
+    """``lambda PARAMETERS: TERM | TERM | ...``, with ``constants`` bound as locals and the
+    expressions of ``locals_first`` assigned to their names before."""
     body = " | ".join(terms) or "0"
     defaults = "".join(f", {name}={name}" for name in constants)
+    first = "".join(f"    {name} = {expression}\n"
+                    for name, expression in (locals_first or {}).items())
     namespace: dict = {}
-    exec(f"def read({parameters}{defaults}):\n    return {body}\n", dict(constants), namespace)
+    exec(f"def read({parameters}{defaults}):\n{first}    return {body}\n", dict(constants),
+         namespace)
     return namespace["read"]
 
 
@@ -332,15 +337,21 @@ class _Schema:
         key = (state, None if indices is None else tuple(indices))
         found = self._test_cache.get(key)
         if found is None:
-            terms, values = [], {}
+            terms, values, keys = [], {}, {}
             for i in (range(len(self.recipes)) if indices is None else indices):
                 true_values = self._true_values(i, state)
-                positions = [x for var, x in self.recipes[i][1] if var]
-                read = (f"a[{positions[0]}]" if len(positions) == 1
-                        else "(" + "".join(f"a[{x}], " for x in positions) + ")")
+                if not true_values:
+                    continue  # false under every grounding: its bit stays 0
+                positions = tuple(x for var, x in self.recipes[i][1] if var)
+                if len(positions) == 1:
+                    read = f"a[{positions[0]}]"
+                else:  # the tuple of these arguments is built once for every candidate
+                    read = keys.setdefault(positions, f"k{len(keys)}")
                 values[f"v{i}"] = true_values
                 terms.append(f"({1 << i} if {read} in v{i} else 0)")
-            found = _compiled("a", terms, values)
+            found = _compiled("a", terms, values, {
+                name: "(" + "".join(f"a[{x}], " for x in positions) + ")"
+                for positions, name in keys.items()})
             if len(self._test_cache) > 4096:
                 self._test_cache.clear()
             self._test_cache[key] = found
