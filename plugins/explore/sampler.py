@@ -1371,8 +1371,16 @@ class ExploreSampler:
             indices = _indices(op | on | s.cp | s.cn | s.hp | s.hn)
             true_of = s.truth_reader(state, indices)
             unsure_of = s.truth_reader(unknown, indices) if unknown else None
+            open_positives, open_negatives = op, on
+            bonus = self.effect_bonus if not s.known else 0.0
             for g in pool:
                 truth = true_of(g)
+                # What it can score at most, whether it may succeed or not: where even that
+                # cannot beat the best, nothing below could (as hopeless() says, inlined).
+                top = ((open_positives & ~truth).bit_count()
+                       + (open_negatives & truth).bit_count() + bonus) * weight + 0.25
+                if (best is not None and top < best_key[0]) or top / share <= beat:
+                    continue
                 unsure = unsure_of(g) if unknown else 0
                 may_succeed = not ((s.cp & ~truth | s.cn & truth) & ~unsure
                                    or s.fails_either(truth, unsure))
