@@ -449,3 +449,19 @@ def test_between_equal_probes_the_one_that_meets_the_goal_is_taken(reference):
                                         .semantics.effects))
     assert Sampler._completes_goal(model, drop, to_depot, state) == 1.0
     assert Sampler._completes_goal(model, drop, back, state) == 0.0
+
+
+@pytest.mark.parametrize("size", [7, 1300, 4117, 4118, 20_000])
+def test_the_probe_sampler_draws_what_random_sample_draws(size):
+    # Probe pools are cut down by psalm's own sampler, which keeps the draws (and so the
+    # counters) of random.sample, in both of its ways of drawing.
+    from psalm_plugins.explore.sampler import _sample
+
+    population = sorted(random.Random(size).sample(range(10 * size), size))
+    k = min(size - 1, 1200)
+    for seed in range(3):
+        ours, theirs = random.Random(seed), random.Random(seed)
+        drawn = _sample(ours, population, k)
+        assert drawn == theirs.sample(population, k)
+        assert len(set(drawn)) == k and set(drawn) <= set(population)
+        assert ours.getrandbits(64) == theirs.getrandbits(64)  # the stream goes on alike

@@ -577,8 +577,7 @@ class _Schema:
             if on:
                 for atom in state:
                     met.extend(self.negative_hits(on, atom))
-            members = frozenset(met)
-            found = _PoolBase(met, members, sorted(members),
+            found = _PoolBase(met, frozenset(met),
                               any(self.holding(i, state) < self.count for i in _indices(op)))
             if self._pooled > _POOL_ENTRIES:
                 self._pool_bases.clear()
@@ -605,13 +604,20 @@ class _PoolBase:
     """A probe pool before its random share, in a state: the groundings that may succeed
     (their trigger atom holds or is unknown), then those that make an open negative candidate
     false, as met (``met``, repeats and all: a set built from it is the pool as it was built
-    one by one); the same as a set and sorted; and whether an open positive candidate can be
-    false (then groundings are drawn at random too)."""
+    one by one); the same as a set; and whether an open positive candidate can be false (then
+    groundings are drawn at random too)."""
 
     met: list[int]
     members: frozenset[int]
-    ordered: list[int]
     need_sample: bool
+    _ordered: list[int] = attrs.field(factory=list, init=False)
+
+    def ordered(self) -> list[int]:
+        """``members`` sorted (made on first use: only a pool cut down to its share needs
+        it)."""
+        if not self._ordered and self.members:
+            self._ordered.extend(sorted(self.members))
+        return self._ordered
 
 
 def _sample(rng: random.Random, population: list[int], k: int) -> list[int]:
@@ -1328,7 +1334,8 @@ class ExploreSampler:
         else:
             members = base.members
             extra = {g for g in drawn if g not in members}
-            population = sorted([*base.ordered, *extra]) if extra else base.ordered
+            ordered = base.ordered()
+            population = sorted([*ordered, *extra]) if extra else ordered
         # Many groundings may succeed here: score a random share of them.
         return set(_sample(rng, population, limit))
 
