@@ -102,6 +102,11 @@ def _real_validate() -> str:
     return str(default_validate_path())
 
 
+# The driver as it starts, its translator, its search.
+FD_POINTS = {"driver": "fast-downward.py", "translator": "-m fast_downward.translate",
+             "search": "/bin/downward"}
+
+
 # --------------------------------------------------------------------------- SIGTERM
 
 
@@ -113,7 +118,11 @@ def test_sigterm_during_a_fast_downward_search_leaves_nothing_and_resumes(llmp, 
     reference = psalm.run(*learn, "--out", str(tmp_path / "whole"))
     assert reference.returncode == 4, reference.stderr
     process = psalm.start(*learn, "--out", str(tmp_path / "run"))
-    _wait_for(lambda: psalm.children("/bin/downward"), "a Fast Downward search")
+    # Any part of a Fast Downward call (driver, translator, search): a short search alone can
+    # start and end between two looks.
+    _wait_for(lambda: any(psalm.children(word) for word in FD_POINTS.values())
+              or process.poll() is not None, "a Fast Downward call")
+    assert process.poll() is None, "the run ended before a Fast Downward call was seen"
     process.send_signal(signal.SIGTERM)
     _, stderr = process.communicate(timeout=TIMEOUT)
     assert process.returncode == 128 + signal.SIGTERM, stderr
@@ -164,11 +173,6 @@ def test_sigterm_during_an_evaluation_stops_every_task(llmp, tmp_path):
 
 
 # --------------------------------------------------------------------------- SIGKILL
-
-
-# The driver as it starts, its translator, its search.
-FD_POINTS = {"driver": "fast-downward.py", "translator": "-m fast_downward.translate",
-             "search": "/bin/downward"}
 
 
 @pytest.mark.parametrize("word", FD_POINTS.values(), ids=FD_POINTS.keys())
