@@ -161,7 +161,11 @@ def lock_run_dir(run_dir: Path) -> None:
     key = os.path.realpath(run_dir)
     if key in _held:
         return
-    handle = open(run_dir / LOCK_FILE, "a+")  # noqa: SIM115 - held until released
+    try:
+        handle = open(run_dir / LOCK_FILE, "a+")  # noqa: SIM115 - held until released
+    except OSError as exc:
+        raise ConfigError(f"cannot write in the run directory {run_dir}: "
+                          f"{exc.strerror}") from exc
     try:
         fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:

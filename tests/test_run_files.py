@@ -220,3 +220,11 @@ def test_two_runs_started_on_one_folder_one_learns_the_other_is_refused(tmp_path
 
 def test_a_run_leaves_no_temporary_files(finished_run):
     assert not [p.name for p in finished_run.iterdir() if p.name.endswith(".tmp")]
+
+
+def test_a_run_directory_that_cannot_be_written_is_one_line(tmp_path, capsys):
+    blocked = tmp_path / "blocked"
+    blocked.mkdir()
+    (blocked / ".lock").mkdir()  # where the lock file goes (root may write anywhere else)
+    assert main(["learn", "grippers", "--out", str(blocked), "--quiet"]) == 1
+    assert "cannot write in the run directory" in _one_error_line(capsys)
