@@ -13,7 +13,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -377,24 +377,26 @@ class _Parser(argparse.ArgumentParser):
         self.exit(1, f"psalm: error: {self.prog}: {message} (see {self.prog} --help)\n")
 
 
-def _positive_seconds(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not value > 0 or math.isinf(value):
-        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
-    return value
+def number_argument(convert: Callable[[str], Any], accept: Callable[[Any], bool],
+                    expected: str) -> Callable[[str], Any]:
+    """An argparse ``type``: ``convert(text)`` where ``accept`` takes it, else the usage error
+    "expected EXPECTED, got 'TEXT'" (one line, exit 1, as every other bad input)."""
+
+    def parse(text: str) -> Any:
+        try:
+            value = convert(text)
+        except ValueError:
+            value = None
+        if value is None or not accept(value):
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
+        return value
+
+    return parse
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
-    return value
+_positive_seconds = number_argument(float, lambda v: v > 0 and not math.isinf(v),
+                                    "a positive number of seconds")
+_positive_int = number_argument(int, lambda v: v >= 1, "an integer >= 1")
 
 
 def build_parser() -> argparse.ArgumentParser:

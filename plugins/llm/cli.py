@@ -17,6 +17,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from psalm_core.cli import number_argument
 from psalm_core.errors import ConfigError
 
 
@@ -42,24 +43,8 @@ def add_llm_arguments(parser: argparse.ArgumentParser) -> None:
                             "or off")
 
 
-def _non_negative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
-    return value
-
-
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
-    return value
+_non_negative_int = number_argument(int, lambda v: v >= 0, "an integer >= 0")
+_positive_float = number_argument(float, lambda v: v > 0, "a number > 0")
 
 
 def _add_failure_arguments(group: Any) -> None:
