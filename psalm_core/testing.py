@@ -1,19 +1,22 @@
 """Public fakes for testing components and plugins without the real backends.
 
 They are small real implementations, not mocks: a breadth-first planner over the hypothesis,
-an environment that replays scripted feedback, and an observer that records what it saw.
+an environment that replays scripted feedback, and an observer that records what it saw; and
+:func:`write_domain_folder`, a domain of a test's own as psalm reads one.
 """
 
 from __future__ import annotations
 
 import collections
 from collections.abc import Iterable, Sequence
+from pathlib import Path
 from typing import Any
 
 import attrs
 
 from psalm_core.grounding import enumerate_ground_actions, ground_effects, is_applicable, successor
 from psalm_core.hookspecs import hookimpl
+from psalm_core.problems import DomainFolder, load_domain_folder
 from psalm_core.types import Domain, Feedback, GroundAction, PlanResult, Task
 
 
@@ -107,3 +110,14 @@ def actions(*texts: str) -> tuple[GroundAction, ...]:
 
 def plan_text(plan: Iterable[GroundAction]) -> list[str]:
     return [str(step) for step in plan]
+
+
+def write_domain_folder(path: str | Path, domain_text: str, *task_texts: str) -> DomainFolder:
+    """A domain folder at ``path``: ``domain.pddl`` and ``p01.pddl``, ``p02.pddl``, ... from
+    these texts, loaded as ``psalm learn PATH`` loads it."""
+    folder = Path(path)
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "domain.pddl").write_text(domain_text)
+    for number, text in enumerate(task_texts, start=1):
+        (folder / f"p{number:02d}.pddl").write_text(text)
+    return load_domain_folder(folder)

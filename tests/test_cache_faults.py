@@ -15,7 +15,7 @@ import pytest
 import structlog
 
 from psalm_core.evaluation import evaluate, outcome_from_json
-from psalm_core.problems import load_domain_folder
+from psalm_core.testing import write_domain_folder
 
 DOMAIN = """(define (domain lamps) (:requirements :strips :typing)
   (:types lamp)
@@ -29,11 +29,7 @@ TASK = """(define (problem lamps-1) (:domain lamps) (:objects a b - lamp)
 @pytest.fixture
 def folder(tmp_path, monkeypatch):
     monkeypatch.setenv("PSALM_CACHE_DIR", str(tmp_path / "cache"))
-    path = tmp_path / "lamps"
-    path.mkdir()
-    (path / "domain.pddl").write_text(DOMAIN)
-    (path / "p01.pddl").write_text(TASK)
-    return load_domain_folder(path)
+    return write_domain_folder(tmp_path / "lamps", DOMAIN, TASK)
 
 
 @pytest.fixture
@@ -140,11 +136,8 @@ UNUSABLE = ("a file as PSALM_CACHE_DIR", "a file as its plans folder", "an unwri
 @pytest.mark.parametrize("kind", UNUSABLE)
 def test_an_unusable_plan_cache_turns_caching_off_with_one_warning(tmp_path, kind):
     root = _unusable(tmp_path, kind)
-    folder = tmp_path / "lamps"
-    folder.mkdir()
-    (folder / "domain.pddl").write_text(DOMAIN)
-    for name in ("p01.pddl", "p02.pddl"):
-        (folder / name).write_text(TASK.replace("lamps-1", name[:3]))
+    folder = write_domain_folder(tmp_path / "lamps", DOMAIN,
+                                 *(TASK.replace("lamps-1", f"p{n:02d}") for n in (1, 2))).path
     env = {**os.environ, "PSALM_CACHE_DIR": str(root)}
     # Two tasks in parallel, each planned and validated twice: four writes refused.
     result = subprocess.run([sys.executable, "-m", "psalm_core.cli", "evaluate", str(folder),

@@ -8,7 +8,7 @@ from psalm_plugins.fast_downward import FastDownwardPlanner, factory
 
 from psalm_core.errors import ConfigError
 from psalm_core.evaluation import EVALUATION_PLANNER, evaluate
-from psalm_core.problems import load_domain_folder
+from psalm_core.testing import write_domain_folder
 from psalm_core.types import Literal, Semantics
 
 # join has six untyped parameters over 13 objects: 13**6 = 4 826 809 ground actions, of which
@@ -27,11 +27,7 @@ TASK = """(define (problem wide-1) (:domain wide)
 @pytest.fixture
 def folder(tmp_path, monkeypatch):
     monkeypatch.setenv("PSALM_CACHE_DIR", str(tmp_path / "cache"))
-    path = tmp_path / "wide"
-    path.mkdir()
-    (path / "domain.pddl").write_text(DOMAIN)
-    (path / "p01.pddl").write_text(TASK)
-    return load_domain_folder(path)
+    return write_domain_folder(tmp_path / "wide", DOMAIN, TASK)
 
 
 def test_a_task_with_millions_of_ground_actions_is_planned_without_grounding(folder):

@@ -16,7 +16,12 @@ pytest.importorskip("litellm", reason="the llm extra is not installed (pip insta
 import psalm_plugins.llm as llm  # noqa: E402
 from psalm_plugins.llm import client as client_module
 from psalm_plugins.llm.client import LLMClient
-from psalm_plugins.llm.testing import OracleModel, OracleNoise, script_provider
+from psalm_plugins.llm.testing import (
+    OracleModel,
+    OracleNoise,
+    registry_with_llm,
+    script_provider,
+)
 
 from psalm_core.cli import main
 from psalm_core.components import BuildContext
@@ -24,7 +29,7 @@ from psalm_core.config import ComponentSpec, LearnConfig, named_config
 from psalm_core.errors import BackendError, BackendUnusableError, ConfigError
 from psalm_core.loop import Learner
 from psalm_core.problems import open_domain
-from psalm_core.registry import Registry, get_plugin_manager
+from psalm_core.registry import Registry
 from psalm_core.testing import ScriptedPlanner
 from psalm_core.types import PlanResult
 
@@ -335,10 +340,7 @@ def test_a_failing_generator_costs_only_its_own_predictions(tmp_path):
 
 @pytest.fixture(scope="module")
 def registry() -> Registry:
-    pm = get_plugin_manager()
-    if pm.get_plugin("llm") is None:
-        pm.register(llm, name="llm")
-    return Registry.from_plugin_manager(pm)
+    return registry_with_llm()
 
 
 def test_a_dead_provider_stops_the_run_and_keeps_the_rules_learning(provider, sleeps,

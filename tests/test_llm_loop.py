@@ -22,6 +22,7 @@ from psalm_plugins.llm.testing import (
     OracleModel,
     OracleNoise,
     ScriptedModel,
+    registry_with_llm,
     script_provider,
 )
 
@@ -30,7 +31,7 @@ from psalm_core.errors import BackendError, BudgetExhaustedError
 from psalm_core.loop import Learner
 from psalm_core.pddl_io import load_domain
 from psalm_core.problems import open_domain
-from psalm_core.registry import Registry, get_plugin_manager
+from psalm_core.registry import Registry
 from psalm_core.testing import ScriptedPlanner
 from psalm_core.types import PlanResult, Trajectory
 
@@ -48,10 +49,7 @@ class ShortPlanOracle(OracleModel):
 
 @pytest.fixture(scope="module")
 def registry() -> Registry:
-    pm = get_plugin_manager()
-    if pm.get_plugin("llm") is None:
-        pm.register(llm, name="llm")
-    return Registry.from_plugin_manager(pm)
+    return registry_with_llm()
 
 
 def _learn(registry, name, run_dir, cache_dir, config="paper-llm", noise=OracleNoise(),

@@ -27,6 +27,7 @@ import attrs
 from psalm_plugins.llm.client import import_litellm
 
 from psalm_core.pddl_io import render_domain
+from psalm_core.registry import Registry, get_plugin_manager
 from psalm_core.types import (
     ActionSchema,
     ActionSemantics,
@@ -290,3 +291,14 @@ def script_provider(models: Mapping[str, Any],
         yield table
     finally:
         litellm.custom_provider_map = previous
+
+
+def registry_with_llm() -> Registry:
+    """The installed plugins' registry with this plugin in it, also where its entry point is
+    not installed (a checkout run from its folder)."""
+    import psalm_plugins.llm as llm
+
+    pm = get_plugin_manager()
+    if pm.get_plugin("llm") is None:
+        pm.register(llm, name="llm")
+    return Registry.from_plugin_manager(pm)
