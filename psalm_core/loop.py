@@ -550,6 +550,14 @@ class Learner:
         return undecided
 
     def run(self) -> RunSummary:
+        """Iterate until the run stops; the run directory's lock is released however it ends."""
+        try:
+            return self._run()
+        finally:
+            if self.run_dir is not None:
+                unlock_run_dir(self.run_dir)
+
+    def _run(self) -> RunSummary:
         s = self.state
         self._notify("psalm_on_run_start", run=RunInfo(
             domain=s.domain_label, task=s.task.name, seed=s.config.seed,
@@ -573,10 +581,6 @@ class Learner:
             log.warning("run_interrupted", iteration=s.iteration)
             s.stop_reason = "interrupted"
             self._notify("psalm_on_run_end", summary=self.summary())
-            self._release()
-            raise
-        except BaseException:
-            self._release()
             raise
         if not s.stop_reason:
             s.stop_reason = "max_iterations"
@@ -584,14 +588,9 @@ class Learner:
         summary = self.summary()
         if self.run_dir is not None:
             write_atomic(self.run_dir / SUMMARY_FILE,
-                          json.dumps(summary.to_json(), indent=2).encode())
+                         json.dumps(summary.to_json(), indent=2).encode())
         self._notify("psalm_on_run_end", summary=summary)
-        self._release()
         return summary
-
-    def _release(self) -> None:
-        if self.run_dir is not None:
-            unlock_run_dir(self.run_dir)
 
     # ------------------------------------------------------------------ outputs
 

@@ -83,11 +83,14 @@ def _signature(payload: bytes) -> str:
     return hmac.new(state_key(), payload, hashlib.sha256).hexdigest()
 
 
+def _signed(payload: bytes) -> bytes:
+    """``payload`` behind a header with the format and its signature."""
+    return b"%s %d %s\n" % (STATE_MAGIC, STATE_FORMAT, _signature(payload).encode()) + payload
+
+
 def dump_state(state: Any) -> bytes:
-    """``state`` pickled, behind a header with the format and the payload's signature."""
-    payload = pickle.dumps(state)
-    header = b"%s %d %s\n" % (STATE_MAGIC, STATE_FORMAT, _signature(payload).encode())
-    return header + payload
+    """``state`` pickled and signed."""
+    return _signed(pickle.dumps(state))
 
 
 def load_state_bytes(data: bytes, path: Path) -> Any:
@@ -132,8 +135,7 @@ def trust_state(path: Path) -> bool:
         payload = data.partition(b"\n")[2]
     else:
         payload = data
-    header = b"%s %d %s\n" % (STATE_MAGIC, STATE_FORMAT, _signature(payload).encode())
-    write_atomic(path, header + payload)
+    write_atomic(path, _signed(payload))
     return True
 
 

@@ -281,6 +281,13 @@ class _Schema:
             _bounded(self._ground_atoms)[g] = found
         return found
 
+    def number_atoms(self, groundings: set[int]) -> None:
+        """Number the candidate atoms of these groundings, in their order, as scoring them
+        would (the order atoms are numbered in decides how ties break later)."""
+        if not self._ground_atoms.keys() >= groundings:
+            for g in groundings:
+                self.ground_atoms(g)
+
     def unique(self, g: int) -> int:
         """Candidates whose grounding no other candidate shares: an error that reports a
         shared grounding leaves open which of them is the precondition.
@@ -307,11 +314,10 @@ class _Schema:
 
     def truth(self, g: int, state: frozenset[int], indices: list[int] | None = None) -> int:
         """Bits of the candidate atoms (of ``indices``, else all) that hold in ``state``."""
-        if self.numbered:
-            return self._atom_reader(indices)(self.ground_atoms(g), state)
-        return self._args_reader(state, indices)(self.args(g))
+        return self.truth_reader(state, indices)(g)
 
-    def truth_reader(self, state: frozenset[int], indices: list[int]) -> Callable[[int], int]:
+    def truth_reader(self, state: frozenset[int], indices: list[int] | None
+                     ) -> Callable[[int], int]:
         """``truth(g, state, indices)`` as a function of ``g``, for scoring many groundings."""
         if self.numbered:
             read, atoms_of = self._atom_reader(indices), self.ground_atoms
@@ -1371,9 +1377,8 @@ class ExploreSampler:
             if hopeless(bound) or not self._may_score(s, op, on, state, unknown, tried):
                 # None can, nor beat what the search has: not scored, but drawn and counted
                 # all the same, so that what follows is what it was when they were scored.
-                if s.numbered and not s._ground_atoms.keys() >= pool:
-                    for g in pool:
-                        s.ground_atoms(g)  # the order atoms are numbered in
+                if s.numbered:
+                    s.number_atoms(pool)
                 continue
             indices = _indices(op | on | s.cp | s.cn | s.hp | s.hn)
             true_of = s.truth_reader(state, indices)
