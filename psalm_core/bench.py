@@ -45,6 +45,7 @@ CELL_FILE = "cell.txt"
 # Runs that stopped for these reasons are continued (resumed) when the grid is restarted.
 UNFINISHED_STOPS = ("budget", "backend_error", "interrupted")
 ENGINES = ("local", "dask", "serial")
+WORKER_STOP_SECONDS = 20.0  # how long a stopped bench waits for its workers to clean up
 
 # Columns whose values depend on the machine's speed and load; everything else in a row is
 # a function of the cell alone (see ``comparable``).
@@ -523,9 +524,16 @@ def _local(cells: Sequence[Cell], jobs: int, scheduler: str | None) -> Iterator[
     except BaseException:
         # Ctrl-C or SIGTERM: the cells running stop at once (their run directories keep
         # their last finished iteration, which the next run of the grid resumes).
-        for worker in list((getattr(pool, "_processes", None) or {}).values()):
+        # Each is waited for while it ends its backends and removes its scratch folder: the
+        # death signal that psalm's own exit sends would cut that short.
+        workers = [w for w in (getattr(pool, "_processes", None) or {}).values() if w.is_alive()]
+        for worker in workers:
+            worker.terminate()
+        deadline = time.monotonic() + WORKER_STOP_SECONDS
+        for worker in workers:
+            worker.join(max(0.0, deadline - time.monotonic()))
             if worker.is_alive():
-                worker.terminate()
+                worker.kill()  # its scratch folder is swept by the next psalm start
         raise
     finally:
         # The queued cells are dropped, not run; the rows written so far stay.

@@ -106,4 +106,9 @@ class Interrupted(KeyboardInterrupt):
 
     def __init__(self, signum: int = signal.SIGINT, message: str = "") -> None:
         self.signum = signum
+        self.message = message
         super().__init__(message or f"received {signal.Signals(signum).name}")
+
+    def __reduce__(self) -> tuple:
+        # A bench worker sends it back to psalm bench, which must read it.
+        return type(self), (self.signum, self.message)

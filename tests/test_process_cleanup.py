@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import pickle
 import signal
 import subprocess
 import sys
@@ -317,6 +318,15 @@ def test_stop_children_interrupts_the_thread_that_waits(tmp_path):
     _wait_for(lambda: processes.stop_children(), "the child to be listed")
     thread.join(TIMEOUT)
     assert len(raised) == 1 and "psalm is stopping" in str(raised[0])
+
+
+@pytest.mark.parametrize("stop", [Interrupted(signal.SIGTERM),
+                                  Interrupted(message="a backend process was ended")])
+def test_an_interruption_crosses_a_process_boundary_intact(stop):
+    # A bench worker sends its Interrupted back; one psalm bench could not read broke the
+    # pool, which then killed the worker before it removed its scratch folder.
+    copy = pickle.loads(pickle.dumps(stop))
+    assert (type(copy), copy.signum, str(copy)) == (Interrupted, stop.signum, str(stop))
 
 
 def test_the_sweep_removes_the_folders_of_processes_that_are_gone(tmp_path):
