@@ -107,7 +107,7 @@ def schedule_bound(folder, max_states: int, longest: int) -> dict | None:
       it does not apply, and shows the action's effects.
     """
     from psalm_plugins.explore.schedule import Step, cheapest_schedule, prune_endings
-    from psalm_plugins.settled.candidates import candidate_literals, precondition_candidates
+    from psalm_core.candidates import candidate_literals, precondition_candidates
 
     from psalm_core.grounding import binding, enumerate_ground_actions, ground_effects
 

@@ -111,10 +111,7 @@ def _summary_lines(summary: Any, out: Path | None) -> list[str]:
                      f"{summary.true_literals} true)")
     reasons: collections.Counter = collections.Counter()
     for items in (summary.undecided or {}).values():
-        if isinstance(items, dict):  # the settling generator: a reason per literal
-            reasons.update(items.values())
-        else:  # the rules generator: observations whose lifting is still ambiguous
-            reasons["ambiguous lifting"] += len(items)
+        reasons.update(items.values())
     if reasons:
         lines.append(f"undecided: {sum(reasons.values())} literals ("
                      + "; ".join(f"{n} {reason}" for reason, n in reasons.most_common())

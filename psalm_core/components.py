@@ -9,7 +9,7 @@ from __future__ import annotations
 import random
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 from attrs import field, frozen
 
@@ -26,9 +26,8 @@ from psalm_core.types import (
     Trajectory,
 )
 
-KINDS = ("environment", "planner", "trajectory_sampler", "semantics_generator", "memory_policy",
-         "observer")
-
+if TYPE_CHECKING:
+    from psalm_core.registry import Registry
 
 @frozen
 class BuildContext:
@@ -42,6 +41,18 @@ class BuildContext:
     true_domain: Domain | None = None
     seed: int = 0
     run_dir: Path | None = None
+    # The registry the component is built from, so that it can build others by name.
+    registry: Registry | None = field(default=None, eq=False, repr=False)
+
+    def build(self, kind: str, spec: object) -> object:
+        """The component of ``kind`` that ``spec`` names (a name, a
+        :class:`~psalm_core.config.ComponentSpec` or a built object), built in this context:
+        components compose through the registry, never by importing another plugin."""
+        if self.registry is None:
+            from psalm_core.errors import ConfigError
+
+            raise ConfigError(f"cannot build {kind} {spec!s}: this context has no registry")
+        return self.registry.build(kind, spec, self)
 
     def require_true_domain(self, component: str) -> Domain:
         if self.true_domain is None:
@@ -73,7 +84,7 @@ class LearnerView:
     failed: tuple[FailedTrajectory, ...] = field(default=(), converter=tuple)
     iteration: int = 0
     trajectory_length: int = 10
-    # Typed statuses per action, from a memory that has ``statuses()`` (e.g. ``settled``);
+    # Typed statuses per action, from a memory that is ReportsStatuses (e.g. ``settled``);
     # None for memories that keep belief values only.
     statuses: Mapping[str, ActionStatuses] | None = None
     # Whether some execution of this run has passed through the goal.
@@ -123,6 +134,11 @@ class BeliefMemory(Protocol):
         """``{action: {"pre"|"eff": {literal: belief}}}`` for logs and prompts."""
 
 
+# ---------------------------------------------------------------------------- capabilities
+# What a component may offer beyond its kind's protocol. The loop asks with ``isinstance``; a
+# component offers a capability by having the method, no base class needed.
+
+
 @runtime_checkable
 class OffersSatisficing(Protocol):
     """A planner that can also answer without proving its plans shortest: components that
@@ -143,6 +159,67 @@ class ReportsTimeLimits(Protocol):
 
     def time_limits_hit(self) -> Mapping[str, int]:
         """How often each named limit fired in this run, e.g. ``{"search": 1}``."""
+
+
+@runtime_checkable
+class ReportsStatuses(Protocol):
+    """A memory that knows each candidate literal's status (confirmed, open, ruled out); the
+    loop hands them to samplers as ``LearnerView.statuses``."""
+
+    def statuses(self) -> Mapping[str, ActionStatuses]:
+        """``{action: ActionStatuses}`` as of now."""
+
+
+@runtime_checkable
+class OffersPrior(Protocol):
+    """A generator that predicts from the skeleton alone, before anything is executed (the
+    paper's beliefs initialised from action names and parameters); the loop folds the
+    prediction into the memory once, at the start of a fresh run."""
+
+    def prior(self, view: LearnerView) -> list[SemanticsPrediction]:
+        """Predictions from ``view.skeleton`` and ``view.task`` alone."""
+
+
+@runtime_checkable
+class ReportsUndecided(Protocol):
+    """A component that can say which literals it left open, and why (the run summary's
+    ``undecided``, and the settled stop rule's test for literals proven undecidable)."""
+
+    def undecided(self) -> Mapping[str, Mapping[str, str]]:
+        """``{action: {"pre (p ?x)" | "eff ...": reason}}``; the reasons of
+        :data:`psalm_core.metrics.PROVEN_UNDECIDABLE` come with a proof."""
+
+
+@runtime_checkable
+class ReportsUsage(Protocol):
+    """A component backed by a paid service (a language model): its calls and costs, summed
+    into the run summary under the keys of :data:`psalm_core.metrics.USAGE_KEYS`."""
+
+    def usage(self) -> Mapping[str, float]:
+        """Counts so far, e.g. ``{"llm_calls": 3, "llm_cost_usd": 0.01}``."""
+
+
+@runtime_checkable
+class CarriedOver(Protocol):
+    """A generator whose learning carries over to a run on another task (``continue_from``)
+    while some of its parts belong to one run only (a model client with its budget and
+    counters): the carried-over generator takes those parts from the freshly built one."""
+
+    def take_run_parts(self, fresh: object) -> None:
+        """Replace this run's parts by those of ``fresh``, built for the new run."""
+
+
+@runtime_checkable
+class KeepsByThreshold(Protocol):
+    """A memory whose learned domain keeps the literals believed at least ``threshold``
+    (any other memory keeps the certain ones, belief 1)."""
+
+    threshold: float
+
+
+CAPABILITIES: tuple[type, ...] = (OffersSatisficing, ReportsTimeLimits, ReportsStatuses,
+                                  OffersPrior, ReportsUndecided, ReportsUsage, CarriedOver,
+                                  KeepsByThreshold)
 
 
 PROTOCOLS: dict[str, type] = {

@@ -40,11 +40,14 @@ import pluggy
 import structlog
 
 from psalm_core.components import (
-    PROTOCOLS,
     BuildContext,
+    CarriedOver,
     FailedTrajectory,
     LearnerView,
+    OffersPrior,
+    ReportsStatuses,
     ReportsTimeLimits,
+    ReportsUndecided,
 )
 from psalm_core.config import ComponentSpec, LearnConfig
 from psalm_core.errors import (
@@ -201,16 +204,7 @@ def goal_seen_after(feedback: Feedback, task: Task) -> int | None:
 
 def build_component(kind: str, value: Any, context: BuildContext, registry: Registry) -> Any:
     """A spec is built by its registered factory; a built object is used as it is."""
-    if isinstance(value, ComponentSpec):
-        factory = registry.factory(kind, value.name)
-        component = factory(context, **value.params)
-    else:
-        component = value
-    protocol = PROTOCOLS.get(kind)
-    if protocol is not None and not isinstance(component, protocol):
-        raise ConfigError(f"{kind} {value!s} does not provide the {protocol.__name__} "
-                          "interface")
-    return component
+    return registry.build(kind, value, context)
 
 
 def build_components(config: LearnConfig, context: BuildContext,
@@ -267,7 +261,7 @@ class Learner:
                 raise ConfigError(f"{path} already holds a run; use --resume {path} to continue "
                                   "it, or choose another --out")
         context = BuildContext(skeleton=skeleton, task=task, true_domain=true_domain,
-                               seed=config.seed, run_dir=path)
+                               seed=config.seed, run_dir=path, registry=registry)
         components = build_components(config, context, registry)
         if continue_from is not None:
             _carry_over(Path(continue_from), config, skeleton, components)
@@ -311,7 +305,7 @@ class Learner:
         pm, registry = _plugins(pm, registry)
         context = BuildContext(skeleton=state.skeleton, task=state.task,
                                true_domain=state.true_domain, seed=state.config.seed,
-                               run_dir=path)
+                               run_dir=path, registry=registry)
         learner = cls(state=state, run_dir=path, pm=pm)
         learner.observers = [build_component("observer", o, context, registry)
                              for o in state.config.observers]
@@ -336,14 +330,14 @@ class Learner:
     def _view(self, hypothesis) -> LearnerView:
         s = self.state
         long_failures = [f for f in s.failed if f.feedback.executed_steps >= 3]
-        statuses = getattr(s.components.memory, "statuses", None)
+        memory = s.components.memory
         return LearnerView(
             skeleton=s.skeleton, task=s.task, index=self.index, hypothesis=hypothesis,
             beliefs=s.components.memory.beliefs(), candidates=s.candidates,
             failed=tuple(long_failures[-s.config.failed_trajectories:])
             if s.config.failed_trajectories else (),
             iteration=s.iteration + 1, trajectory_length=s.config.prospection_steps or 10,
-            statuses=statuses() if callable(statuses) else None,
+            statuses=memory.statuses() if isinstance(memory, ReportsStatuses) else None,
             goal_seen=s.goal_seen_at is not None, planner=s.components.planner,
             planner_time_limit=s.config.planner_time_limit)
 
@@ -423,13 +417,12 @@ class Learner:
     # ------------------------------------------------------------------ the loop
 
     def _apply_priors(self) -> None:
-        """Generators with a ``prior(view)`` method seed the memory before anything runs
-        (paper section 5.4: beliefs predicted from action names and parameters alone)."""
+        """Generators that offer a prior seed the memory before anything runs (paper section
+        5.4: beliefs predicted from action names and parameters alone)."""
         view = self._view(Semantics())
         for generator in self.state.components.generators:
-            prior = getattr(generator, "prior", None)
-            if callable(prior):
-                self.state.components.memory.update(prior(view))
+            if isinstance(generator, OffersPrior):
+                self.state.components.memory.update(generator.prior(view))
 
     def iterate(self) -> IterationRecord:
         s = self.state
@@ -535,18 +528,19 @@ class Learner:
         """Why a run under the settled rule ends once nothing is left to try: ``goal_reached``
         (or, without the goal, ``nothing_to_settle``) where every literal left open is proven
         undecidable in this task, else ``undecided_left`` (``stuck`` without the goal)."""
-        unproven = [reason for items in self._undecided().values() if isinstance(items, dict)
+        unproven = [reason for items in self._undecided().values()
                     for reason in items.values() if reason not in PROVEN_UNDECIDABLE]
         if goal:
             return "undecided_left" if unproven else "goal_reached"
         return "stuck" if unproven else "nothing_to_settle"
 
-    def _undecided(self) -> dict:
+    def _undecided(self) -> dict[str, dict[str, str]]:
         c = self.state.components
-        undecided: dict = {}
+        undecided: dict[str, dict[str, str]] = {}
         for component in (*c.generators, c.memory):
-            if callable(getattr(component, "undecided", None)):
-                undecided.update(component.undecided())
+            if isinstance(component, ReportsUndecided):
+                for action, items in component.undecided().items():
+                    undecided[action] = dict(items)
         return undecided
 
     def run(self) -> RunSummary:
@@ -703,8 +697,8 @@ def _carry_over(previous_dir: Path, config: LearnConfig, skeleton: Domain,
     # What was learned comes over; what belongs to a run (an LLM client with its counters,
     # budget, ledger and cache folder) is the freshly built component's.
     for carried, fresh in zip(previous.components.generators, components.generators):
-        if hasattr(fresh, "client"):
-            carried.client = fresh.client
+        if isinstance(carried, CarriedOver):
+            carried.take_run_parts(fresh)
     components.memory = previous.components.memory
     components.generators = previous.components.generators
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import attrs
 from attrs import asdict, frozen
 
+from psalm_core.components import ReportsUsage
 from psalm_core.types import Semantics
 
 
@@ -73,7 +74,7 @@ PROVEN_UNDECIDABLE = frozenset({NEVER_FALSIFIABLE, INDISTINGUISHABLE, NEVER_EXEC
 NOT_TRIED = "not yet tried"
 REPORTED_TOGETHER = "one of the liftings of a reported fact, which no execution told apart"
 NEVER_SUCCEEDED = "never executed successfully"
-AMBIGUOUS_EFFECT = "ambiguous lifting"
+AMBIGUOUS_LIFTING = "ambiguous lifting"
 
 
 def unproven_missed(missed: dict, undecided: dict) -> dict[str, list[str]]:
@@ -82,8 +83,6 @@ def unproven_missed(missed: dict, undecided: dict) -> dict[str, list[str]]:
     found: dict[str, list[str]] = {}
     for action, items in sorted(missed.items()):
         reasons = undecided.get(action, {})
-        if not isinstance(reasons, dict):
-            reasons = {}
         kept = [item for item in items
                 if reasons.get(item, reasons.get("eff *") if item.startswith("eff ") else None)
                 not in PROVEN_UNDECIDABLE]
@@ -103,9 +102,8 @@ def total_usage(components) -> dict[str, float]:
     """Sum of ``usage()`` over the components that report one (the LLM-backed ones)."""
     totals: dict[str, float] = {key: 0 for key in USAGE_KEYS}
     for component in components:
-        usage = getattr(component, "usage", None)
-        if callable(usage):
-            for key, value in usage().items():
+        if isinstance(component, ReportsUsage):
+            for key, value in component.usage().items():
                 if key in totals:
                     totals[key] += value
     totals["llm_cost_usd"] = round(float(totals["llm_cost_usd"]), 6)

@@ -11,6 +11,8 @@ import attrs
 import pluggy
 
 from psalm_core import hookspecs
+from psalm_core.components import PROTOCOLS, BuildContext
+from psalm_core.config import ComponentSpec, as_component
 from psalm_core.errors import ConfigError, UnknownComponentError
 
 ENTRY_POINT_GROUP = "psalm"
@@ -84,6 +86,23 @@ class Registry:
                               f"{self.owners.get((kind, name), '?')} and by {owner or '?'}")
         table[name] = factory
         self.owners[(kind, name)] = owner
+
+    def build(self, kind: str, value: Any, context: BuildContext) -> Any:
+        """A name or spec is built by its registered factory in ``context``; a built object is
+        used as it is. Either must provide the protocol of ``kind``."""
+        value = as_component(value)
+        if isinstance(value, ComponentSpec):
+            factory = self.factory(kind, value.name)
+            if context.registry is not self:
+                context = attrs.evolve(context, registry=self)
+            component = factory(context, **value.params)
+        else:
+            component = value
+        protocol = PROTOCOLS.get(kind)
+        if protocol is not None and not isinstance(component, protocol):
+            raise ConfigError(f"{kind} {value!s} does not provide the {protocol.__name__} "
+                              "interface")
+        return component
 
     def names(self, kind: str) -> list[str]:
         return sorted(self.factories.get(kind, {}))

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from psalm_plugins.settled.candidates import parse_literal
+from psalm_core.candidates import parse_literal
 from psalm_plugins.settled.choice import one_of_each
 
 from psalm_core.pddl_io import parse_domain

@@ -9,18 +9,14 @@ import random
 import attrs
 import pytest
 from psalm_plugins.explore import ExploreSampler
-from psalm_plugins.settled import (
-    IMPLIED,
-    NEVER_FALSIFIABLE,
-    SettledMemory,
-    SettlingGenerator,
-)
+from psalm_plugins.settled import SettledMemory, SettlingGenerator
 
 from psalm_core.components import LearnerView
 from psalm_core.config import ComponentSpec, LearnConfig, named_config
 from psalm_core.errors import ConfigError
 from psalm_core.grounding import GroundingIndex
 from psalm_core.hookspecs import hookimpl
+from psalm_core.metrics import IMPLIED, NEVER_FALSIFIABLE
 from psalm_core.loop import Learner
 from psalm_core.problems import PAPER_TRAINING_TASK
 from psalm_core.registry import Registry, get_plugin_manager
@@ -324,13 +320,16 @@ def test_states_saved_before_a_field_existed_still_load(reference):
 
 
 def test_lean_settles_what_it_cannot_prove_implied(reference, monkeypatch):
-    import psalm_plugins.settled.reach as reach
+    import psalm_plugins.explore.sampler as sampler
+
+    import psalm_core.reach as reach
 
     folder = reference("blocksworld")
     lean = learn(folder, "blocksworld", named_config("explore-lean"), negatives=True)
     # A proof that never succeeds (as past its budget on a large task): lean then settles the
     # literals it had left open, and ends as exact as explore.
-    monkeypatch.setattr(reach, "implied_by_confirmed", lambda *args, **kwargs: {})
+    for module in (reach, sampler):
+        monkeypatch.setattr(module, "implied_by_confirmed", lambda *args, **kwargs: {})
     unproven = learn(folder, "blocksworld", named_config("explore-lean"), negatives=True)
     assert unproven.recall == 1.0 and not any(unproven.undecided.values())
     assert lean.executed_steps < unproven.executed_steps

@@ -11,8 +11,9 @@ pytest.importorskip("litellm", reason="the llm extra is not installed (pip insta
 from psalm_plugins.llm import with_model
 from psalm_plugins.llm.explore import LLMThenExplore
 from psalm_plugins.llm.testing import OracleModel, OracleNoise, script_provider
-from psalm_plugins.settled import IMPLIED, NEVER_FALSIFIABLE, SettledMemory
-from psalm_plugins.settled.candidates import parse_literal
+from psalm_plugins.settled import SettledMemory
+from psalm_core.candidates import parse_literal
+from psalm_core.metrics import IMPLIED, NEVER_FALSIFIABLE
 
 from psalm_core.config import ComponentSpec, named_config
 from psalm_core.loop import Learner

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from psalm_plugins.rules import RuleBasedGenerator, build_rules
 
+from psalm_core.metrics import AMBIGUOUS_LIFTING
 from psalm_core.components import BuildContext
 from psalm_core.pddl_io import parse_domain, parse_task
 from psalm_core.types import ActionFailure, Atom, Feedback, GroundAction, Literal, Transition
@@ -91,7 +92,8 @@ def test_ambiguous_lifting_waits_then_resolves_on_second_observation():
                                            Literal.of("at", "?b", "?from", positive=False)}
     # The add effect is settled: (at ?b ?from) is false after the second move. Whether
     # (at ?b ?to) is also deleted stays open, since an add wins over a delete of the same atom.
-    assert generator.undecided()["move"] == [["(not (at ?b ?from))", "(not (at ?b ?to))"]]
+    assert generator.undecided()["move"] == {
+        "eff one of (not (at ?b ?from)) | (not (at ?b ?to))": AMBIGUOUS_LIFTING}
 
 
 def test_complete_effect_reports_settle_what_state_changes_cannot():

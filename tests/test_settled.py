@@ -8,19 +8,11 @@ import random
 
 import attrs
 import pytest
-from psalm_plugins.settled import (
-    IMPLIED,
-    NEVER_FALSIFIABLE,
-    NOT_TRIED,
-    REPORTED_TOGETHER,
-    SettledMemory,
-    SettlingGenerator,
-    build_settled,
-    candidate_literals,
-    parse_literal,
-    precondition_candidates,
-    statuses_of,
-)
+from psalm_plugins.settled import SettledMemory, SettlingGenerator, build_settled
+
+from psalm_core.candidates import candidate_literals, parse_literal, precondition_candidates
+from psalm_core.metrics import IMPLIED, NEVER_FALSIFIABLE, NOT_TRIED, REPORTED_TOGETHER
+from psalm_core.statuses import statuses_of
 
 from psalm_core.components import BuildContext, LearnerView
 from psalm_core.errors import ConfigError

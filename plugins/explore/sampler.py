@@ -1,7 +1,7 @@
 """The ``explore`` trajectory sampler: trajectories chosen for what they settle.
 
 It reads the status of every candidate literal (confirmed, open, ruled out; effects only for
-actions that have succeeded) through :func:`~psalm_plugins.settled.status.view_statuses`:
+actions that have succeeded) through :func:`~psalm_core.statuses.view_statuses`:
 typed, as the ``settled`` memory gives them in ``LearnerView.statuses``, or read from another
 memory's belief values by the rule stated there. It builds one trajectory open loop:
 
@@ -65,8 +65,9 @@ import attrs
 import structlog
 from psalm_plugins.explore.planned import ActionKnowledge, probe_plan, probe_task, questions
 from psalm_plugins.explore.schedule import Step, cheapest_schedule, prune_endings
-from psalm_plugins.settled.candidates import candidate_atoms, equality_atoms, parse_literal
-from psalm_plugins.settled.status import view_statuses
+from psalm_core.candidates import candidate_atoms, equality_atoms, parse_literal
+from psalm_core.reach import alike_classes, books_of, implied_by_confirmed
+from psalm_core.statuses import view_statuses
 
 from psalm_core.components import LearnerView, OffersSatisficing
 from psalm_core.grounding import (
@@ -794,9 +795,7 @@ class _Model:
 
     def _alike(self, schema: _Schema, open_effects: list[str]) -> list[str] | None:
         """One candidate of each class of open effects that ground alike in every grounding
-        of the task (:func:`~psalm_plugins.settled.reach.alike_classes`), or None."""
-        from psalm_plugins.settled.reach import alike_classes
-
+        of the task (:func:`~psalm_core.reach.alike_classes`), or None."""
         classes = alike_classes(self.domain, self.task, schema.schema,
                                 (parse_literal(text) for text in open_effects))
         return None if classes is None else [str(members[0]) for members in classes]
@@ -910,7 +909,7 @@ class ExploreSampler:
         that may succeed, so those implied by the confirmed preconditions (false wherever
         the action applies, such as ``(not (holding ?underob))`` for ``stack`` where negative
         preconditions are allowed) are not probed one reset each. Once nothing is left to try
-        that way, the open candidates are put to the proof of :func:`~psalm_plugins.settled.reach.implied_by_confirmed`: those
+        that way, the open candidates are put to the proof of :func:`~psalm_core.reach.implied_by_confirmed`: those
         proven implied stay open (the summary lists them, with that reason), and the rest
         are settled as without ``lean``.
     """
@@ -984,8 +983,6 @@ class ExploreSampler:
         if not actions and self.lean and self._implied is None:
             # Lean has nothing left to try. What is still open is either proven implied, and
             # stays open, or it is settled now as explore would have settled it.
-            from psalm_plugins.settled.reach import books_of, implied_by_confirmed
-
             # Positive candidates are settled whatever the proof says: one implied on this
             # task can be needed on another (storage's (available ?h) with one crate).
             self._implied = {name: sorted(str(lit) for lit in found if not lit.positive)

@@ -249,6 +249,12 @@ class LLMSemanticsGenerator:
     def usage(self) -> dict[str, float]:
         return {**self.client.usage(), "llm_dropped_items": sum(self.report.dropped.values())}
 
+    def take_run_parts(self, fresh: object) -> None:
+        """Continued on another task, the run's own client (counters, budget, ledger, cache
+        folder) replaces the earlier run's; what was learned stays."""
+        if isinstance(fresh, LLMSemanticsGenerator):
+            self.client = fresh.client
+
 
 # --------------------------------------------------------------------------- factories
 

@@ -47,10 +47,15 @@ def with_model(config: LearnConfig, model: str | None = None, **params: Any) -> 
 
 def llm_clients(components: Any) -> list[Any]:
     """The LLM clients of a run's built components (``learner.state.components``)."""
+    from psalm_plugins.llm.client import LLMClient
+    from psalm_plugins.llm.components import LLMSemanticsGenerator, LLMTrajectorySampler
+    from psalm_plugins.llm.explore import LLMThenExplore
+
+    model_backed = (LLMSemanticsGenerator, LLMTrajectorySampler, LLMThenExplore)
     found = []
     for component in (components.sampler, *components.generators):
-        client = getattr(component, "client", None)
-        if client is not None and hasattr(client, "set_budget"):
+        client = component.client if isinstance(component, model_backed) else None
+        if isinstance(client, LLMClient):
             found.append(client)
     return found
 

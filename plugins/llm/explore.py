@@ -16,11 +16,11 @@ from typing import Any
 
 import attrs
 import structlog
-from psalm_plugins.explore import ExploreSampler, build_explore
 from psalm_plugins.llm.components import LLMTrajectorySampler, build_llm_sampler
-from psalm_plugins.settled.status import view_statuses
+from psalm_core.statuses import view_statuses
 
-from psalm_core.components import BuildContext, LearnerView
+from psalm_core.components import BuildContext, LearnerView, TrajectorySampler
+from psalm_core.config import ComponentSpec
 from psalm_core.errors import ConfigError
 from psalm_core.types import ActionStatuses, Trajectory
 
@@ -42,7 +42,7 @@ class LLMThenExplore:
     """
 
     llm: LLMTrajectorySampler
-    explore: ExploreSampler
+    explore: TrajectorySampler
     llm_rounds: int = 3
     rounds: int = 0
     handed_over: bool = False
@@ -88,5 +88,6 @@ def build_llm_explore(context: BuildContext, **params: Any) -> LLMThenExplore:
     rounds = params.pop("llm_rounds", 3)
     if not isinstance(rounds, int) or rounds < 0:
         raise ConfigError(f"llm-explore: llm_rounds must be an integer >= 0, got {rounds!r}")
-    return LLMThenExplore(llm=build_llm_sampler(context, **params),
-                          explore=build_explore(context, **explore_params), llm_rounds=rounds)
+    explore = context.build("trajectory_sampler", ComponentSpec("explore", explore_params))
+    return LLMThenExplore(llm=build_llm_sampler(context, **params), explore=explore,
+                          llm_rounds=rounds)

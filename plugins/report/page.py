@@ -96,21 +96,14 @@ def _summary_section(run: RunData) -> str:
 
 
 def _undecided(undecided: dict) -> str:
-    """Literals a component could not settle: ``{action: {literal: reason}}`` or
-    ``{action: [[option, ...], ...]}`` (ambiguous liftings)."""
+    """Literals a component could not settle: ``{action: {literal: reason}}``."""
     if not undecided:
         return ""
     items = []
     for action, open_items in sorted(undecided.items()):
-        if isinstance(open_items, dict):
-            for literal, reason in open_items.items():
-                items.append(f"<li><b>{escape(action)}</b> <code>{escape(str(literal))}</code>: "
-                             f"{escape(str(reason))}</li>")
-        else:
-            for options in open_items:
-                choice = " | ".join(str(o) for o in options)
-                items.append(f"<li><b>{escape(action)}</b>: one of <code>{escape(choice)}"
-                             "</code> (ambiguous lifting)</li>")
+        for literal, reason in open_items.items():
+            items.append(f"<li><b>{escape(action)}</b> <code>{escape(str(literal))}</code>: "
+                         f"{escape(str(reason))}</li>")
     return (f'<div class="undecided"><h3>Undecided literals ({len(items)})</h3>'
             f'<ul>{"".join(items)}</ul></div>')
 

@@ -12,6 +12,7 @@ from typing import Any
 
 import attrs
 
+from psalm_core.components import KeepsByThreshold
 from psalm_core.errors import ConfigError
 from psalm_core.loop import LOG_FILE, STATE_FILE, SUMMARY_FILE, Learner, RunState, load_state
 from psalm_core.types import Domain
@@ -44,7 +45,8 @@ class RunData:
     @property
     def threshold(self) -> float:
         """The belief at or above which a literal is in the learned domain."""
-        return float(getattr(self.state.components.memory, "threshold", CERTAIN))
+        memory = self.state.components.memory
+        return float(memory.threshold) if isinstance(memory, KeepsByThreshold) else CERTAIN
 
     def final_literals(self) -> set[tuple[str, str, str]]:
         """``(action, kind, literal)`` of every literal in the learned domain."""

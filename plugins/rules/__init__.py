@@ -22,6 +22,7 @@ from psalm_core.components import BuildContext, LearnerView
 from psalm_core.config import check_parameters
 from psalm_core.grounding import lift_atom
 from psalm_core.hookspecs import hookimpl
+from psalm_core.metrics import AMBIGUOUS_LIFTING
 from psalm_core.types import (
     ActionSchema,
     Atom,
@@ -169,9 +170,11 @@ class RuleBasedGenerator:
         self.emitted += sum(len(p.preconditions) + len(p.effects) for p in predictions)
         return predictions
 
-    def undecided(self) -> dict[str, list[list[str]]]:
-        """Observations still ambiguous, for the summary."""
-        return {name: [[str(o) for o in item.options] for item in items]
+    def undecided(self) -> dict[str, dict[str, str]]:
+        """Observations still ambiguous, for the summary: ``"pre one of (a) | (b)"`` and the
+        like, each with the reason ``ambiguous lifting``."""
+        return {name: {f"{item.kind} one of " + " | ".join(str(o) for o in item.options):
+                       AMBIGUOUS_LIFTING for item in items}
                 for name, items in self.pending.items() if items}
 
 

@@ -2,34 +2,18 @@
 
 The generator sees the raw feedback and settles candidate literals (confirmed, ruled out);
 the memory folds its predictions, keeps what is still open, and tells samplers each literal's
-status (:mod:`.status`). See :mod:`.generator` and :mod:`.memory`.
+status (:class:`~psalm_core.components.ReportsStatuses`). See :mod:`.generator` and
+:mod:`.memory`.
 """
 
 from __future__ import annotations
 
-from psalm_plugins.settled.candidates import (
-    candidate_atoms,
-    candidate_literals,
-    parse_literal,
-    precondition_candidates,
-)
 from psalm_plugins.settled.generator import SettlingGenerator, build_settling
 from psalm_plugins.settled.memory import SettledMemory, build_settled
-from psalm_plugins.settled.status import statuses_of, view_statuses
 
 from psalm_core.hookspecs import Register, hookimpl
-from psalm_core.metrics import (
-    IMPLIED,
-    INDISTINGUISHABLE,
-    NEVER_FALSIFIABLE,
-    NOT_TRIED,
-    REPORTED_TOGETHER,
-)
 
-__all__ = ["IMPLIED", "INDISTINGUISHABLE", "NEVER_FALSIFIABLE", "NOT_TRIED", "REPORTED_TOGETHER", "SettledMemory",
-           "SettlingGenerator", "build_settled", "build_settling", "candidate_atoms",
-           "candidate_literals", "parse_literal", "precondition_candidates", "statuses_of",
-           "view_statuses"]
+__all__ = ["SettledMemory", "SettlingGenerator", "build_settled", "build_settling"]
 
 
 @hookimpl

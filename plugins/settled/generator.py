@@ -25,7 +25,8 @@ from collections.abc import Iterable
 
 import attrs
 import structlog
-from psalm_plugins.settled.candidates import (
+from psalm_core import reach
+from psalm_core.candidates import (
     candidate_literals,
     canonical_equality,
     literal_text,
@@ -37,7 +38,7 @@ from psalm_core.components import BuildContext, LearnerView
 from psalm_core.errors import ConfigError
 from psalm_core.grounding import lift_atom
 from psalm_core.metrics import (
-    AMBIGUOUS_EFFECT,
+    AMBIGUOUS_LIFTING,
     IMPLIED,
     INDISTINGUISHABLE,
     NEVER_EXECUTABLE,
@@ -282,8 +283,6 @@ class SettlingGenerator:
 
     def undecided(self) -> dict[str, dict[str, str]]:
         """Open literals per action with the reason they are open, for the run summary."""
-        from psalm_plugins.settled import reach
-
         proven: dict[str, set[Literal]] = {}
         implied: dict[str, set[Literal]] = {}
         inert: set[str] = set()
@@ -318,7 +317,7 @@ class SettlingGenerator:
                 for literal in sorted(book.eff_open()):
                     told = self._told_apart_never(book, literal, book.eff_pending,
                                                   book.eff_ruled_out, static, effect=True)
-                    items[f"eff {literal}"] = INDISTINGUISHABLE if told else AMBIGUOUS_EFFECT
+                    items[f"eff {literal}"] = INDISTINGUISHABLE if told else AMBIGUOUS_LIFTING
             if items:
                 found[name] = items
         return found
@@ -328,9 +327,7 @@ class SettlingGenerator:
                           static: set[str], effect: bool = False) -> bool:
         """``literal`` is one of the options of a reported fact, and no execution in the task
         can show it differ from any other option left
-        (:func:`~psalm_plugins.settled.reach.never_told_apart`)."""
-        from psalm_plugins.settled import reach
-
+        (:func:`~psalm_core.reach.never_told_apart`)."""
         sets = [options - ruled_out for options in pending if literal in options]
         return bool(sets) and all(
             reach.never_told_apart(self.skeleton, self.task, book.schema, literal, other,

@@ -34,7 +34,7 @@ import random
 from collections.abc import Sequence
 
 import attrs
-from psalm_plugins.settled.candidates import (
+from psalm_core.candidates import (
     candidate_literals,
     literal_text,
     parse_literal,

@@ -30,7 +30,7 @@ from collections import deque
 from collections.abc import Iterable, Mapping, Sequence
 
 import attrs
-from psalm_plugins.settled.candidates import parse_literal
+from psalm_core.candidates import parse_literal
 
 from psalm_core.grounding import (
     GroundingIndex,
