@@ -154,7 +154,7 @@ def cmd_learn(args: argparse.Namespace) -> int:
             flags = argparse.Namespace(**{**vars(args), "config": config.name})
         else:
             config = named_config(args.config or DEFAULT_CONFIG)
-        config = _plugin_config(pm, config, flags)
+        config = plugin_config(pm, config, flags)
         seed = args.seed if args.seed is not None else (
             config.seed if args.continue_from and not args.config else 0)
         changes: dict[str, Any] = {"seed": seed}
@@ -217,10 +217,11 @@ def _earlier_config(run_dir: Path) -> Any:
     return load_state(run_dir, "to continue from").config.evolve(observers=())
 
 
-def _plugin_config(pm: Any, config: Any, args: argparse.Namespace) -> Any:
-    """``config`` as the plugins' ``psalm_cli_learn_config`` hooks adjust it, in turn."""
-    for impl in reversed(pm.hook.psalm_cli_learn_config.get_hookimpls()):
-        config = impl.function(config=config, args=args) or config
+def plugin_config(pm: Any, config: Any, args: argparse.Namespace) -> Any:
+    """``config`` with the changes of the plugins' ``psalm_cli_learn_config`` hooks, applied
+    in hook order, each to the result of the one before."""
+    for change in pm.hook.psalm_cli_learn_config(args=args):
+        config = change(config)
     return config
 
 
@@ -311,46 +312,6 @@ def cmd_components(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_bench(args: argparse.Namespace) -> int:
-    from psalm_core.bench import load_grid, run_grid
-    from psalm_core.grids import SHIPPED_GRIDS
-    from psalm_core.problems import find_reference_set
-
-    if args.list or not args.grid:
-        for name, grid in SHIPPED_GRIDS.items():
-            print(f"{name:<18} {grid.description}")
-        return 0
-    grid = load_grid(args.grid)
-    changes: dict[str, Any] = {}
-    for key in ("domains", "seeds", "time_limit", "max_iterations"):
-        if getattr(args, key) is not None:
-            changes[key] = getattr(args, key)
-    if args.no_evaluate:
-        changes["evaluate"] = False
-    grid = grid.evolve(**changes)
-    root = args.domains_root or find_reference_set(Path.cwd() / "grid") or find_reference_set(
-        __file__)
-    pm, _ = default_registry()
-    model_config = None
-    if getattr(args, "llm", None):
-        def model_config(config: Any) -> Any:
-            return _plugin_config(pm, config,
-                                  argparse.Namespace(**{**vars(args), "config": config.name}))
-    out = Path(args.out) if args.out else Path("bench") / grid.name
-    result = run_grid(grid, out, jobs=args.jobs, engine=args.engine, scheduler=args.scheduler,
-                      domains_root=root, model_config=model_config, progress=not args.quiet,
-                      plots=not args.no_plots, rerun=args.rerun,
-                      require_root=args.domains_root is not None)
-    print((out / "tables.md").read_text(), end="")
-    print(f"\n{len(result.rows)} cells ({result.ran} run now, {result.reused} from an earlier "
-          f"run, {len(result.failed)} failed) in {result.seconds:.0f} s with {args.engine} "
-          f"engine, {args.jobs} workers; rows in {out / 'rows.csv'}")
-    if result.skipped_needing_model:
-        print(f"{result.skipped_needing_model} cells need a language model and were left out: "
-              "give --llm MODEL to run them")
-    return 0
-
-
 def cmd_trust(args: argparse.Namespace) -> int:
     from psalm_core.loop import STATE_FILE
     from psalm_core.run_files import trust_state
@@ -391,9 +352,9 @@ def number_argument(convert: Callable[[str], Any], accept: Callable[[Any], bool]
     return parse
 
 
-_positive_seconds = number_argument(float, lambda v: v > 0 and not math.isinf(v),
+positive_seconds = number_argument(float, lambda v: v > 0 and not math.isinf(v),
                                     "a positive number of seconds")
-_positive_int = number_argument(int, lambda v: v >= 1, "an integer >= 1")
+positive_int = number_argument(int, lambda v: v >= 1, "an integer >= 1")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -416,7 +377,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="environment (default: the configuration's, simulator)")
     learn.add_argument("--config", help=f"named configuration (default {DEFAULT_CONFIG})")
     learn.add_argument("--planner-time-limit", type=float, help="seconds per planner call (W)")
-    learn.add_argument("--val-time-limit", type=_positive_seconds, metavar="SECONDS",
+    learn.add_argument("--val-time-limit", type=positive_seconds, metavar="SECONDS",
                        help="seconds one VAL run may take before it is killed and counts as "
                             "a backend error (default 60; with --env val)")
     learn.add_argument("--resume", help="continue the run in this directory")
@@ -433,42 +394,14 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("domain")
     evaluate.add_argument("--learned", required=True, help="learned domain PDDL file")
     evaluate.add_argument("--time-limit", type=float, default=30.0)
-    evaluate.add_argument("--val-time-limit", type=_positive_seconds, metavar="SECONDS",
+    evaluate.add_argument("--val-time-limit", type=positive_seconds, metavar="SECONDS",
                           help="seconds one VAL run may take (default 60)")
     evaluate.add_argument("--alias", help="Fast Downward alias (default lama-first)")
-    evaluate.add_argument("--jobs", type=_positive_int, default=2, help="tasks planned in parallel")
+    evaluate.add_argument("--jobs", type=positive_int, default=2, help="tasks planned in parallel")
     evaluate.add_argument("--out", help="folder for evaluation.json (default: beside --learned)")
     evaluate.add_argument("--force", action="store_true",
                           help="replace an evaluation of another domain in that folder")
     evaluate.set_defaults(func=cmd_evaluate)
-
-    bench = sub.add_parser("bench", help="run a grid of domains x configurations x seeds")
-    bench.add_argument("grid", nargs="?", help="shipped grid name (see --list), or a .toml "
-                                               "or .py grid file")
-    bench.add_argument("--list", action="store_true", help="list the shipped grids")
-    bench.add_argument("--out", help="results folder (default bench/GRID); a grid run again "
-                                     "there skips the cells that finished")
-    bench.add_argument("--jobs", type=_positive_int, default=2, help="cells run in parallel")
-    bench.add_argument("--engine", default="local", choices=["local", "dask", "serial"],
-                       help="local process pool, a Dask cluster, or one cell at a time")
-    bench.add_argument("--scheduler", metavar="ADDRESS",
-                       help="Dask scheduler to use (default: start a local cluster)")
-    bench.add_argument("--domains", nargs="+",
-                       help="only these domains, as the grid names them (e.g. ipc-dev/tsp)")
-    bench.add_argument("--seeds", nargs="+", type=int, help="these seeds")
-    bench.add_argument("--time-limit", type=float, help="planner seconds per evaluated task")
-    bench.add_argument("--max-iterations", type=int)
-    bench.add_argument("--no-evaluate", action="store_true", help="learn only")
-    bench.add_argument("--domains-root", type=Path,
-                       help="folder of domain folders; entries SET/NAME are also looked up "
-                            "beside it (default: shared/benchmarks/llmp found beside the "
-                            "working directory, else the bundled domains)")
-    bench.add_argument("--no-plots", action="store_true", help="tables only, no PNG plots")
-    bench.add_argument("--rerun", action="store_true",
-                       help="run every cell again, even those finished in --out")
-    bench.add_argument("--quiet", action="store_true", help="no progress bar")
-    bench.set_defaults(func=cmd_bench)
-    pm.hook.psalm_cli_learn_arguments(parser=bench)
 
     plugins = sub.add_parser("plugins", help="loaded plugins, versions and hooks")
     plugins.add_argument("--json", action="store_true")

@@ -3,19 +3,47 @@
 Registration hooks receive ``register(name, factory)``; ``factory(context, **params)`` builds the
 component (see :mod:`psalm_core.components`). A duplicate name is an error. Observer hooks
 return nothing.
+
+Hooks are called in pluggy's order: the plugin registered last first, with ``tryfirst`` and
+``trylast`` on a ``hookimpl`` to move an implementation to the front or the back. Entry-point
+plugins are registered in the order of their entry points, plugins given in Python after them.
 """
 
 from __future__ import annotations
 
+import argparse
 from collections.abc import Callable
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Protocol
 
 import pluggy
+
+if TYPE_CHECKING:
+    from psalm_core.components import BuildContext
+    from psalm_core.config import LearnConfig
+    from psalm_core.loop import IterationRecord, Learner, RunInfo
+    from psalm_core.metrics import RunSummary
 
 hookspec = pluggy.HookspecMarker("psalm")
 hookimpl = pluggy.HookimplMarker("psalm")
 
-Register = Callable[[str, Callable[..., Any]], None]
+
+class ComponentFactory(Protocol):
+    """Builds one component for one run: ``factory(context, **params)``, where ``params`` are
+    the keyword parameters of the configuration's spec (a :class:`ConfigError` names any it
+    does not know)."""
+
+    def __call__(self, context: BuildContext, /, **params: Any) -> object: ...
+
+
+Register = Callable[[str, ComponentFactory], None]
+"""``register(name, factory)``: what a component registration hook is given."""
+
+RegisterDomain = Callable[[str, "Path | Callable[[], Path]"], None]
+"""``register(name, folder)``: what :func:`psalm_register_domains` is given."""
+
+ConfigChange = Callable[["LearnConfig"], "LearnConfig"]
+"""A change to a configuration: the old one in, the new one out."""
 
 
 @hookspec
@@ -67,7 +95,7 @@ def psalm_register_observers(register: Register) -> None:
 
 
 @hookspec
-def psalm_register_domains(register: Register) -> None:
+def psalm_register_domains(register: RegisterDomain) -> None:
     """Register bundled domains by name.
 
     :param register: call ``register(name, folder)`` where ``folder`` holds ``domain.pddl``
@@ -76,7 +104,7 @@ def psalm_register_domains(register: Register) -> None:
 
 
 @hookspec
-def psalm_on_run_start(run: Any) -> None:
+def psalm_on_run_start(run: RunInfo) -> None:
     """Called once before the first iteration of a run (also on resume).
 
     :param run: the :class:`psalm_core.loop.RunInfo` of the run.
@@ -84,7 +112,7 @@ def psalm_on_run_start(run: Any) -> None:
 
 
 @hookspec
-def psalm_on_iteration(record: Any) -> None:
+def psalm_on_iteration(record: IterationRecord) -> None:
     """Called after every finished iteration.
 
     :param record: the :class:`psalm_core.loop.IterationRecord` just written to the log.
@@ -92,7 +120,7 @@ def psalm_on_iteration(record: Any) -> None:
 
 
 @hookspec
-def psalm_on_run_end(summary: Any) -> None:
+def psalm_on_run_end(summary: RunSummary) -> None:
     """Called once when a run stops, whatever the reason.
 
     :param summary: the :class:`psalm_core.metrics.RunSummary` written to ``summary.json``.
@@ -100,7 +128,7 @@ def psalm_on_run_end(summary: Any) -> None:
 
 
 @hookspec
-def psalm_cli_commands(subparsers: Any) -> None:
+def psalm_cli_commands(subparsers: argparse._SubParsersAction) -> None:
     """Add subcommands to ``psalm``; each sets ``func(args) -> exit code`` as its default.
 
     :param subparsers: the ``argparse`` subparsers action of the ``psalm`` parser.
@@ -108,7 +136,7 @@ def psalm_cli_commands(subparsers: Any) -> None:
 
 
 @hookspec
-def psalm_cli_learn_arguments(parser: Any) -> None:
+def psalm_cli_learn_arguments(parser: argparse.ArgumentParser) -> None:
     """Add flags to ``psalm learn``.
 
     :param parser: the ``argparse`` parser of ``psalm learn``.
@@ -116,21 +144,21 @@ def psalm_cli_learn_arguments(parser: Any) -> None:
 
 
 @hookspec
-def psalm_cli_learn_config(config: Any, args: Any) -> Any:
-    """Adjust the configuration of a new ``psalm learn`` run from the plugin's flags.
+def psalm_cli_learn_config(args: argparse.Namespace) -> ConfigChange | None:
+    """A change the plugin's flags make to the configuration of a new ``psalm learn`` run (or
+    of every cell of ``psalm bench``), or None.
 
-    Implementations are applied in turn, each to the result of the one before; the core's own
-    flags (seed, limits, environment) are applied after them.
+    psalm applies the changes in hook order (see the module docstring), each to the result of
+    the one before, starting from ``--config`` (or the default, or the configuration of the
+    run continued from); the core's own flags (seed, limits, environment) come after them.
 
-    :param config: the :class:`psalm_core.config.LearnConfig` so far (``--config`` or the
-        default; ``args.config`` is None when the user gave none).
-    :param args: the parsed ``argparse`` namespace.
-    :return: a new LearnConfig, or None to leave it as it is.
+    :param args: the parsed ``argparse`` namespace; ``args.config`` is the configuration's
+        name, or None when the user named none.
     """
 
 
 @hookspec
-def psalm_cli_resume(learner: Any, args: Any) -> None:
+def psalm_cli_resume(learner: Learner, args: argparse.Namespace) -> None:
     """Adjust a resumed run from the plugin's flags (for example a larger budget).
 
     :param learner: the :class:`psalm_core.loop.Learner` about to continue.

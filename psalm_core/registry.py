@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 from collections.abc import Callable, Iterable, Mapping
 from importlib import metadata
 from typing import Any
@@ -65,12 +66,18 @@ class Registry:
 
     @classmethod
     def from_plugin_manager(cls, pm: pluggy.PluginManager) -> Registry:
+        """The registrations of every plugin, through ``pm.hook``; each is owned by the plugin
+        whose hook implementation made it (so that a duplicate name names both owners)."""
         registry = cls()
         for kind, hook_name in REGISTRATION_HOOKS.items():
             hook = getattr(pm.hook, hook_name)
-            for impl in hook.get_hookimpls():
-                owner = pm.get_name(impl.plugin) or repr(impl.plugin)
-                impl.function(register=registry.registrar(kind, owner))
+            owners = _implementations(pm, hook)
+
+            def register(name: str, factory: Any, kind: str = kind,
+                         owners: dict = owners) -> None:
+                registry.add(kind, name, factory, _caller(owners))
+
+            hook(register=register)
         return registry
 
     def registrar(self, kind: str, owner: str) -> Callable[[str, Callable[..., Any]], None]:
@@ -112,6 +119,33 @@ class Registry:
             return self.factories.get(kind, {})[name]
         except KeyError:
             raise UnknownComponentError(kind.replace("_", " "), name, self.names(kind)) from None
+
+
+def _implementations(pm: pluggy.PluginManager, hook: Any) -> dict[Any, list[tuple[Any, str]]]:
+    """code object -> [(plugin, name)] of each implementation of ``hook``."""
+    found: dict[Any, list[tuple[Any, str]]] = {}
+    for impl in hook.get_hookimpls():
+        function = getattr(impl.function, "__func__", impl.function)
+        found.setdefault(function.__code__, []).append(
+            (impl.plugin, pm.get_name(impl.plugin) or repr(impl.plugin)))
+    return found
+
+
+def _caller(owners: dict[Any, list[tuple[Any, str]]]) -> str:
+    """The plugin whose implementation is on the stack of the current ``register`` call."""
+    frame = sys._getframe(2)
+    while frame is not None:
+        candidates = owners.get(frame.f_code)
+        if candidates:
+            if len(candidates) == 1:
+                return candidates[0][1]
+            this = frame.f_locals.get("self")  # one class's method, in several plugins
+            for plugin, name in candidates:
+                if plugin is this:
+                    return name
+            return candidates[0][1]
+        frame = frame.f_back
+    return ""
 
 
 def plugin_versions(pm: pluggy.PluginManager) -> list[dict[str, Any]]:

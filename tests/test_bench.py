@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from psalm_core.bench import (
+from psalm_plugins.bench.engine import (
     COLUMNS,
     MEMORY_COLUMNS,
     ConfigEntry,
@@ -25,10 +25,10 @@ from psalm_core.bench import (
 from psalm_core.cli import main
 from psalm_core.config import DEFAULT_CONFIG
 from psalm_core.errors import ConfigError
-from psalm_core.grids import IPC_DEV_DOMAINS, PAPER_DOMAINS, SHIPPED_GRIDS
+from psalm_plugins.bench.grids import IPC_DEV_DOMAINS, PAPER_DOMAINS, SHIPPED_GRIDS
 from psalm_core.metrics import unproven_missed
-from psalm_core.plots import write_plots
-from psalm_core.tables import gaps_and_cost, grid_tables
+from psalm_plugins.bench.plots import write_plots
+from psalm_plugins.bench.tables import gaps_and_cost, grid_tables
 
 SMALL = Grid(name="small", domains=("grippers", "blocksworld"), configs=("explore",),
              seeds=(0,), time_limit=5.0)
@@ -286,7 +286,7 @@ def test_bad_grid_file_is_one_line_and_exit_1(tmp_path, capsys, text, expected):
 
 def test_python_grid_file_and_cli(tmp_path, capsys):
     path = tmp_path / "grid.py"
-    path.write_text("from psalm_core.bench import Grid\n"
+    path.write_text("from psalm_plugins.bench.engine import Grid\n"
                     "GRID = Grid(name='py', domains=['grippers'], configs=['explore'], "
                     "seeds=[0], evaluate=False)\n")
     assert main(["bench", str(path), "--out", str(tmp_path / "out"), "--quiet",
@@ -397,13 +397,13 @@ def test_a_bare_name_of_a_domain_in_another_set_gets_a_hint(benchmark_sets, tmp_
 
 
 def test_the_peak_memory_of_a_cell_leaves_out_what_ran_before():
-    from psalm_core.bench import _reset_peak_memory
+    from psalm_plugins.bench.engine import _reset_peak_memory
 
     if not _reset_peak_memory():
         pytest.skip("this system cannot reset a process's peak memory")
     # In a fresh process: the suite's own heap, freed but resident, would hide the drop.
     script = (
-        "from psalm_core.bench import _peak_memory_mb, _reset_peak_memory\n"
+        "from psalm_plugins.bench.engine import _peak_memory_mb, _reset_peak_memory\n"
         "_reset_peak_memory()\n"
         "held = bytearray(100 * 2**20)\n"
         "held[::4096] = b'\\x01' * len(held[::4096])\n"

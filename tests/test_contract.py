@@ -14,6 +14,7 @@ from typing import Protocol
 import pytest
 
 from psalm_core import components
+from psalm_core.hookspecs import hookimpl
 from psalm_core.registry import default_registry, installed_entry_points
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -139,3 +140,67 @@ def test_the_shipped_components_offer_their_capabilities(reference, kind, name, 
     built = context.build(kind, name)
     offered = {c.__name__ for c in components.CAPABILITIES if isinstance(built, c)}
     assert offered == capabilities
+
+
+# --------------------------------------------------------------------------- hooks
+
+
+class _Renamer:
+    """Changes the configuration's name; registered plugins are called last first."""
+
+    def __init__(self, suffix: str) -> None:
+        self.__name__ = f"renamer{suffix}"
+        self.suffix = suffix
+
+    @hookimpl
+    def psalm_cli_learn_config(self, args):
+        return lambda config: config.evolve(name=config.name + self.suffix)
+
+
+class _LastRenamer(_Renamer):
+    @hookimpl(trylast=True)
+    def psalm_cli_learn_config(self, args):
+        return lambda config: config.evolve(name=config.name + self.suffix)
+
+
+def test_configuration_changes_apply_in_hook_order_each_to_the_one_before():
+    import argparse
+
+    from psalm_core.cli import plugin_config
+    from psalm_core.config import named_config
+    from psalm_core.registry import get_plugin_manager
+
+    pm = get_plugin_manager(load_entry_points=False,
+                            plugins=[_Renamer("-a"), _Renamer("-b"), _LastRenamer("-c")])
+    config = plugin_config(pm, named_config("explore"), argparse.Namespace(config=None))
+    assert config.name == "explore-b-a-c"
+
+
+class _Watcher:
+    """A wrapper around a registration hook: it runs only when psalm calls through pm.hook."""
+
+    __name__ = "watcher"
+
+    def __init__(self) -> None:
+        self.calls = 0
+
+    @hookimpl(wrapper=True)
+    def psalm_register_planners(self, register):
+        self.calls += 1
+        return (yield)
+
+    @hookimpl
+    def psalm_register_environments(self, register):
+        register("watched", lambda context, **params: None)
+
+
+def test_the_registry_is_filled_through_the_hooks_and_knows_each_owner():
+    from psalm_core.registry import Registry, get_plugin_manager
+
+    watcher = _Watcher()
+    pm = get_plugin_manager(plugins=[watcher])
+    registry = Registry.from_plugin_manager(pm)
+    assert watcher.calls == 1
+    assert registry.owners[("environment", "watched")] == "watcher"
+    assert registry.owners[("planner", "fast_downward")] == "fast_downward"
+    assert "fast_downward" in registry.names("planner")

@@ -521,13 +521,13 @@ class CliPlugin:
         register("broken", lambda context, **params: BrokenPlanner())
 
     @hookimpl
-    def psalm_cli_learn_config(self, config, args):
+    def psalm_cli_learn_config(self, args):
         if getattr(args, "broken_planner", False):
-            return config.evolve(planner="broken")
+            return lambda config: config.evolve(planner="broken")
         if args.forgetting_gamma is None:
             return None
-        return config.evolve(memory=ComponentSpec("forgetting",
-                                                  {"gamma": args.forgetting_gamma}))
+        return lambda config: config.evolve(memory=ComponentSpec(
+            "forgetting", {"gamma": args.forgetting_gamma}))
 
     @hookimpl
     def psalm_cli_resume(self, learner, args) -> None:

@@ -46,16 +46,19 @@ def psalm_cli_learn_arguments(parser) -> None:
 
 
 @hookimpl
-def psalm_cli_learn_config(config, args):
+def psalm_cli_learn_config(args):
     """``--llm MODEL`` fills the model into every llm component; without ``--config`` it
     selects the paper's LLM configuration."""
     from psalm_plugins.llm.cli import apply_llm_arguments
 
     from psalm_core.config import named_config
 
-    if getattr(args, "llm", None) and not getattr(args, "config", None):
-        config = named_config("paper-llm")
-    return apply_llm_arguments(config, args)
+    def change(config):
+        if getattr(args, "llm", None) and not getattr(args, "config", None):
+            config = named_config("paper-llm")
+        return apply_llm_arguments(config, args)
+
+    return change
 
 
 @hookimpl

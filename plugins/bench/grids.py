@@ -7,7 +7,8 @@ Entries with ``needs_model`` run only when ``psalm bench`` is given ``--llm MODE
 
 from __future__ import annotations
 
-from psalm_core.bench import ConfigEntry, Grid
+from psalm_plugins.bench.spec import ConfigEntry, Grid
+
 from psalm_core.config import DEFAULT_CONFIG
 from psalm_core.problems import PAPER_TRAINING_TASK
 

@@ -33,7 +33,10 @@ from typing import Any
 import attrs
 from attrs import field, frozen
 
-from psalm_core.config import LearnConfig, named_config
+from psalm_plugins.bench.grids import SHIPPED_GRIDS
+from psalm_plugins.bench.spec import ConfigEntry, Grid
+
+from psalm_core.config import LearnConfig
 from psalm_core.errors import ConfigError, PsalmError
 
 RESULTS_FILE = "results.jsonl"
@@ -64,57 +67,6 @@ COLUMNS = (
     "prompt_tokens", "completion_tokens", "llm_cost_usd", "prospection_steps",
     "trajectories_per_iteration", "candidate_trajectories", "failed_trajectories",
     "max_iterations", "time_limit", "continued_from", *TIMING_COLUMNS, *MEMORY_COLUMNS)
-
-
-@frozen
-class ConfigEntry:
-    """One configuration of a grid: a named configuration with changes.
-
-    ``series`` and ``x`` place the entry on an ablation curve (``series`` "random", ``x`` 5
-    for the random sampler with v=5); ``needs_model`` marks entries with LLM components,
-    which run only when a model is given.
-    """
-
-    label: str
-    base: str
-    overrides: dict = field(factory=dict, converter=dict)
-    needs_model: bool = False
-    series: str = ""
-    x: float | None = None
-
-    def build(self) -> LearnConfig:
-        try:
-            return named_config(self.base).evolve(name=self.label, **self.overrides)
-        except TypeError as exc:
-            raise ConfigError(f"configuration {self.label!r}: {exc}") from None
-
-
-def _entries(values: Iterable[Any]) -> tuple[ConfigEntry, ...]:
-    return tuple(v if isinstance(v, ConfigEntry) else ConfigEntry(label=v, base=v)
-                 for v in values)
-
-
-@frozen
-class Grid:
-    """Domains x configurations x seeds. ``tasks`` maps a domain to its training task (the
-    paper's by default); ``chain`` learns a domain from several tasks in turn, each stage
-    starting from the memory of the one before (the paper's continual learning)."""
-
-    name: str
-    domains: tuple[str, ...] = field(converter=tuple)
-    configs: tuple[ConfigEntry, ...] = field(converter=_entries)
-    seeds: tuple[int, ...] = field(default=(0, 1, 2), converter=tuple)
-    time_limit: float = 10.0
-    evaluate: bool = True
-    max_iterations: int | None = None
-    tasks: dict = field(factory=dict, converter=dict)
-    chain: tuple[int, ...] = field(default=(), converter=tuple)
-    description: str = ""
-    # Published executed-step counts to compare with, per domain (a row of the NES table).
-    anchors: dict = field(factory=dict, converter=dict)
-
-    def evolve(self, **changes: Any) -> Grid:
-        return attrs.evolve(self, **changes)
 
 
 @frozen
@@ -171,10 +123,8 @@ def load_grid(ref: str | Path) -> Grid:
             raise ConfigError(f"grid file {path} does not exist")
         grid = runpy.run_path(str(path)).get("GRID")
         if not isinstance(grid, Grid):
-            raise ConfigError(f"{path}: expected a variable GRID holding a psalm_core.bench.Grid")
+            raise ConfigError(f"{path}: expected a variable GRID holding a psalm_plugins.bench.Grid")
         return grid
-    from psalm_core.grids import SHIPPED_GRIDS
-
     if str(ref) in SHIPPED_GRIDS:
         return SHIPPED_GRIDS[str(ref)]
     from psalm_core.errors import UnknownComponentError
@@ -640,11 +590,11 @@ def run_grid(grid: Grid, out: str | Path, *, jobs: int = 2, engine: str = "local
         bar.close()
     rows = tuple(done[cell.key] for cell in cells if cell.key in done)
     write_rows(out, rows)
-    from psalm_core.tables import grid_tables
+    from psalm_plugins.bench.tables import grid_tables
 
     (out / TABLES_FILE).write_text(grid_tables(rows, title=grid.name, anchors=grid.anchors))
     if plots:
-        from psalm_core.plots import write_plots
+        from psalm_plugins.bench.plots import write_plots
 
         write_plots(rows, out)
     return GridResult(out=out, rows=rows, ran=len(pending), reused=len(finished),

@@ -8,7 +8,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from psalm_core.errors import ConfigError
-from psalm_core.tables import _cells
+from psalm_plugins.bench.tables import _cells
 
 
 def _pyplot():
