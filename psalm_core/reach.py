@@ -30,7 +30,7 @@ from collections import deque
 from collections.abc import Iterable, Mapping, Sequence
 
 import attrs
-from psalm_core.candidates import parse_literal
+from psalm_core.statuses import LiteralBook
 
 from psalm_core.grounding import (
     GroundingIndex,
@@ -38,7 +38,7 @@ from psalm_core.grounding import (
     matching_groundings,
     objects_by_type,
 )
-from psalm_core.types import ActionSchema, Atom, Domain, Literal, LiteralStatus, Task
+from psalm_core.types import ActionSchema, ActionStatuses, Atom, Domain, Literal, Task
 
 MAX_STATES = 20_000
 # Groundings that joins may list over a whole proof; past it, no proof that needs them.
@@ -84,7 +84,7 @@ def _applicable(schema: ActionSchema, index: GroundingIndex, book, facts, state,
                if not relaxed or lit.atom.is_equality or lit.positive]
     # A reported fact whose lifting is ambiguous: one of its options is a precondition, so
     # the action fails where all of them are false.
-    either = [options for options in getattr(book, "pre_pending", ())
+    either = [options for options in book.pre_pending
               if not relaxed or all(o.positive or o.atom.is_equality for o in options)]
     found = []
     for number in numbers:
@@ -96,14 +96,14 @@ def _applicable(schema: ActionSchema, index: GroundingIndex, book, facts, state,
     return found
 
 
-def reachable(domain: Domain, task: Task, books: Mapping[str, object],
+def reachable(domain: Domain, task: Task, books: Mapping[str, LiteralBook],
               max_states: int = MAX_STATES, max_groundings: int = MAX_GROUNDINGS) -> Reachable:
     """The states the actions with known effects reach. They are every reachable state where
     no action whose effects are unknown applies in any of them: such an action never runs."""
     index = GroundingIndex.build(domain, task)
     exact = {name: exact_effects(domain, task, book) for name, book in books.items()}
     unknown = [name for name, effects in exact.items() if effects is None]
-    if any(getattr(books[name], "succeeded", True) for name in unknown):
+    if any(books[name].succeeded for name in unknown):
         return Reachable(index, None)  # effects seen but not known: no exact successors
     states = _states(domain, task, index, books, exact, max_states, _Budget(max_groundings))
     if states is None:
@@ -160,13 +160,13 @@ def _pools(domain: Domain, task: Task, schema: ActionSchema) -> dict[str, tuple[
     return {p.name: members.get(p.type, ()) for p in schema.parameters}
 
 
-def never_falsifiable(domain: Domain, task: Task, books: Mapping[str, object],
+def never_falsifiable(domain: Domain, task: Task, books: Mapping[str, LiteralBook],
                       reach: Reachable | None = None, max_instances: int = MAX_GROUNDINGS
                       ) -> dict[str, set[Literal]]:
     """Per action, the open precondition candidates proven never false in a reachable state.
 
     ``books`` maps action names to :class:`~psalm_plugins.settled.generator.ActionBook` (or
-    :class:`StatusBook`); ``reach`` is :func:`reachable` of the same books.
+    :class:`~psalm_core.statuses.LiteralBook`); ``reach`` is :func:`reachable` of the same books.
     """
     reach = reach or reachable(domain, task, books)
     if reach.states is not None:
@@ -217,7 +217,7 @@ def _equality_falsifiable(literal: Literal, pools: Mapping[str, Sequence[str]]) 
     return bool(set(first) & set(second))  # false where the two are one object
 
 
-def implied_by_confirmed(domain: Domain, task: Task, books: Mapping[str, object],
+def implied_by_confirmed(domain: Domain, task: Task, books: Mapping[str, LiteralBook],
                          reach: Reachable | None = None, max_groundings: int = MAX_GROUNDINGS
                          ) -> dict[str, set[Literal]]:
     """Per action, the open precondition candidates that hold wherever its confirmed
@@ -275,7 +275,7 @@ def indistinguishable(domain: Domain, task: Task, schema: ActionSchema, first: L
                for a, b in zip(first.atom.args, second.atom.args))
 
 
-def static_predicates(domain: Domain, books: Mapping[str, object], inert: Iterable[str]
+def static_predicates(domain: Domain, books: Mapping[str, LiteralBook], inert: Iterable[str]
                       ) -> set[str]:
     """Predicates no execution in the task can change: none of the confirmed or open effects
     of the actions seen to succeed has them, and every other action is proven never to
@@ -328,38 +328,10 @@ def never_told_apart(domain: Domain, task: Task, schema: ActionSchema, first: Li
     return True
 
 
-@attrs.frozen
-class StatusBook:
-    """What the proofs read of an action, built from the statuses a memory gives samplers."""
-
-    schema: object
-    pre_confirmed: frozenset[Literal]
-    open_preconditions: frozenset[Literal]
-    eff_confirmed: frozenset[Literal]
-    open_effects: frozenset[Literal]
-    succeeded: bool
-
-    def pre_open(self) -> frozenset[Literal]:
-        return self.open_preconditions
-
-    def eff_open(self) -> frozenset[Literal]:
-        return self.open_effects
-
-
-def books_of(domain: Domain, statuses: Mapping[str, object]) -> dict[str, StatusBook]:
+def books_of(domain: Domain, statuses: Mapping[str, ActionStatuses]) -> dict[str, LiteralBook]:
     """Proof input from ``ActionStatuses`` (``LearnerView.statuses``)."""
-
-    def having(items, wanted):
-        return frozenset(parse_literal(t) for t, st in (items or {}).items() if st is wanted)
-
-    return {schema.name: StatusBook(
-        schema,
-        having(statuses[schema.name].preconditions, LiteralStatus.CONFIRMED),
-        having(statuses[schema.name].preconditions, LiteralStatus.OPEN),
-        having(statuses[schema.name].effects, LiteralStatus.CONFIRMED),
-        having(statuses[schema.name].effects, LiteralStatus.OPEN),
-        statuses[schema.name].effects is not None)
-        for schema in domain.actions if schema.name in statuses}
+    return {schema.name: LiteralBook.of_statuses(schema, statuses[schema.name])
+            for schema in domain.actions if schema.name in statuses}
 
 
 def exact_effects(domain: Domain, task: Task, book) -> tuple[list[Atom], list[Atom]] | None:
@@ -479,7 +451,7 @@ def _relaxed(domain: Domain, task: Task, index: GroundingIndex, books,
         return None, set(task.init) - deletable
     for name, book in books.items():
         certain = [lit.atom for lit in book.eff_confirmed if lit.positive]
-        pending = getattr(book, "eff_pending", ())
+        pending = book.eff_pending
         for args in applicable.get(name, ()):
             bind = dict(zip(book.schema.variables, args))
             # Deletes apply before adds: an atom the action surely adds again stays.
@@ -495,7 +467,7 @@ def _relaxed(domain: Domain, task: Task, index: GroundingIndex, books,
     return union, set(task.init) - deletable
 
 
-def never_executable(domain: Domain, task: Task, books: Mapping[str, object],
+def never_executable(domain: Domain, task: Task, books: Mapping[str, LiteralBook],
                      reach: Reachable | None = None) -> set[str]:
     """The actions never executed successfully whose confirmed preconditions hold in no state
     the delete relaxation reaches: no execution in this task can show their effects."""

@@ -12,7 +12,7 @@ from psalm_plugins.settled import SettledMemory, SettlingGenerator, build_settle
 
 from psalm_core.candidates import candidate_literals, parse_literal, precondition_candidates
 from psalm_core.metrics import IMPLIED, NEVER_FALSIFIABLE, NOT_TRIED, REPORTED_TOGETHER
-from psalm_core.statuses import statuses_of
+from psalm_core.statuses import LiteralBook, statuses_of
 
 from psalm_core.components import BuildContext, LearnerView
 from psalm_core.errors import ConfigError
@@ -315,7 +315,7 @@ def test_a_reported_negative_precondition_joins_a_strips_skeleton():
     """The declaration is a bias, not a blindfold: an error that reports ``(not (on a b))``
     unsatisfied confirms it even where no negative candidate was made."""
     _, _, view, generator, memory = setup(STRIPS_DOMAIN)
-    assert lit("(not (on ?x ?y))") not in memory.table["stack"].universe
+    assert lit("(not (on ?x ?y))") not in memory.table["stack"].pre_universe
     failure = ActionFailure(0, GroundAction("stack", ("a", "b")),
                             (lit("(holding a)"), lit("(not (table b))")))
     memory.update(generator.generate(Feedback(plan=(failure.action,), failure=failure,
@@ -370,3 +370,35 @@ def test_a_skeleton_pickled_before_requirements_existed_still_loads():
     assert old.with_semantics(skeleton.semantics) == skeleton
     assert attrs.evolve(skeleton, requirements=[":STRIPS", ":ADL"]).requirements == (
         ":strips", ":adl")
+
+
+def test_generator_and_memory_keep_one_book_and_agree_on_it():
+    """Both sides settle with :class:`LiteralBook`; folding the generator's predictions leaves
+    the memory's sets equal to the generator's, pickled or not."""
+    _, _, view, generator, memory = setup()
+    failure = ActionFailure(0, GroundAction("stack", ("a", "b")), (lit("(holding a)"),))
+    feedbacks = [Feedback(plan=(pick("a").action,), transitions=(pick("a"),),
+                          effects_complete=True),
+                 Feedback(plan=(failure.action,), failure=failure, effects_complete=True)]
+    for feedback in feedbacks:
+        memory.update(generator.generate(feedback, view))
+    fields = ("pre_universe", "eff_universe", "pre_confirmed", "pre_ruled_out",
+              "eff_confirmed", "eff_ruled_out")
+    for name in ("pick", "stack"):
+        ours, theirs = memory.table[name], generator.books[name]
+        assert type(ours) is LiteralBook and isinstance(theirs, LiteralBook)
+        assert {f: getattr(ours, f) for f in fields} == {f: getattr(theirs, f) for f in fields}
+        assert ours.succeeded == theirs.succeeded == (name == "pick")
+        assert pickle.loads(pickle.dumps(ours)) == ours
+        assert pickle.loads(pickle.dumps(theirs)) == theirs
+    assert lit("(holding ?x)") in memory.table["stack"].pre_confirmed
+
+
+def test_a_memory_book_saved_under_its_older_names_still_loads():
+    book = LiteralBook.__new__(LiteralBook)
+    book.__setstate__({"universe": ["(clear ?x)", "(empty)"], "eff_universe": [],
+                       "pre_confirmed": ["(clear ?x)"], "pre_ruled_out": [],
+                       "eff_confirmed": [], "eff_ruled_out": [], "executed": False,
+                       "pending": [["(empty)", "(table ?x)"]], "eff_pending": []})
+    assert book.pre_open() == {lit("(empty)")} and book.schema is None
+    assert book.pre_pending == [frozenset({lit("(empty)"), lit("(table ?x)")})]

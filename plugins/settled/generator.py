@@ -29,10 +29,9 @@ from psalm_core import reach
 from psalm_core.candidates import (
     candidate_literals,
     canonical_equality,
-    literal_text,
-    parse_literal,
     precondition_candidates,
 )
+from psalm_core.statuses import LiteralBook
 
 from psalm_core.components import BuildContext, LearnerView
 from psalm_core.errors import ConfigError
@@ -78,57 +77,18 @@ class Execution:
 
 
 @attrs.define(getstate_setstate=False)
-class ActionBook:
-    """The settling state of one action."""
+class ActionBook(LiteralBook):
+    """The settling state of one action: its :class:`~psalm_core.statuses.LiteralBook`, with
+    the executions that settled it."""
 
-    schema: ActionSchema
-    constants: tuple[str, ...]
+    constants: tuple[str, ...] = ()
     complete_failures: bool = True
-    pre_universe: set[Literal] = attrs.field(factory=set)
-    eff_universe: set[Literal] = attrs.field(factory=set)
-    pre_confirmed: set[Literal] = attrs.field(factory=set)
-    pre_ruled_out: set[Literal] = attrs.field(factory=set)
-    eff_confirmed: set[Literal] = attrs.field(factory=set)
-    eff_ruled_out: set[Literal] = attrs.field(factory=set)
-    pre_pending: list[frozenset[Literal]] = attrs.field(factory=list)
-    eff_pending: list[frozenset[Literal]] = attrs.field(factory=list)
     executions: list[Execution] = attrs.field(factory=list)
-    _texts: dict = attrs.field(factory=dict, repr=False, eq=False)
-
-    _LITERAL_SETS = ("pre_universe", "eff_universe", "pre_confirmed", "pre_ruled_out",
-                     "eff_confirmed", "eff_ruled_out")
-
-    @property
-    def succeeded(self) -> bool:
-        return any(e.succeeded for e in self.executions)
-
-    # NOTE: the run state is pickled after every iteration; literals pickle much faster as
-    # their text than as attrs objects.
-    def __getstate__(self) -> dict:
-        state = saved_state(self, leave_out=("_texts",))
-        for name in self._LITERAL_SETS:
-            # The sets only grow: their size tells whether the text made last time is good.
-            cached = self._texts.get(name)
-            if cached is None or cached[0] != len(state[name]):
-                cached = self._texts[name] = (len(state[name]),
-                                              [literal_text(x) for x in state[name]])
-            state[name] = cached[1]
-        return state
 
     def __setstate__(self, state: dict) -> None:
-        for name, value in state.items():
-            if name in self._LITERAL_SETS:
-                value = {parse_literal(t) for t in value}
-            object.__setattr__(self, name, value)
-        object.__setattr__(self, "_texts", {})
-
-    def pre_open(self) -> set[Literal]:
-        return self.pre_universe - self.pre_confirmed - self.pre_ruled_out
-
-    def eff_open(self) -> set[Literal]:
-        if not self.succeeded:
-            return set(self.eff_universe)
-        return self.eff_universe - self.eff_confirmed - self.eff_ruled_out
+        super().__setstate__(state)
+        if "executed" not in state:  # a run state saved before the flag was kept
+            object.__setattr__(self, "executed", any(e.succeeded for e in self.executions))
 
     def _bind(self, action: GroundAction) -> dict[str, str]:
         return dict(zip(self.schema.variables, action.args))
@@ -178,6 +138,7 @@ class ActionBook:
 
     def observe(self, ex: Execution) -> None:
         self.executions.append(ex)
+        self.executed = self.executed or ex.succeeded
         for literal in self.pre_universe - self.pre_confirmed - self.pre_ruled_out:
             if self._pre_ruled_out_by(literal, ex):
                 self.pre_ruled_out.add(literal)
@@ -251,9 +212,9 @@ class SettlingGenerator:
         constants = tuple(c.name for c in self.skeleton.constants)
         for schema in self.skeleton.actions:
             self.books[schema.name] = ActionBook(
-                schema, constants, self.complete_failures,
-                pre_universe=set(precondition_candidates(self.skeleton, schema)),
-                eff_universe=set(candidate_literals(self.skeleton, schema)))
+                schema, pre_universe=set(precondition_candidates(self.skeleton, schema)),
+                eff_universe=set(candidate_literals(self.skeleton, schema)),
+                constants=constants, complete_failures=self.complete_failures)
 
     def generate(self, feedback: Feedback, view: LearnerView | None = None
                  ) -> list[SemanticsPrediction]:

@@ -34,16 +34,12 @@ import random
 from collections.abc import Sequence
 
 import attrs
-from psalm_core.candidates import (
-    candidate_literals,
-    literal_text,
-    parse_literal,
-    precondition_candidates,
-)
 from psalm_plugins.settled.choice import one_of_each
 
+from psalm_core.candidates import candidate_literals, literal_text, precondition_candidates
 from psalm_core.components import BuildContext
 from psalm_core.config import check_parameters
+from psalm_core.statuses import LiteralBook
 from psalm_core.types import (
     ActionSemantics,
     ActionStatuses,
@@ -60,63 +56,8 @@ EXACT_SOURCES = frozenset({"settling", "rules"})
 BELIEF = {LiteralStatus.CONFIRMED: 1.0, LiteralStatus.OPEN: 0.5}
 
 
-@attrs.define(getstate_setstate=False)
-class ActionStatus:
-    universe: set[Literal]
-    eff_universe: set[Literal] = attrs.field(factory=set)
-    pre_confirmed: set[Literal] = attrs.field(factory=set)
-    pre_ruled_out: set[Literal] = attrs.field(factory=set)
-    eff_confirmed: set[Literal] = attrs.field(factory=set)
-    eff_ruled_out: set[Literal] = attrs.field(factory=set)
-    executed: bool = False  # a success was reported, whether or not it settled an effect
-    # Reported facts whose lifting is ambiguous (one literal of each set is a precondition).
-    pending: frozenset[frozenset[Literal]] = frozenset()
-    # Observed changes whose lifting is ambiguous (one literal of each set is an effect).
-    eff_pending: frozenset[frozenset[Literal]] = frozenset()
-    _texts: dict = attrs.field(factory=dict, repr=False, eq=False)
-
-    @property
-    def succeeded(self) -> bool:
-        return self.executed or bool(self.eff_confirmed or self.eff_ruled_out)
-
-    # NOTE: the run state is pickled after every iteration; literals pickle much faster as
-    # their text than as attrs objects.
-    # The sets only grow, so their size tells whether the text made last time is still good.
-    def __getstate__(self) -> dict:
-        state = {}
-        for a in attrs.fields(type(self)):
-            if a.name == "_texts":
-                continue
-            if a.name == "executed":
-                state[a.name] = self.executed
-                continue
-            if a.name in ("pending", "eff_pending"):
-                state[a.name] = sorted(sorted(literal_text(x) for x in options)
-                                       for options in getattr(self, a.name))
-                continue
-            items = getattr(self, a.name)
-            cached = self._texts.get(a.name)
-            if cached is None or cached[0] != len(items):
-                cached = self._texts[a.name] = (len(items), [literal_text(x) for x in items])
-            state[a.name] = cached[1]
-        return state
-
-    def __setstate__(self, state: dict) -> None:
-        object.__setattr__(self, "executed", bool(state.pop("executed", False)))
-        for name in ("pending", "eff_pending"):
-            object.__setattr__(self, name, frozenset(
-                frozenset(parse_literal(t) for t in options) for options in state.pop(name, ())))
-        for name, texts in state.items():
-            object.__setattr__(self, name, {parse_literal(t) for t in texts})
-        object.__setattr__(self, "_texts", {})
-
-    def pre_open(self) -> set[Literal]:
-        return self.universe - self.pre_confirmed - self.pre_ruled_out
-
-    def eff_open(self) -> set[Literal]:
-        if not self.succeeded:
-            return set(self.eff_universe)
-        return self.eff_universe - self.eff_confirmed - self.eff_ruled_out
+# The name older run states give the memory's books.
+ActionStatus = LiteralBook
 
 
 @attrs.define(getstate_setstate=False)
@@ -132,7 +73,7 @@ class SettledMemory:
     skeleton: Domain
     sources: frozenset[str] = EXACT_SOURCES
     hint_sources: frozenset[str] = frozenset({"llm", "llm-prior"})
-    table: dict[str, ActionStatus] = attrs.field(factory=dict)
+    table: dict[str, LiteralBook] = attrs.field(factory=dict)
     hints: dict[str, tuple[frozenset[str], frozenset[str]]] = attrs.field(factory=dict)
     samples_since_update: int = 0
     _status_cache: dict[str, ActionStatuses] | None = attrs.field(default=None, repr=False)
@@ -145,9 +86,9 @@ class SettledMemory:
 
     def __attrs_post_init__(self) -> None:
         for schema in self.skeleton.actions:
-            self.table.setdefault(schema.name, ActionStatus(
-                set(precondition_candidates(self.skeleton, schema)),
-                set(candidate_literals(self.skeleton, schema))))
+            self.table.setdefault(schema.name, LiteralBook(
+                schema, pre_universe=set(precondition_candidates(self.skeleton, schema)),
+                eff_universe=set(candidate_literals(self.skeleton, schema))))
 
     def update(self, predictions: Sequence[SemanticsPrediction]) -> None:
         self.samples_since_update = 0
@@ -158,12 +99,12 @@ class SettledMemory:
                                         frozenset(literal_text(x) for x in p.effects))
             if p.source not in self.sources:
                 continue
-            status = self.table.setdefault(p.action, ActionStatus(set()))
-            status.universe |= p.preconditions | p.non_preconditions
+            status = self.table.setdefault(p.action, LiteralBook())
+            status.pre_universe |= p.preconditions | p.non_preconditions
             for options in p.ambiguous_preconditions:
                 # the liftings of a report join the candidates, open until settled, as the
                 # generator keeps them (``(link ?from ?from)`` from a failing ``(hop c c)``)
-                status.universe |= options
+                status.pre_universe |= options
             status.eff_universe |= p.effects | p.non_effects
             status.pre_confirmed |= p.preconditions
             status.pre_ruled_out |= p.non_preconditions - status.pre_confirmed
@@ -171,12 +112,13 @@ class SettledMemory:
             status.eff_ruled_out |= p.non_effects - status.eff_confirmed
             status.executed = status.executed or p.succeeded
             if p.source == "settling":
-                status.pending = frozenset(options - status.pre_ruled_out - status.pre_confirmed
-                                           for options in p.ambiguous_preconditions
-                                           if not options & status.pre_confirmed)
-                status.eff_pending = frozenset(
+                status.pre_pending = list(frozenset(
+                    options - status.pre_ruled_out - status.pre_confirmed
+                    for options in p.ambiguous_preconditions
+                    if not options & status.pre_confirmed))
+                status.eff_pending = list(frozenset(
                     options - status.eff_ruled_out for options in p.ambiguous_effects
-                    if not options & status.eff_confirmed)
+                    if not options & status.eff_confirmed))
 
     def cautious(self) -> Semantics:
         return Semantics({
@@ -206,7 +148,7 @@ class SettledMemory:
         found = {}
         for name, status in sorted(self.table.items()):
             schema = self.skeleton.action(name)
-            pre, eff = one_of_each(schema, status.pre_confirmed, status.pending,
+            pre, eff = one_of_each(schema, status.pre_confirmed, status.pre_pending,
                                    status.eff_confirmed, status.eff_pending)
             found[name] = ActionSemantics(pre, eff)
         return Semantics(found)
@@ -225,7 +167,8 @@ class SettledMemory:
                     if status.succeeded else None,
                     *(self.hints.get(name, ((), ())) if not status.succeeded else ((), ())),
                     ambiguous_preconditions=[[literal_text(x) for x in options]
-                                             for options in status.pending if len(options) > 1])
+                                             for options in status.pre_pending
+                                             if len(options) > 1])
                 for name, status in sorted(self.table.items())}
         return self._status_cache
 
