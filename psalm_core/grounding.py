@@ -310,25 +310,6 @@ def matching_groundings(schema: ActionSchema, groundings: ActionGroundings,
     return sorted(set(found))
 
 
-def well_typed(domain: Domain, task: Task, action: GroundAction) -> bool:
-    try:
-        schema = domain.action(action.name)
-    except KeyError:
-        return False
-    if len(schema.parameters) != len(action.args):
-        return False
-    types: dict[str, str] = {o.name: o.type for o in (*domain.constants, *task.objects)}
-    return all(arg in types and domain.is_subtype(types[arg], p.type)
-               for p, arg in zip(schema.parameters, action.args))
-
-
-def unsatisfied_preconditions(semantics: ActionSemantics, schema: ActionSchema,
-                              action: GroundAction, state: frozenset[Atom]) -> list[Literal]:
-    bind = binding(schema, action)
-    return [lit for lit in ground_literals(semantics.preconditions, bind)
-            if not lit.holds_in(state)]
-
-
 def is_applicable(semantics: ActionSemantics, schema: ActionSchema, action: GroundAction,
                   state: frozenset[Atom]) -> bool:
     bind = binding(schema, action)
@@ -383,9 +364,3 @@ def lift_atom(atom: Atom, schema: ActionSchema, action: GroundAction,
     return [Atom(atom.predicate, tuple(args)) for args in itertools.product(*options)]
 
 
-def parameter_types(schema: ActionSchema) -> dict[str, str]:
-    return {p.name: p.type for p in schema.parameters}
-
-
-def typed_names(pairs: Iterable[tuple[str, str]]) -> tuple[TypedName, ...]:
-    return tuple(TypedName(name, type_name) for name, type_name in pairs)

@@ -145,8 +145,9 @@ def psalm_cli_learn_arguments(parser: argparse.ArgumentParser) -> None:
 
 @hookspec
 def psalm_cli_learn_config(args: argparse.Namespace) -> ConfigChange | None:
-    """A change the plugin's flags make to the configuration of a new ``psalm learn`` run (or
-    of every cell of ``psalm bench``), or None.
+    """A change the plugin's flags make to the configuration of a new ``psalm learn`` run, or
+    None. (``psalm bench`` applies the changes, with ``--llm``, to the cells whose configuration
+    needs a model.)
 
     psalm applies the changes in hook order (see the module docstring), each to the result of
     the one before, starting from ``--config`` (or the default, or the configuration of the

@@ -45,8 +45,8 @@ def statuses_of(beliefs: Mapping[str, Mapping[str, Mapping[str, float]]]
     for action, kinds in beliefs.items():
         eff = kinds.get("eff", {})
         found[action] = ActionStatuses(
-            {text: _status(b) for text, b in kinds.get("pre", {}).items()},
-            {text: _status(b) for text, b in eff.items()} if eff else None)
+            {parse_literal(text): _status(b) for text, b in kinds.get("pre", {}).items()},
+            {parse_literal(text): _status(b) for text, b in eff.items()} if eff else None)
     return found
 
 
@@ -100,7 +100,7 @@ class LiteralBook:
         """The book that ``statuses`` describe (a memory's, as samplers get them); its
         ambiguous sets are left out."""
         def having(items, *wanted: LiteralStatus) -> set[Literal]:
-            return {parse_literal(t) for t, st in (items or {}).items() if st in wanted}
+            return {literal for literal, st in (items or {}).items() if st in wanted}
 
         everything = (LiteralStatus.CONFIRMED, LiteralStatus.OPEN, LiteralStatus.RULED_OUT)
         return cls(schema,

@@ -68,20 +68,6 @@ class ScriptedPlanner:
 
 
 @attrs.define
-class ScriptedEnvironment:
-    """Answers each execution with the next scripted Feedback (its plan replaced by the one
-    actually asked for)."""
-
-    feedbacks: list[Feedback]
-    executed: list[tuple[GroundAction, ...]] = attrs.field(factory=list)
-
-    def execute(self, plan: Sequence[GroundAction]) -> Feedback:
-        self.executed.append(tuple(plan))
-        feedback = self.feedbacks[min(len(self.executed) - 1, len(self.feedbacks) - 1)]
-        return attrs.evolve(feedback, plan=tuple(plan))
-
-
-@attrs.define
 class RecordingObserver:
     """Keeps every hook call it receives, for assertions; usable as a configured observer or
     registered in a plugin manager."""

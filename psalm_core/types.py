@@ -60,10 +60,6 @@ class Atom:
         return "(" + " ".join((self.predicate, *self.args)) + ")"
 
     @property
-    def is_ground(self) -> bool:
-        return not any(arg.startswith("?") for arg in self.args)
-
-    @property
     def is_equality(self) -> bool:
         """``(= a b)``: true when both arguments name the same object; never in a state."""
         return self.predicate == "="
@@ -409,26 +405,28 @@ class LiteralStatus(enum.Enum):
 
 @frozen
 class ActionStatuses:
-    """The status of each candidate literal of one action, literals written as ``str(Literal)``.
+    """The status of each candidate literal of one action.
 
     ``effects`` is None while the action has never executed successfully: nothing is known
-    about its effects then, not even which candidates are open.
+    about its effects then, not even which candidates are open. The literals of each mapping
+    come in the order of their text.
 
     ``predicted_preconditions`` and ``predicted_effects`` are guesses that no feedback has
     settled (a language model's, say): a sampler may use them to choose what to try, never to
     conclude anything.
     """
 
-    preconditions: Mapping[str, LiteralStatus] = field(factory=dict, converter=dict)
-    effects: Mapping[str, LiteralStatus] | None = field(
+    preconditions: Mapping[Literal, LiteralStatus] = field(factory=dict, converter=dict)
+    effects: Mapping[Literal, LiteralStatus] | None = field(
         default=None, converter=attrs.converters.optional(dict))
-    predicted_preconditions: frozenset[str] = field(default=frozenset(), converter=frozenset)
-    predicted_effects: frozenset[str] = field(default=frozenset(), converter=frozenset)
+    predicted_preconditions: frozenset[Literal] = field(default=frozenset(),
+                                                        converter=frozenset)
+    predicted_effects: frozenset[Literal] = field(default=frozenset(), converter=frozenset)
     # Of each set one literal is a precondition: a reported fact whose lifting no execution
     # has told apart yet. The action fails where all literals of a set are false.
-    ambiguous_preconditions: tuple[frozenset[str], ...] = field(
-        default=(), converter=lambda sets: tuple(sorted((frozenset(s) for s in sets),
-                                                        key=sorted)))
+    ambiguous_preconditions: tuple[frozenset[Literal], ...] = field(
+        default=(), converter=lambda sets: tuple(sorted(
+            (frozenset(s) for s in sets), key=lambda s: sorted(map(str, s)))))
 
     @property
     def effects_known(self) -> bool:

@@ -444,8 +444,7 @@ def test_between_equal_probes_the_one_that_meets_the_goal_is_taken(reference):
     # Effects not known yet: it may meet the goal only where it can touch (in crate0 depot48).
     assert Sampler._completes_goal(model, drop, to_depot, state) == 0.5
     assert Sampler._completes_goal(model, drop, back, state) == 0.0
-    drop.effects = _effect_lists(drop, (str(x) for x in folder.domain.action("drop")
-                                        .semantics.effects))
+    drop.effects = _effect_lists(drop, folder.domain.action("drop").semantics.effects)
     assert Sampler._completes_goal(model, drop, to_depot, state) == 1.0
     assert Sampler._completes_goal(model, drop, back, state) == 0.0
 

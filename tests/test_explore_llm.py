@@ -90,10 +90,10 @@ def test_the_settled_memory_passes_predictions_on_until_the_action_succeeds(refe
                                 source="llm-prior")
     memory.update([guess])
     status = memory.statuses()["move"]
-    assert status.predicted_preconditions == {"(at-robby ?r ?from)"}
-    assert status.predicted_effects == {"(at-robby ?r ?to)"}
+    assert status.predicted_preconditions == {parse_literal("(at-robby ?r ?from)")}
+    assert status.predicted_effects == {parse_literal("(at-robby ?r ?to)")}
     # A guess settles nothing.
-    assert status.preconditions["(at-robby ?r ?from)"] is LiteralStatus.OPEN
+    assert status.preconditions[parse_literal("(at-robby ?r ?from)")] is LiteralStatus.OPEN
     assert status.effects is None
     settled = SemanticsPrediction("move", frozenset(), frozenset({
         parse_literal("(at-robby ?r ?to)"), parse_literal("(not (at-robby ?r ?from))")}),

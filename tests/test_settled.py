@@ -189,11 +189,11 @@ def test_statuses_are_typed_and_beliefs_say_the_same():
                         failure=failure, effects_complete=True)
     memory.update(generator.generate(feedback, view))
     statuses = memory.statuses()
-    assert statuses["pick"].preconditions["(clear ?x)"] is LiteralStatus.OPEN
-    assert statuses["pick"].preconditions["(holding ?x)"] is LiteralStatus.RULED_OUT
-    assert statuses["pick"].effects["(holding ?x)"] is LiteralStatus.CONFIRMED
+    assert statuses["pick"].preconditions[lit("(clear ?x)")] is LiteralStatus.OPEN
+    assert statuses["pick"].preconditions[lit("(holding ?x)")] is LiteralStatus.RULED_OUT
+    assert statuses["pick"].effects[lit("(holding ?x)")] is LiteralStatus.CONFIRMED
     assert statuses["pick"].effects_known
-    assert statuses["stack"].preconditions["(clear ?y)"] is LiteralStatus.CONFIRMED
+    assert statuses["stack"].preconditions[lit("(clear ?y)")] is LiteralStatus.CONFIRMED
     assert statuses["stack"].effects is None and not statuses["stack"].effects_known
     beliefs = memory.beliefs()
     assert beliefs["pick"]["pre"]["(clear ?x)"] == 0.5
@@ -210,8 +210,8 @@ def test_statuses_are_typed_and_beliefs_say_the_same():
     plain = statuses_of({"pick": {"pre": {"(clear ?x)": 1.0, "(empty)": 0.3},
                                   "eff": {"(holding ?x)": 1.0, "(table ?x)": 0.0}},
                          "stack": {"pre": {}, "eff": {}}})
-    assert plain["pick"].preconditions == {"(clear ?x)": LiteralStatus.CONFIRMED,
-                                           "(empty)": LiteralStatus.OPEN}
+    assert plain["pick"].preconditions == {lit("(clear ?x)"): LiteralStatus.CONFIRMED,
+                                           lit("(empty)"): LiteralStatus.OPEN}
     assert plain["pick"].effects_known and plain["stack"].effects is None
 
 
@@ -322,7 +322,7 @@ def test_a_reported_negative_precondition_joins_a_strips_skeleton():
                                               effects_complete=True), view))
     assert memory.table["stack"].pre_confirmed == {lit("(holding ?x)"),
                                                    lit("(not (table ?y))")}
-    assert memory.statuses()["stack"].preconditions["(not (table ?y))"] is \
+    assert memory.statuses()["stack"].preconditions[lit("(not (table ?y))")] is \
         LiteralStatus.CONFIRMED
 
 
@@ -348,7 +348,7 @@ def test_a_success_that_settles_no_effect_still_counts_as_executed():
     status = memory.table["go"]
     assert not status.eff_confirmed and not status.eff_ruled_out
     effects = memory.statuses()["go"].effects
-    assert effects == {text: LiteralStatus.OPEN for text in (
+    assert effects == {lit(text): LiteralStatus.OPEN for text in (
         "(at ?from)", "(at ?to)", "(not (at ?from))", "(not (at ?to))")}
     assert not memory.statuses()["go"].effects_known
     # Pickled with the run state and back, it still knows.

@@ -59,7 +59,7 @@ import itertools
 import math
 import random
 from collections import deque
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 
 import attrs
 import structlog
@@ -80,6 +80,7 @@ from psalm_core.grounding import (
 from psalm_core.types import (
     ActionStatuses,
     GroundAction,
+    Literal,
     LiteralStatus,
     Trajectory,
     restore_state,
@@ -158,10 +159,10 @@ class _Schema:
         self.numbered = space.count <= _NUMBERED_LIMIT
         self.atoms = [*candidate_atoms(domain, schema), *equality_atoms(domain, schema)]
         self.recipes = [(a.predicate, _recipe(a.args, self.variables)) for a in self.atoms]
-        self.literal_bit: dict[str, tuple[int, bool]] = {}
+        self.literal_bit: dict[Literal, tuple[int, bool]] = {}
         for i, atom in enumerate(self.atoms):
-            self.literal_bit[f"{atom}"] = (i, True)
-            self.literal_bit[f"(not {atom})"] = (i, False)
+            self.literal_bit[Literal(atom, True)] = (i, True)
+            self.literal_bit[Literal(atom, False)] = (i, False)
         self._ground_atoms: dict[int, tuple[int, ...]] = {}
         self._args: dict[int, tuple[str, ...]] = {}
         self._truths: dict[tuple[int, frozenset[int]], frozenset] = {}
@@ -193,7 +194,7 @@ class _Schema:
         # Open candidates left out of the search (proven implied: see ExploreSampler.lean).
         self.xp = self.xn = 0
         # Open effect candidates standing for their indistinguishable classes (_Model._alike).
-        self.alike: list[str] = []
+        self.alike: list[Literal] = []
         # Reported facts whose lifting is ambiguous: (positive, negative) masks of the options,
         # one of which is a precondition.
         self.either: list[tuple[int, int]] = []
@@ -236,16 +237,15 @@ class _Schema:
     def index_of(self, args: tuple[str, ...]) -> int:
         return self.space.number(args)
 
-    def add_literal(self, text: str) -> tuple[int, bool]:
+    def add_literal(self, literal: Literal) -> tuple[int, bool]:
         """A literal outside the candidate set (it can come from a widened lifting)."""
-        literal = parse_literal(text)
         atom = literal.atom
-        if f"{atom}" not in self.literal_bit:
+        if Literal(atom, True) not in self.literal_bit:
             self.atoms.append(atom)
             self.recipes.append((atom.predicate, _recipe(atom.args, self.variables)))
             i = len(self.atoms) - 1
-            self.literal_bit[f"{atom}"] = (i, True)
-            self.literal_bit[f"(not {atom})"] = (i, False)
+            self.literal_bit[Literal(atom, True)] = (i, True)
+            self.literal_bit[Literal(atom, False)] = (i, False)
             self._ground_atoms.clear()
             self._unique.clear()
             self._unique_of.clear()
@@ -259,14 +259,13 @@ class _Schema:
             self._conditions.clear()
             self._steps.clear()
             self._pool_bases.clear()
-        return self.literal_bit[text] if text in self.literal_bit else (
-            self.literal_bit[f"{atom}"][0], literal.positive)
+        return self.literal_bit[literal]
 
-    def masks(self, texts) -> tuple[int, int]:
+    def masks(self, literals: Iterable[Literal]) -> tuple[int, int]:
         """The bits of these literals: (positive ones, negative ones)."""
         positives = negatives = 0
-        for text in texts:
-            i, positive = self.literal_bit.get(text) or self.add_literal(text)
+        for literal in literals:
+            i, positive = self.literal_bit.get(literal) or self.add_literal(literal)
             if positive:
                 positives |= 1 << i
             else:
@@ -751,17 +750,17 @@ class _Model:
         for schema in self.order:
             status = statuses.get(schema.name, ActionStatuses())
             cp = cn = op = on = 0
-            for text, literal_status in status.preconditions.items():
+            for literal, literal_status in status.preconditions.items():
                 if literal_status is LiteralStatus.RULED_OUT:
                     continue
-                i, positive = schema.literal_bit.get(text) or schema.add_literal(text)
+                i, positive = schema.literal_bit.get(literal) or schema.add_literal(literal)
                 bit = 1 << i
                 if literal_status is LiteralStatus.CONFIRMED:
                     cp, cn = (cp | bit, cn) if positive else (cp, cn | bit)
                 else:
                     op, on = (op | bit, on) if positive else (op, on | bit)
             schema.cp, schema.cn, schema.op, schema.on = cp, cn, op, on
-            schema.either = [schema.masks(sorted(options))
+            schema.either = [schema.masks(sorted(options, key=str))
                              for options in status.ambiguous_preconditions]
             effects = None
             schema.known = status.effects_known
@@ -769,7 +768,7 @@ class _Model:
             schema.alike = []
             alike = None
             if status.effects is not None and not schema.known:
-                open_effects = [text for text, literal_status in status.effects.items()
+                open_effects = [literal for literal, literal_status in status.effects.items()
                                 if literal_status is LiteralStatus.OPEN]
                 alike = self._alike(schema, open_effects)
                 schema.alike = alike or []
@@ -780,33 +779,33 @@ class _Model:
                     schema.known = True
             schema.hp = schema.hn = 0
             if schema.known:
-                effects = _effect_lists(schema, [*(text for text, literal_status
+                effects = _effect_lists(schema, [*(literal for literal, literal_status
                                                    in status.effects.items()
                                                    if literal_status is LiteralStatus.CONFIRMED),
                                                  *(alike or ())])
             elif status.effects is None and status.predicted_effects:
                 effects = _effect_lists(schema, status.predicted_effects)
-                schema.hp, schema.hn = schema.masks(sorted(status.predicted_preconditions))
+                schema.hp, schema.hn = schema.masks(sorted(status.predicted_preconditions,
+                                                           key=str))
             if effects != schema.effects:
                 schema._effects.clear()
                 schema._steps.clear()
                 schema._stepped = 0
             schema.effects = effects
 
-    def _alike(self, schema: _Schema, open_effects: list[str]) -> list[str] | None:
+    def _alike(self, schema: _Schema, open_effects: list[Literal]) -> list[Literal] | None:
         """One candidate of each class of open effects that ground alike in every grounding
         of the task (:func:`~psalm_core.reach.alike_classes`), or None."""
-        classes = alike_classes(self.domain, self.task, schema.schema,
-                                (parse_literal(text) for text in open_effects))
-        return None if classes is None else [str(members[0]) for members in classes]
+        classes = alike_classes(self.domain, self.task, schema.schema, open_effects)
+        return None if classes is None else [members[0] for members in classes]
 
-    def exclude(self, implied: Mapping[str, list[str]] | None) -> None:
+    def exclude(self, implied: Mapping[str, list[Literal]] | None) -> None:
         for schema in self.order:
             schema.xp, schema.xn = schema.masks((implied or {}).get(schema.name, ()))
 
 
 def _knowledge(statuses: Mapping[str, ActionStatuses],
-               implied: Mapping[str, list[str]] | None, model: _Model
+               implied: Mapping[str, list[Literal]] | None, model: _Model
                ) -> dict[str, ActionKnowledge]:
     """What :mod:`.planned` compiles, read off the statuses (proven-implied literals left
     out), with the effects the model takes as known."""
@@ -816,13 +815,13 @@ def _knowledge(statuses: Mapping[str, ActionStatuses],
         left_out = set((implied or {}).get(name, ()))
 
         def having(items, wanted, skip=frozenset()):
-            return frozenset(parse_literal(t) for t, st in (items or {}).items()
-                             if st is wanted and t not in skip)
+            return frozenset(literal for literal, st in (items or {}).items()
+                             if st is wanted and literal not in skip)
 
         effects = None
         if status.effects_known or (schema is not None and schema.known and schema.alike):
             effects = having(status.effects, LiteralStatus.CONFIRMED) | frozenset(
-                parse_literal(t) for t in (schema.alike if schema is not None else ()))
+                schema.alike if schema is not None else ())
         found[name] = ActionKnowledge(
             confirmed=having(status.preconditions, LiteralStatus.CONFIRMED),
             open_preconditions=having(status.preconditions, LiteralStatus.OPEN, left_out),
@@ -830,15 +829,13 @@ def _knowledge(statuses: Mapping[str, ActionStatuses],
             open_effects=having(status.effects, LiteralStatus.OPEN),
             confirmed_effects=having(status.effects, LiteralStatus.CONFIRMED),
             succeeded=status.effects is not None,
-            either=tuple(frozenset(parse_literal(t) for t in options)
-                         for options in status.ambiguous_preconditions))
+            either=tuple(frozenset(options) for options in status.ambiguous_preconditions))
     return found
 
 
-def _effect_lists(schema: _Schema, texts) -> tuple[list, list]:
+def _effect_lists(schema: _Schema, literals: Iterable[Literal]) -> tuple[list, list]:
     adds, deletes = [], []
-    for text in texts:
-        lit = parse_literal(text)
+    for lit in literals:
         item = (lit.atom.predicate, _recipe(lit.atom.args, schema.variables))
         (adds if lit.positive else deletes).append(item)
     return sorted(adds), sorted(deletes)
@@ -933,7 +930,7 @@ class ExploreSampler:
     planned_probes: int = 1
     _model: _Model | None = attrs.field(default=None, repr=False)
     # Lean's last phase: the open literals proven implied (per action), None before it.
-    _implied: dict[str, list[str]] | None = attrs.field(default=None, repr=False)
+    _implied: dict[str, list[Literal]] | None = attrs.field(default=None, repr=False)
     # The proposals made since the statuses last changed, and those statuses: the same
     # proposal under the same statuses means its execution taught nothing, and proposing it
     # again would loop.
@@ -957,6 +954,9 @@ class ExploreSampler:
 
     def __setstate__(self, state: dict) -> None:
         restore_state(self, state)
+        if self._implied is not None:  # older run states kept these literals as text
+            self._implied = {name: [parse_literal(x) if isinstance(x, str) else x for x in found]
+                             for name, found in self._implied.items()}
 
     def time_limits_hit(self) -> dict[str, int]:
         """How often the schedule's solver stopped at its safety net of seconds."""
@@ -985,7 +985,7 @@ class ExploreSampler:
             # stays open, or it is settled now as explore would have settled it.
             # Positive candidates are settled whatever the proof says: one implied on this
             # task can be needed on another (storage's (available ?h) with one crate).
-            self._implied = {name: sorted(str(lit) for lit in found if not lit.positive)
+            self._implied = {name: sorted((lit for lit in found if not lit.positive), key=str)
                              for name, found in implied_by_confirmed(
                                  view.skeleton, view.task,
                                  books_of(view.skeleton, statuses)).items()}

@@ -443,9 +443,6 @@ class FastDownwardPlanner:
                     proc.wait()
                     return not over, over
 
-    def clear_memo(self) -> None:
-        self._memo.clear()
-
     def __getstate__(self) -> dict:
         # NOTE: the run state is pickled after every iteration; the memo and the grounding
         # cache are large and can be rebuilt (Fast Downward is deterministic here), so they

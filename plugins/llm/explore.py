@@ -29,8 +29,8 @@ log = structlog.get_logger(__name__)
 
 def knowledge(statuses: Mapping[str, ActionStatuses]) -> tuple:
     """Every precondition and effect status, to tell whether a trajectory changed any."""
-    return tuple((name, tuple(sorted(s.preconditions.items())),
-                  None if s.effects is None else tuple(sorted(s.effects.items())))
+    return tuple((name, frozenset(s.preconditions.items()),
+                  None if s.effects is None else frozenset(s.effects.items()))
                  for name, s in sorted(statuses.items()))
 
 

@@ -235,5 +235,3 @@ def _literal(tokens: list[str], positive: bool, predicates, params: dict[str, st
     return Literal(Atom(name, tuple(fixed)), positive)
 
 
-def render_literals(literals: Iterable[Literal]) -> str:
-    return "\n".join(str(lit) for lit in sorted(literals))

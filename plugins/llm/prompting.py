@@ -213,7 +213,3 @@ def action_values(schema: ActionSchema) -> dict[str, str]:
             "parameters": " ".join(schema.variables) or "none"}
 
 
-def literal_block(literals: Iterable[Literal]) -> str:
-    """Literals as the answer format asks for them (used by the oracle and by the docs)."""
-    body = "\n".join(str(lit) for lit in literals)
-    return f"```pddl\n{body}\n```"

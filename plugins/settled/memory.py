@@ -36,7 +36,12 @@ from collections.abc import Sequence
 import attrs
 from psalm_plugins.settled.choice import one_of_each
 
-from psalm_core.candidates import candidate_literals, literal_text, precondition_candidates
+from psalm_core.candidates import (
+    candidate_literals,
+    literal_text,
+    parse_literal,
+    precondition_candidates,
+)
 from psalm_core.components import BuildContext
 from psalm_core.config import check_parameters
 from psalm_core.statuses import LiteralBook
@@ -74,7 +79,7 @@ class SettledMemory:
     sources: frozenset[str] = EXACT_SOURCES
     hint_sources: frozenset[str] = frozenset({"llm", "llm-prior"})
     table: dict[str, LiteralBook] = attrs.field(factory=dict)
-    hints: dict[str, tuple[frozenset[str], frozenset[str]]] = attrs.field(factory=dict)
+    hints: dict[str, tuple[frozenset[Literal], frozenset[Literal]]] = attrs.field(factory=dict)
     samples_since_update: int = 0
     _status_cache: dict[str, ActionStatuses] | None = attrs.field(default=None, repr=False)
 
@@ -83,6 +88,10 @@ class SettledMemory:
 
     def __setstate__(self, state: dict) -> None:
         restore_state(self, state)
+        # Older run states kept the guesses as text.
+        self.hints = {name: tuple(frozenset(parse_literal(x) if isinstance(x, str) else x
+                                            for x in part) for part in parts)
+                      for name, parts in self.hints.items()}
 
     def __attrs_post_init__(self) -> None:
         for schema in self.skeleton.actions:
@@ -95,8 +104,7 @@ class SettledMemory:
         self._status_cache = None
         for p in predictions:
             if p.source in self.hint_sources:
-                self.hints[p.action] = (frozenset(literal_text(x) for x in p.preconditions),
-                                        frozenset(literal_text(x) for x in p.effects))
+                self.hints[p.action] = (frozenset(p.preconditions), frozenset(p.effects))
             if p.source not in self.sources:
                 continue
             status = self.table.setdefault(p.action, LiteralBook())
@@ -166,29 +174,23 @@ class SettledMemory:
                     _statuses(status.eff_confirmed, status.eff_open(), status.eff_ruled_out)
                     if status.succeeded else None,
                     *(self.hints.get(name, ((), ())) if not status.succeeded else ((), ())),
-                    ambiguous_preconditions=[[literal_text(x) for x in options]
-                                             for options in status.pre_pending
+                    ambiguous_preconditions=[options for options in status.pre_pending
                                              if len(options) > 1])
                 for name, status in sorted(self.table.items())}
         return self._status_cache
 
-    def open_count(self) -> int:
-        return sum(len(s.pre_open()) + (len(s.eff_open()) if s.succeeded else 0)
-                   for s in self.table.values())
-
-
 def _statuses(confirmed: set[Literal], open_: set[Literal], ruled_out: set[Literal]
-              ) -> dict[str, LiteralStatus]:
-    found = {literal_text(x): LiteralStatus.RULED_OUT for x in ruled_out}
-    found.update({literal_text(x): LiteralStatus.OPEN for x in open_})
-    found.update({literal_text(x): LiteralStatus.CONFIRMED for x in confirmed})
-    return dict(sorted(found.items()))
+              ) -> dict[Literal, LiteralStatus]:
+    found = {x: LiteralStatus.RULED_OUT for x in ruled_out}
+    found.update({x: LiteralStatus.OPEN for x in open_})
+    found.update({x: LiteralStatus.CONFIRMED for x in confirmed})
+    return dict(sorted(found.items(), key=lambda item: literal_text(item[0])))
 
 
 def _belief_values(statuses: dict[str, ActionStatuses]) -> dict[str, dict[str, dict[str, float]]]:
     """The belief of each confirmed or open literal; ruled-out ones are left out."""
     def values(items) -> dict[str, float]:
-        return {text: BELIEF[s] for text, s in (items or {}).items() if s in BELIEF}
+        return {literal_text(x): BELIEF[s] for x, s in (items or {}).items() if s in BELIEF}
 
     return {name: {"pre": values(s.preconditions), "eff": values(s.effects)}
             for name, s in statuses.items()}
