@@ -106,10 +106,9 @@ def schedule_bound(folder, max_states: int, longest: int) -> dict | None:
     - a success rules out each precondition candidate false before it, each effect candidate
       it does not apply, and shows the action's effects.
     """
-    from psalm_plugins.explore.schedule import Step, cheapest_schedule, prune_endings
     from psalm_core.candidates import candidate_literals, precondition_candidates
-
     from psalm_core.grounding import binding, enumerate_ground_actions, ground_effects
+    from psalm_plugins.explore.schedule import Step, cheapest_schedule, prune_endings
 
     domain, task = folder.domain, folder.task(folder.training_task)
     skeleton = domain.skeleton()

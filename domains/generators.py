@@ -15,6 +15,7 @@ Regenerate the files with ``python -m psalm_domains.generators [--out DIR]``.
 from __future__ import annotations
 
 import argparse
+import itertools
 import random
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
@@ -61,7 +62,8 @@ def _random_towers(blocks: Sequence[str], rng: random.Random) -> list[list[str]]
 
 
 def _on_facts(towers: Iterable[Sequence[str]]) -> list[str]:
-    return [f"(on {upper} {lower})" for tower in towers for lower, upper in zip(tower, tower[1:])]
+    return [f"(on {upper} {lower})" for tower in towers
+            for lower, upper in itertools.pairwise(tower)]
 
 
 def blocksworld(index: int, rng: random.Random) -> str:
@@ -297,7 +299,7 @@ def termes(index: int, rng: random.Random) -> str:
     positions = {(r, c): f"pos-{r}-{c}" for r in range(rows) for c in range(cols)}
     init = [f"(height {name} n0)" for name in positions.values()]
     init += [f"(at {positions[depot]})", f"(is-depot {positions[depot]})"]
-    init += [f"(succ {upper} {lower})" for lower, upper in zip(numbers, numbers[1:])]
+    init += [f"(succ {upper} {lower})" for lower, upper in itertools.pairwise(numbers)]
     for (r, c), name in positions.items():
         for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1)):
             if (r + dr, c + dc) in positions:

@@ -67,10 +67,8 @@ class _StderrLogger:
     """Writes to whatever ``sys.stderr`` is at the time of the call (tests swap it)."""
 
     def msg(self, message: str) -> None:
-        try:
+        with contextlib.suppress(BrokenPipeError):
             print(message, file=sys.stderr, flush=True)
-        except BrokenPipeError:
-            pass
 
     log = debug = info = warning = warn = error = critical = exception = msg
 

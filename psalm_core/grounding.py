@@ -23,7 +23,6 @@ from psalm_core.types import (
     Literal,
     Semantics,
     Task,
-    TypedName,
 )
 
 

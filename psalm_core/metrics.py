@@ -35,10 +35,11 @@ class SemanticsScores:
 def score_semantics(learned: Semantics, true: Semantics) -> SemanticsScores:
     true_count = learned_count = correct = 0
     for action in set(true) | set(learned):
-        t, l = true[action], learned[action]
+        t, found = true[action], learned[action]
         true_count += len(t)
-        learned_count += len(l)
-        correct += len(t.preconditions & l.preconditions) + len(t.effects & l.effects)
+        learned_count += len(found)
+        correct += (len(t.preconditions & found.preconditions)
+                    + len(t.effects & found.effects))
     return SemanticsScores(true_count, learned_count, correct)
 
 
@@ -46,9 +47,9 @@ def missed_literals(learned: Semantics, true: Semantics) -> dict[str, list[str]]
     """Per action, true literals the learned semantics lacks (``pre``/``eff`` prefixed)."""
     missed: dict[str, list[str]] = {}
     for action in sorted(true):
-        t, l = true[action], learned[action]
-        items = [f"pre {lit}" for lit in sorted(t.preconditions - l.preconditions)]
-        items += [f"eff {lit}" for lit in sorted(t.effects - l.effects)]
+        t, found = true[action], learned[action]
+        items = [f"pre {lit}" for lit in sorted(t.preconditions - found.preconditions)]
+        items += [f"eff {lit}" for lit in sorted(t.effects - found.effects)]
         if items:
             missed[action] = items
     return missed
@@ -100,7 +101,7 @@ USAGE_KEYS = ("llm_calls", "prompt_tokens", "completion_tokens", "cached_calls",
 
 def total_usage(components) -> dict[str, float]:
     """Sum of ``usage()`` over the components that report one (the LLM-backed ones)."""
-    totals: dict[str, float] = {key: 0 for key in USAGE_KEYS}
+    totals: dict[str, float] = dict.fromkeys(USAGE_KEYS, 0)
     for component in components:
         if isinstance(component, ReportsUsage):
             for key, value in component.usage().items():

@@ -290,7 +290,8 @@ PRECONDITION_LANGUAGE_REQUIREMENTS = (
     ":universal-preconditions", ":quantified-preconditions")
 # Refused where they are declared: each allows more than psalm implements.
 UNSUPPORTED_REQUIREMENTS = (
-    ":conditional-effects", ":fluents", ":numeric-fluents", ":object-fluents", ":durative-actions", ":duration-inequalities",
+    ":conditional-effects", ":fluents", ":numeric-fluents", ":object-fluents",
+    ":durative-actions", ":duration-inequalities",
     ":continuous-effects", ":derived-predicates", ":timed-initial-literals", ":preferences",
     ":constraints", ":non-deterministic")
 # Requirements that allow equality in a precondition (NEGATION_REQUIREMENTS: negated atoms).

@@ -30,7 +30,6 @@ from collections import deque
 from collections.abc import Iterable, Mapping, Sequence
 
 import attrs
-from psalm_core.statuses import LiteralBook
 
 from psalm_core.grounding import (
     GroundingIndex,
@@ -38,6 +37,7 @@ from psalm_core.grounding import (
     matching_groundings,
     objects_by_type,
 )
+from psalm_core.statuses import LiteralBook
 from psalm_core.types import ActionSchema, ActionStatuses, Atom, Domain, Literal, Task
 
 MAX_STATES = 20_000
@@ -211,7 +211,7 @@ def never_falsifiable(domain: Domain, task: Task, books: Mapping[str, LiteralBoo
 
 def _equality_falsifiable(literal: Literal, pools: Mapping[str, Sequence[str]]) -> bool:
     """Some grounding makes the equality literal false."""
-    first, second = ((pools[a] if a in pools else (a,)) for a in literal.atom.args)
+    first, second = (pools.get(a, (a,)) for a in literal.atom.args)
     if literal.positive:  # false where the two differ
         return len(set(first) | set(second)) > 1 and bool(first) and bool(second)
     return bool(set(first) & set(second))  # false where the two are one object
@@ -298,7 +298,6 @@ def never_told_apart(domain: Domain, task: Task, schema: ActionSchema, first: Li
     gives them the same fact (effects, seen only where the action succeeds)."""
     if indistinguishable(domain, task, schema, first, second):
         return True
-    pools = _pools(domain, task, schema)
     init = frozenset(task.init)
     fixed = [lit for lit in confirmed
              if lit.atom.is_equality or (lit.positive and lit.atom.predicate in static)]

@@ -131,10 +131,7 @@ def trust_state(path: Path) -> bool:
         return False
     except UntrustedStateError:
         pass
-    if data.startswith(STATE_MAGIC):
-        payload = data.partition(b"\n")[2]
-    else:
-        payload = data
+    payload = data.partition(b"\n")[2] if data.startswith(STATE_MAGIC) else data
     write_atomic(path, _signed(payload))
     return True
 

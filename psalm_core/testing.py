@@ -8,7 +8,7 @@ an environment that replays scripted feedback, and an observer that records what
 from __future__ import annotations
 
 import collections
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -17,7 +17,7 @@ import attrs
 from psalm_core.grounding import enumerate_ground_actions, ground_effects, is_applicable, successor
 from psalm_core.hookspecs import hookimpl
 from psalm_core.problems import DomainFolder, load_domain_folder
-from psalm_core.types import Domain, Feedback, GroundAction, PlanResult, Task
+from psalm_core.types import Domain, GroundAction, PlanResult, Task
 
 
 @attrs.define

@@ -5,10 +5,9 @@ from __future__ import annotations
 
 from typing import Any
 
+from psalm_core.hookspecs import hookimpl
 from psalm_plugins.bench.engine import GridResult, load_grid, run_grid
 from psalm_plugins.bench.spec import ConfigEntry, Grid
-
-from psalm_core.hookspecs import hookimpl
 
 __all__ = ["ConfigEntry", "Grid", "GridResult", "load_grid", "run_grid"]
 

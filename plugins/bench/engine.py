@@ -26,18 +26,17 @@ import sys
 import time
 import tomllib
 import traceback
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
 import attrs
-from attrs import field, frozen
-
-from psalm_plugins.bench.grids import SHIPPED_GRIDS
-from psalm_plugins.bench.spec import ConfigEntry, Grid
+from attrs import frozen
 
 from psalm_core.config import LearnConfig
 from psalm_core.errors import ConfigError, PsalmError
+from psalm_plugins.bench.grids import SHIPPED_GRIDS
+from psalm_plugins.bench.spec import ConfigEntry, Grid
 
 RESULTS_FILE = "results.jsonl"
 ROWS_CSV = "rows.csv"
@@ -59,7 +58,8 @@ MEMORY_COLUMNS = ("learn_peak_mb", "learn_subprocess_peak_mb")
 
 COLUMNS = (
     "cell", "domain", "config", "series", "x", "seed", "task", "task_name", "status", "error",
-    "success", "stop_reason", "exit_code", "stop_when", "time_limits_hit", "iterations", "nr", "nes",
+    "success", "stop_reason", "exit_code", "stop_when", "time_limits_hit", "iterations", "nr",
+    "nes",
     "recall", "precision", "f1", "learned_literals", "true_literals", "undecided", "missed",
     "missed_unproven", "extra",
     "missed_detail", "extra_detail",
@@ -85,8 +85,8 @@ class Cell:
     chained: bool = False
     continue_from: str = ""
     continues_fingerprint: str = ""  # of the stage continued from: a changed stage reruns this
-    fresh: bool = False
-    source: str = ""  # digest of the domain and task files  # start over even if the run directory holds this cell's run
+    fresh: bool = False  # start over even if the run directory holds this cell's run
+    source: str = ""  # digest of the domain and task files
 
     @property
     def key(self) -> str:
@@ -123,7 +123,8 @@ def load_grid(ref: str | Path) -> Grid:
             raise ConfigError(f"grid file {path} does not exist")
         grid = runpy.run_path(str(path)).get("GRID")
         if not isinstance(grid, Grid):
-            raise ConfigError(f"{path}: expected a variable GRID holding a psalm_plugins.bench.Grid")
+            raise ConfigError(f"{path}: expected a variable GRID holding a "
+                              "psalm_plugins.bench.Grid")
         return grid
     if str(ref) in SHIPPED_GRIDS:
         return SHIPPED_GRIDS[str(ref)]
@@ -153,7 +154,8 @@ def _grid_from_toml(path: Path) -> Grid:
     unknown = set(data) - _GRID_KEYS
     if unknown:
         raise ConfigError(f"{_where(path, text, sorted(unknown)[0])}: unknown grid key "
-                          f"{sorted(unknown)[0]!r}; expected one of {', '.join(sorted(_GRID_KEYS))}")
+                          f"{sorted(unknown)[0]!r}; expected one of "
+                          f"{', '.join(sorted(_GRID_KEYS))}")
     for key in ("name", "domains", "configs"):
         if key not in data:
             raise ConfigError(f"{path}: the grid needs {key!r}")
@@ -320,7 +322,7 @@ def run_cell(cell: Cell, own_process: bool = False) -> dict:
 
 
 def _base_row(cell: Cell) -> dict:
-    row: dict[str, Any] = {column: None for column in COLUMNS}
+    row: dict[str, Any] = dict.fromkeys(COLUMNS)
     config = cell.config
     row.update(cell=cell.key, domain=cell.domain, config=cell.entry.label,
                series=cell.entry.series, x=cell.entry.x, seed=cell.seed, task=cell.task,

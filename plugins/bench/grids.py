@@ -7,10 +7,9 @@ Entries with ``needs_model`` run only when ``psalm bench`` is given ``--llm MODE
 
 from __future__ import annotations
 
-from psalm_plugins.bench.spec import ConfigEntry, Grid
-
 from psalm_core.config import DEFAULT_CONFIG
 from psalm_core.problems import PAPER_TRAINING_TASK
+from psalm_plugins.bench.spec import ConfigEntry, Grid
 
 PAPER_DOMAINS = ("barman", "blocksworld", "floortile", "grippers", "storage", "termes",
                  "tyreworld")

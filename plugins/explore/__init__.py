@@ -6,9 +6,8 @@ generator (named configuration ``explore``).
 
 from __future__ import annotations
 
-from psalm_plugins.explore.sampler import ExploreSampler, build_explore
-
 from psalm_core.hookspecs import Register, hookimpl
+from psalm_plugins.explore.sampler import ExploreSampler, build_explore
 
 __all__ = ["ExploreSampler", "build_explore"]
 

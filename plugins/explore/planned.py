@@ -230,7 +230,7 @@ def probe_task(skeleton: Domain, task: Task, knowledge: Mapping[str, ActionKnowl
         types = {p.name: p.type for p in schema.parameters}
         static = _static_so_far(skeleton, knowledge)
 
-        def possible(pre: list[Literal], schema=schema) -> bool:
+        def possible(pre: list[Literal], schema=schema, static=static) -> bool:
             kept = [lit for lit in pre if lit.atom.predicate in static]
             return answerable_at_start(skeleton, task, schema, kept)
 

@@ -15,8 +15,9 @@ memory's belief values by the rule stated there. It builds one trajectory open l
    apart). The bonus is halved for every open positive candidate the grounding makes false
    (each is a precondition by even odds, and then the probe fails and shows no effect; a
    model's predicted preconditions shift those odds), and a first success earns the full
-   bonus only where no two candidates share a ground atom. A probe is worth its score divided by the steps it costs (the path to it and itself);
-   between probes worth the same, one whose success would meet the goal wins.
+   bonus only where no two candidates share a ground atom. A probe is worth its score divided
+   by the steps it costs (the path to it and itself); between probes worth the same, one whose
+   success would meet the goal wins.
 2. The path and the probe are appended. If the probe may succeed, the trajectory goes on from
    the state its success would give (if it fails, the environment stops there, and nothing
    after it costs a step). When the probe's effects are not known yet, they can still only
@@ -63,12 +64,8 @@ from collections.abc import Callable, Iterable, Mapping
 
 import attrs
 import structlog
-from psalm_plugins.explore.planned import ActionKnowledge, probe_plan, probe_task, questions
-from psalm_plugins.explore.schedule import Step, cheapest_schedule, prune_endings
-from psalm_core.candidates import candidate_atoms, equality_atoms, parse_literal
-from psalm_core.reach import alike_classes, books_of, implied_by_confirmed
-from psalm_core.statuses import view_statuses
 
+from psalm_core.candidates import candidate_atoms, equality_atoms, parse_literal
 from psalm_core.components import LearnerView, OffersSatisficing
 from psalm_core.grounding import (
     ActionGroundings,
@@ -77,6 +74,8 @@ from psalm_core.grounding import (
     facts_by_predicate,
     matching_groundings,
 )
+from psalm_core.reach import alike_classes, books_of, implied_by_confirmed
+from psalm_core.statuses import view_statuses
 from psalm_core.types import (
     ActionStatuses,
     GroundAction,
@@ -86,6 +85,8 @@ from psalm_core.types import (
     restore_state,
     saved_state,
 )
+from psalm_plugins.explore.planned import ActionKnowledge, probe_plan, probe_task, questions
+from psalm_plugins.explore.schedule import Step, cheapest_schedule, prune_endings
 
 log = structlog.get_logger(__name__)
 
@@ -906,9 +907,9 @@ class ExploreSampler:
         that may succeed, so those implied by the confirmed preconditions (false wherever
         the action applies, such as ``(not (holding ?underob))`` for ``stack`` where negative
         preconditions are allowed) are not probed one reset each. Once nothing is left to try
-        that way, the open candidates are put to the proof of :func:`~psalm_core.reach.implied_by_confirmed`: those
-        proven implied stay open (the summary lists them, with that reason), and the rest
-        are settled as without ``lean``.
+        that way, the open candidates are put to the proof of
+        :func:`~psalm_core.reach.implied_by_confirmed`: those proven implied stay open (the
+        summary lists them, with that reason), and the rest are settled as without ``lean``.
     """
 
     max_depth: int = 8
@@ -1187,7 +1188,7 @@ class ExploreSampler:
                 break
             path, probe = found
             schema = model.schemas[probe.schema]
-            for name, g, nxt, nxt_unknown in path:
+            for name, g, _, _ in path:
                 plan.append(GroundAction(name, model.schemas[name].args(g)))
             if path:
                 state, unknown = path[-1][2], path[-1][3]
@@ -1254,7 +1255,7 @@ class ExploreSampler:
             for name, g, nxt, nxt_unsure in self._safe_steps(model, masks, state, unsure):
                 if (nxt, nxt_unsure) not in seen:
                     seen.add((nxt, nxt_unsure))
-                    queue.append((nxt, nxt_unsure, path + [(name, g, nxt, nxt_unsure)]))
+                    queue.append((nxt, nxt_unsure, [*path, (name, g, nxt, nxt_unsure)]))
         if best is None:
             return None
         return best_path, best

@@ -8,16 +8,16 @@ from __future__ import annotations
 from typing import Any
 
 import attrs
+
+from psalm_core.components import BuildContext
+from psalm_core.config import check_parameters
+from psalm_core.hookspecs import Register, hookimpl
 from psalm_plugins.fast_downward.planner import (
     FastDownwardPlanner,
     FdOutcome,
     find_driver,
     parse_plan,
 )
-
-from psalm_core.components import BuildContext
-from psalm_core.config import check_parameters
-from psalm_core.hookspecs import Register, hookimpl
 
 __all__ = ["PARAMETERS", "FastDownwardPlanner", "FdOutcome", "factory", "find_driver",
            "parse_plan", "psalm_register_planners"]

@@ -29,12 +29,6 @@ from pathlib import Path
 import attrs
 import structlog
 from attrs import field, frozen
-from psalm_plugins.fast_downward.relaxed import (
-    LiftedReachability,
-    RelaxedAnalyser,
-    RelaxedReachability,
-    lifted_reachability,
-)
 
 from psalm_core import processes
 from psalm_core.errors import BackendError, BackendUnavailableError, ConfigError
@@ -50,6 +44,12 @@ from psalm_core.types import (
     Trajectory,
     restore_state,
     saved_state,
+)
+from psalm_plugins.fast_downward.relaxed import (
+    LiftedReachability,
+    RelaxedAnalyser,
+    RelaxedReachability,
+    lifted_reachability,
 )
 
 log = structlog.get_logger(__name__)

@@ -7,6 +7,7 @@ This module imports nothing heavy: litellm is imported on the first call to a mo
 
 from __future__ import annotations
 
+from psalm_core.hookspecs import Register, hookimpl
 from psalm_plugins.llm.client import LLMClient
 from psalm_plugins.llm.components import (
     LLMSemanticsGenerator,
@@ -17,8 +18,6 @@ from psalm_plugins.llm.components import (
 from psalm_plugins.llm.configs import set_budget, with_model
 from psalm_plugins.llm.parsing import ParseReport, parse_literals, parse_plan
 from psalm_plugins.llm.prompting import PromptTemplates
-
-from psalm_core.hookspecs import Register, hookimpl
 
 __all__ = ["LLMClient", "LLMSemanticsGenerator", "LLMTrajectorySampler", "ParseReport",
            "PromptTemplates", "build_llm_generator", "build_llm_sampler", "parse_literals",
@@ -49,9 +48,8 @@ def psalm_cli_learn_arguments(parser) -> None:
 def psalm_cli_learn_config(args):
     """``--llm MODEL`` fills the model into every llm component; without ``--config`` it
     selects the paper's LLM configuration."""
-    from psalm_plugins.llm.cli import apply_llm_arguments
-
     from psalm_core.config import named_config
+    from psalm_plugins.llm.cli import apply_llm_arguments
 
     def change(config):
         if getattr(args, "llm", None) and not getattr(args, "config", None):

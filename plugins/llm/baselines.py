@@ -19,14 +19,6 @@ from typing import Any
 
 import attrs
 import structlog
-from psalm_plugins.llm.client import LLMClient, resolve_cache_dir
-from psalm_plugins.llm.parsing import ParseReport, answer_body, parse_literals, parse_plan
-from psalm_plugins.llm.prompting import (
-    PromptTemplates,
-    action_lines,
-    domain_values,
-    task_values,
-)
 
 from psalm_core.components import BuildContext
 from psalm_core.config import as_component
@@ -37,6 +29,14 @@ from psalm_core.metrics import score_semantics
 from psalm_core.problems import DomainFolder
 from psalm_core.registry import Registry, default_registry
 from psalm_core.types import ActionSemantics, Domain, Semantics
+from psalm_plugins.llm.client import LLMClient, resolve_cache_dir
+from psalm_plugins.llm.parsing import ParseReport, answer_body, parse_literals, parse_plan
+from psalm_plugins.llm.prompting import (
+    PromptTemplates,
+    action_lines,
+    domain_values,
+    task_values,
+)
 
 log = structlog.get_logger(__name__)
 

@@ -135,10 +135,9 @@ def add_baseline_parser(sub: Any) -> None:
 
 
 def cmd_baseline(args: argparse.Namespace) -> int:
-    from psalm_plugins.llm.baselines import direct_plan, one_shot_domain
-
     from psalm_core.pddl_io import render_domain
     from psalm_core.problems import open_domain
+    from psalm_plugins.llm.baselines import direct_plan, one_shot_domain
 
     folder = open_domain(args.domain)
     params = {k: v for k, v in llm_params(args).items() if k not in ("max_calls", "max_usd")}

@@ -331,7 +331,7 @@ class LLMClient:
             try:
                 response = litellm.completion(model=self.model, messages=messages,
                                               timeout=self.timeout, num_retries=0, **kwargs)
-            except Exception as exc:  # noqa: BLE001 - every provider error becomes a BackendError
+            except Exception as exc:
                 refusal = self._refusal(exc, litellm)
                 again = refusal is None and _is_retryable(exc, retryable)
                 if not again or attempt == attempts:
@@ -377,7 +377,7 @@ class LLMClient:
             found = import_litellm().validate_environment(model=self.model)
             names = [name for name in found.get("missing_keys", ())
                      if "KEY" in name or "TOKEN" in name]
-        except Exception:  # noqa: BLE001 - a model litellm cannot place names no key
+        except Exception:
             names = []
         if not names:
             names = [name for name in _KEY_NAME.findall(message) if not os.environ.get(name)]
@@ -411,7 +411,7 @@ class LLMClient:
         cost = 0.0
         try:
             cost = float(import_litellm().completion_cost(completion_response=response) or 0.0)
-        except Exception:  # noqa: BLE001 - unknown price: the model is not in litellm's map
+        except Exception:
             cost = 0.0
         return str(content), {"prompt_tokens": prompt_tokens,
                               "completion_tokens": completion_tokens, "cost_usd": cost}
@@ -435,7 +435,7 @@ def _retry_after(exc: Exception) -> float | None:
     if not headers:
         try:
             headers = exc.response.headers  # type: ignore[attr-defined]
-        except Exception:  # noqa: BLE001 - no response, or one without headers
+        except Exception:
             return None
     try:
         millis = headers.get("retry-after-ms")

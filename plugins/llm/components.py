@@ -18,6 +18,11 @@ from typing import Any
 
 import attrs
 import structlog
+
+from psalm_core.components import BuildContext, LearnerView
+from psalm_core.config import check_parameters
+from psalm_core.errors import BackendError, BackendUnusableError, ConfigError
+from psalm_core.types import ActionSchema, Feedback, Literal, SemanticsPrediction, Trajectory
 from psalm_plugins.llm.client import CLIENT_PARAMETERS, LLMClient, client_from_params
 from psalm_plugins.llm.parsing import (
     ParseReport,
@@ -36,11 +41,6 @@ from psalm_plugins.llm.prompting import (
     feedback_text,
     task_values,
 )
-
-from psalm_core.components import BuildContext, LearnerView
-from psalm_core.config import check_parameters
-from psalm_core.errors import BackendError, BackendUnusableError, ConfigError
-from psalm_core.types import ActionSchema, Feedback, Literal, SemanticsPrediction, Trajectory
 
 log = structlog.get_logger(__name__)
 

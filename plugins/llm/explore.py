@@ -16,13 +16,13 @@ from typing import Any
 
 import attrs
 import structlog
-from psalm_plugins.llm.components import LLMTrajectorySampler, build_llm_sampler
-from psalm_core.statuses import view_statuses
 
 from psalm_core.components import BuildContext, LearnerView, TrajectorySampler
 from psalm_core.config import ComponentSpec
 from psalm_core.errors import ConfigError
+from psalm_core.statuses import view_statuses
 from psalm_core.types import ActionStatuses, Trajectory
+from psalm_plugins.llm.components import LLMTrajectorySampler, build_llm_sampler
 
 log = structlog.get_logger(__name__)
 

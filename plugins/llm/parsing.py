@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import collections
 import re
-from collections.abc import Iterable
 
 import attrs
 import structlog

@@ -18,7 +18,7 @@ import attrs
 
 from psalm_core.components import FailedTrajectory
 from psalm_core.errors import ConfigError
-from psalm_core.types import ActionSchema, Domain, Feedback, Literal, Task, Trajectory
+from psalm_core.types import ActionSchema, Domain, Feedback, Task, Trajectory
 
 TEMPLATE_NAMES = ("trajectory", "preconditions", "effects", "prior", "direct_plan",
                   "one_shot_domain")

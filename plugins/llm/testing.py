@@ -24,7 +24,6 @@ from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
 import attrs
-from psalm_plugins.llm.client import import_litellm
 
 from psalm_core.pddl_io import render_domain
 from psalm_core.registry import Registry, get_plugin_manager
@@ -38,6 +37,7 @@ from psalm_core.types import (
     Semantics,
     Task,
 )
+from psalm_plugins.llm.client import import_litellm
 
 PROVIDER = "psalm-script"
 
@@ -272,7 +272,7 @@ def script_provider(models: Mapping[str, Any],
             usage = litellm.Usage(prompt_tokens=prompt_tokens,
                                   completion_tokens=len(text) // 4 + 1,
                                   total_tokens=prompt_tokens + len(text) // 4 + 1)
-            setattr(model_response, "usage", usage)
+            model_response.usage = usage
             return model_response
 
         async def acompletion(self, model, messages, api_base, custom_prompt_dict,

@@ -3,10 +3,9 @@ the learned domain beside the true one, the evaluation, belief curves and the ti
 
 from __future__ import annotations
 
+from psalm_core.hookspecs import hookimpl
 from psalm_plugins.report.run import EVALUATION_FILE, REPORT_FILE, RunData, load_run
 from psalm_plugins.report.writer import evaluate_run, render_report, write_report
-
-from psalm_core.hookspecs import hookimpl
 
 __all__ = ["EVALUATION_FILE", "REPORT_FILE", "RunData", "evaluate_run", "load_run",
            "render_report", "write_report"]

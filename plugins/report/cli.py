@@ -27,9 +27,8 @@ def add_report_parser(subparsers: Any) -> None:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from psalm_plugins.report.writer import evaluate_run, write_report
-
     from psalm_core.errors import ConfigError
+    from psalm_plugins.report.writer import evaluate_run, write_report
 
     if args.domain and not args.evaluate:
         raise ConfigError("--domain is the domain to evaluate on; it needs --evaluate")

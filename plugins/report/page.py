@@ -11,6 +11,7 @@ from html import escape
 from importlib import resources
 from string import Template
 
+from psalm_core.compare import domain_differences
 from psalm_plugins.report.charts import belief_curves, render_chart
 from psalm_plugins.report.comparison import (
     KIND_NAMES,
@@ -26,8 +27,6 @@ from psalm_plugins.report.timeline import (
     build_timeline,
     visible_steps,
 )
-
-from psalm_core.compare import domain_differences
 
 # Page-size caps, so that a 1000-iteration run stays a page a browser opens at once.
 DETAILED_HEAD, DETAILED_TAIL = 150, 50  # eventful iterations rendered with their details

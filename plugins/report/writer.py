@@ -5,13 +5,12 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from psalm_plugins.report.page import render_page
-from psalm_plugins.report.run import EVALUATION_FILE, REPORT_FILE, RunData, load_run
-
 from psalm_core.compare import semantically_equal
 from psalm_core.errors import ConfigError, PsalmError
 from psalm_core.loop import LEARNED_FILE
 from psalm_core.problems import DomainFolder, find_reference_set, open_domain
+from psalm_plugins.report.page import render_page
+from psalm_plugins.report.run import EVALUATION_FILE, REPORT_FILE, RunData, load_run
 
 
 def render_report(run_dir: str | Path) -> str:

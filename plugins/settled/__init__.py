@@ -8,10 +8,9 @@ status (:class:`~psalm_core.components.ReportsStatuses`). See :mod:`.generator` 
 
 from __future__ import annotations
 
+from psalm_core.hookspecs import Register, hookimpl
 from psalm_plugins.settled.generator import SettlingGenerator, build_settling
 from psalm_plugins.settled.memory import SettledMemory, build_settled
-
-from psalm_core.hookspecs import Register, hookimpl
 
 __all__ = ["SettledMemory", "SettlingGenerator", "build_settled", "build_settling"]
 

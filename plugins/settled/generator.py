@@ -25,14 +25,13 @@ from collections.abc import Iterable
 
 import attrs
 import structlog
+
 from psalm_core import reach
 from psalm_core.candidates import (
     candidate_literals,
     canonical_equality,
     precondition_candidates,
 )
-from psalm_core.statuses import LiteralBook
-
 from psalm_core.components import BuildContext, LearnerView
 from psalm_core.errors import ConfigError
 from psalm_core.grounding import lift_atom
@@ -46,8 +45,8 @@ from psalm_core.metrics import (
     NOT_TRIED,
     REPORTED_TOGETHER,
 )
+from psalm_core.statuses import LiteralBook
 from psalm_core.types import (
-    ActionSchema,
     Atom,
     Domain,
     Feedback,
@@ -55,7 +54,6 @@ from psalm_core.types import (
     Literal,
     SemanticsPrediction,
     Task,
-    saved_state,
 )
 
 log = structlog.get_logger(__name__)

@@ -34,7 +34,6 @@ import random
 from collections.abc import Sequence
 
 import attrs
-from psalm_plugins.settled.choice import one_of_each
 
 from psalm_core.candidates import (
     candidate_literals,
@@ -56,6 +55,7 @@ from psalm_core.types import (
     restore_state,
     saved_state,
 )
+from psalm_plugins.settled.choice import one_of_each
 
 EXACT_SOURCES = frozenset({"settling", "rules"})
 BELIEF = {LiteralStatus.CONFIRMED: 1.0, LiteralStatus.OPEN: 0.5}
@@ -181,9 +181,9 @@ class SettledMemory:
 
 def _statuses(confirmed: set[Literal], open_: set[Literal], ruled_out: set[Literal]
               ) -> dict[Literal, LiteralStatus]:
-    found = {x: LiteralStatus.RULED_OUT for x in ruled_out}
-    found.update({x: LiteralStatus.OPEN for x in open_})
-    found.update({x: LiteralStatus.CONFIRMED for x in confirmed})
+    found = dict.fromkeys(ruled_out, LiteralStatus.RULED_OUT)
+    found.update(dict.fromkeys(open_, LiteralStatus.OPEN))
+    found.update(dict.fromkeys(confirmed, LiteralStatus.CONFIRMED))
     return dict(sorted(found.items(), key=lambda item: literal_text(item[0])))
 
 

@@ -9,13 +9,12 @@ from __future__ import annotations
 
 from typing import Any
 
-from psalm_plugins.simulator.environment import SimulatorEnvironment
-
 from psalm_core.components import BuildContext
 from psalm_core.config import check_parameters
 from psalm_core.errors import InvalidPlanError
 from psalm_core.hookspecs import Register, hookimpl
 from psalm_core.plan_checking import PlanChecker
+from psalm_plugins.simulator.environment import SimulatorEnvironment
 
 __all__ = ["InvalidPlanError", "PlanChecker", "SimulatorEnvironment", "build_simulator"]
 

@@ -8,13 +8,12 @@ from __future__ import annotations
 
 from typing import Any
 
-from psalm_plugins.val.environment import DEFAULT_TIMEOUT, ValEnvironment, default_validate_path
-from psalm_plugins.val.output import parse_validate_output
-
 from psalm_core.components import BuildContext
 from psalm_core.config import ComponentSpec, check_parameters
 from psalm_core.errors import ConfigError
 from psalm_core.hookspecs import Register, hookimpl
+from psalm_plugins.val.environment import DEFAULT_TIMEOUT, ValEnvironment, default_validate_path
+from psalm_plugins.val.output import parse_validate_output
 
 __all__ = ["DEFAULT_TIMEOUT", "ValEnvironment", "build_val", "default_validate_path",
            "parse_validate_output"]

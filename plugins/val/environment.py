@@ -13,6 +13,7 @@ psalm, however psalm ends (:mod:`psalm_core.processes`).
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import os
 import shutil
@@ -21,13 +22,13 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import attrs
-from psalm_plugins.val.output import ValOutputError, parse_validate_output
 
 from psalm_core import processes
 from psalm_core.errors import BackendError, BackendUnavailableError, ConfigError
 from psalm_core.pddl_io import render_domain, render_plan, render_task
 from psalm_core.plan_checking import PlanChecker
 from psalm_core.types import Domain, Feedback, GroundAction, Task, restore_state, saved_state
+from psalm_plugins.val.output import ValOutputError, parse_validate_output
 
 DEFAULT_TIMEOUT = 60.0
 BINARY_VARIABLE = "PSALM_VAL_BINARY"
@@ -173,8 +174,6 @@ def _stop(process: subprocess.Popen) -> bytes:
     except subprocess.TimeoutExpired:  # a child left the group and holds the pipe open
         process.kill()
         raw = b""
-        try:
+        with contextlib.suppress(subprocess.TimeoutExpired):
             process.wait(timeout=1)
-        except subprocess.TimeoutExpired:
-            pass
     return raw or b""
