@@ -57,10 +57,9 @@ def _components(values: Any) -> tuple:
     return tuple(as_component(v) for v in values)
 
 
-STOP_RULES = ("goal", "settled")
-
-
 def _stop_rule(value: str) -> None:
+    from psalm_core.stopping import STOP_RULES
+
     if value not in STOP_RULES:
         raise ConfigError(f"stop_when must be one of {', '.join(STOP_RULES)}; got {value!r}")
 

@@ -59,7 +59,6 @@ from psalm_core.errors import (
 )
 from psalm_core.grounding import GroundingIndex
 from psalm_core.metrics import (
-    PROVEN_UNDECIDABLE,
     RunSummary,
     extra_literals,
     missed_literals,
@@ -76,6 +75,7 @@ from psalm_core.run_files import (
     unlock_run_dir,
     write_atomic,
 )
+from psalm_core.stopping import STOP_RULES
 from psalm_core.types import (
     Domain,
     Feedback,
@@ -95,9 +95,6 @@ LOG_FILE = "log.jsonl"
 SUMMARY_FILE = "summary.json"
 LEARNED_FILE = "learned-domain.pddl"
 MAX_CONSECUTIVE_BACKEND_ERRORS = 3
-# With stop_when="settled": iterations in a row where the sampler proposes nothing and the
-# planner finds no plan, after which the run gives up.
-MAX_IDLE_ITERATIONS = 5
 
 
 @attrs.frozen
@@ -433,7 +430,7 @@ class Learner:
         executions: list[ExecutionRecord] = []
         planner_info: dict[str, Any] = {}
         failed: dict[int, BackendError] = {}
-        settled = s.config.stop_when == "settled"
+        rule = STOP_RULES[s.config.stop_when]
         try:
             if number == 1 and not s.continued_from:
                 self._apply_priors()
@@ -447,37 +444,29 @@ class Learner:
                 feedback, record = self._execute(trajectory, view, failed)
                 executions.append(record)
                 _raise_unusable(failed)
-                if feedback.goal_reached and not settled:
-                    # The paper's loop ends at the first execution that reaches the goal.
+                if feedback.goal_reached and rule.ends_at_goal:
                     reached = True
                     break
+            result = None
             if reached:
                 planner_info = {"status": "skipped", "reason": "goal reached"}
-                result = None
                 s.success = True
                 s.stop_reason = "goal_reached"
                 s.candidates = ()
-            elif settled and proposals:
-                # Still exploring: the planner may end the run only once nothing is left that
-                # the sampler can try.
-                planner_info = {"status": "skipped", "reason": "exploring"}
-                result = None
-            elif settled and s.goal_seen_at is not None:
-                # Nothing left to try, and an execution has already passed through the goal:
-                # executing a plan to it again would teach nothing.
-                planner_info = {"status": "skipped", "reason": "goal already reached"}
-                result = None
-                s.success = True
-                s.stop_reason = self._settled_stop_reason(goal=True)
             else:
-                hypothesis = memory.sample(rng)
-                domain = s.skeleton.with_semantics(hypothesis)
-                s.planner_calls += 1
-                result = s.components.planner.plan(domain, s.task,
-                                                   s.config.planner_time_limit)
-                planner_info = {"status": result.status, "seconds": round(result.seconds, 3),
-                                "plan_length": len(result.plan) if result.solved else None,
-                                "candidates": len(result.candidates)}
+                skipped = rule.skip_planning(s, proposals, self._undecided)
+                if skipped is not None:
+                    planner_info = skipped
+                else:
+                    hypothesis = memory.sample(rng)
+                    domain = s.skeleton.with_semantics(hypothesis)
+                    s.planner_calls += 1
+                    result = s.components.planner.plan(domain, s.task,
+                                                       s.config.planner_time_limit)
+                    planner_info = {"status": result.status,
+                                    "seconds": round(result.seconds, 3),
+                                    "plan_length": len(result.plan) if result.solved else None,
+                                    "candidates": len(result.candidates)}
             if result is None:
                 s.idle_iterations = 0
             elif result.solved:
@@ -485,23 +474,14 @@ class Learner:
                 feedback, record = self._execute(plan, self._view(hypothesis), failed)
                 executions.append(record)
                 _raise_unusable(failed)
-                if feedback.goal_reached and not settled:
-                    s.success = True
-                    s.stop_reason = "goal_reached"
-                    s.candidates = ()
-                elif feedback.goal_reached:
-                    # The settled rule: the run ends once nothing is left to try, which the
-                    # next iteration's sampler tells (the plan may have taught it more).
-                    s.candidates = ()
+                if feedback.goal_reached:
+                    rule.plan_reached_goal(s)
                 else:
                     valid = result.plan[:len(feedback.transitions)]
                     s.candidates = (Trajectory(valid, source="planner-prefix"),) if valid else ()
             else:
                 s.candidates = self._select_candidates(result)
-                if settled and not proposals:
-                    s.idle_iterations += 1
-                    if s.idle_iterations >= MAX_IDLE_ITERATIONS:
-                        s.stop_reason = self._settled_stop_reason(goal=False)
+                rule.no_plan(s, proposals, self._undecided)
             if failed:
                 self._backend_failed(next(iter(failed.values())), number)
             else:
@@ -523,16 +503,6 @@ class Learner:
         self._persist(record)
         self._notify("psalm_on_iteration", record=record)
         return record
-
-    def _settled_stop_reason(self, goal: bool) -> str:
-        """Why a run under the settled rule ends once nothing is left to try: ``goal_reached``
-        (or, without the goal, ``nothing_to_settle``) where every literal left open is proven
-        undecidable in this task, else ``undecided_left`` (``stuck`` without the goal)."""
-        unproven = [reason for items in self._undecided().values()
-                    for reason in items.values() if reason not in PROVEN_UNDECIDABLE]
-        if goal:
-            return "undecided_left" if unproven else "goal_reached"
-        return "stuck" if unproven else "nothing_to_settle"
 
     def _undecided(self) -> dict[str, dict[str, str]]:
         c = self.state.components
