@@ -67,7 +67,7 @@ from psalm_core.metrics import (
 )
 from psalm_core.pddl_io import render_domain
 from psalm_core.prospection import prospect
-from psalm_core.registry import Registry, default_registry
+from psalm_core.registry import Registry, default_registry, observer_manager, observer_methods
 from psalm_core.run_files import (
     dump_state,
     load_state_bytes,
@@ -317,12 +317,16 @@ class Learner:
         return self._index
 
     def _notify(self, hook: str, **kwargs: Any) -> None:
-        for observer in self.observers:
-            method = getattr(observer, hook, None)
-            if method is not None:
-                method(**kwargs)
-        if self.pm is not None:
-            getattr(self.pm.hook, hook)(**kwargs)
+        """One pluggy call reaches the plugins' implementations of ``hook`` and the run's
+        observers' methods of that name (first, as pluggy calls the methods it is given)."""
+        if self.pm is None:
+            self.pm = observer_manager()
+        caller = getattr(self.pm.hook, hook)
+        methods = observer_methods(self.observers, hook)
+        if methods:
+            caller.call_extra(methods, kwargs)
+        else:
+            caller(**kwargs)
 
     def _view(self, hypothesis) -> LearnerView:
         s = self.state

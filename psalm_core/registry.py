@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import os
 import sys
 from collections.abc import Callable, Iterable, Mapping
@@ -146,6 +147,30 @@ def _caller(owners: dict[Any, list[tuple[Any, str]]]) -> str:
             return candidates[0][1]
         frame = frame.f_back
     return ""
+
+
+OBSERVER_HOOKS = ("psalm_on_run_start", "psalm_on_iteration", "psalm_on_run_end")
+
+
+def observer_methods(observers: Iterable[object], hook: str) -> list[Callable[..., Any]]:
+    """The methods named ``hook`` of built observers (an observer implements the observer
+    hooks it needs, marked with ``hookimpl`` or not), found as pluggy finds a plugin's."""
+    if hook not in OBSERVER_HOOKS:
+        raise ValueError(f"{hook} is no observer hook")
+    found = []
+    for observer in observers:
+        method = inspect.getattr_static(observer, hook, None)
+        if method is not None:
+            found.append(getattr(observer, hook))
+    return found
+
+
+def observer_manager() -> pluggy.PluginManager:
+    """A manager with psalm's hook specs and no plugins: the run's observers are called
+    through it when the run was given no manager."""
+    pm = pluggy.PluginManager("psalm")
+    pm.add_hookspecs(hookspecs)
+    return pm
 
 
 def plugin_versions(pm: pluggy.PluginManager) -> list[dict[str, Any]]:
