@@ -1,6 +1,6 @@
 """STRIPS semantics over ground states: typed grounding, applicability, successor states.
 
-tarski's grounders reject three of the seven benchmark domains (see README); these few
+tarski's grounders reject three of the seven benchmark domains (see docs/pddl.md); these few
 functions cover the typed STRIPS fragment psalm learns, and they are the only state semantics
 in psalm: the simulator environment, prospection and the samplers all use them.
 """

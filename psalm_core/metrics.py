@@ -173,5 +173,5 @@ class RunSummary:
 
     @property
     def exit_code(self) -> int:
-        """``psalm learn``'s exit code for this run (README, "Exit codes")."""
+        """``psalm learn``'s exit code for this run (docs/runs.md, "Stop reasons and exit codes")."""
         return exit_code_for(self.stop_reason)
