@@ -13,13 +13,13 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
 import structlog
 
-from psalm_core.config import DEFAULT_CONFIG
+from psalm_core.config import DEFAULT_CONFIG, DEFAULT_OBSERVERS
 from psalm_core.errors import ConfigError, Interrupted, PsalmError
 from psalm_core.metrics import EXIT_BACKEND_FAILED
 from psalm_core.registry import default_registry
@@ -138,7 +138,7 @@ def cmd_learn(args: argparse.Namespace) -> int:
         out = Path(args.resume)
         pm.hook.psalm_cli_resume(learner=learner, args=args)
         if not args.quiet and not learner.observers:
-            learner.observers = _progress_observers(learner)
+            learner.observers = _observers(learner, args.observe or DEFAULT_OBSERVERS)
     else:
         if not args.domain:
             raise PsalmError("psalm learn needs a DOMAIN (or --resume DIR)")
@@ -166,7 +166,8 @@ def cmd_learn(args: argparse.Namespace) -> int:
             changes["environment"] = _with_val_time_limit(
                 changes.get("environment", config.environment), args.val_time_limit)
         if not args.quiet:
-            changes["observers"] = (ComponentSpec("progress"),)
+            changes["observers"] = tuple(ComponentSpec(name)
+                                         for name in args.observe or DEFAULT_OBSERVERS)
         config = config.evolve(**changes)
         out = Path(args.out) if args.out else _default_out(folder.name, task.name, seed)
         learner = Learner.create(config, folder.domain.skeleton(), task,
@@ -223,13 +224,14 @@ def plugin_config(pm: Any, config: Any, args: argparse.Namespace) -> Any:
     return config
 
 
-def _progress_observers(learner: Any) -> list[Any]:
+def _observers(learner: Any, names: Sequence[str]) -> list[Any]:
+    """The named observers, built for a resumed run (a new run's come from its config)."""
     from psalm_core.components import BuildContext
 
     _, registry = default_registry()
     s = learner.state
-    context = BuildContext(skeleton=s.skeleton, task=s.task)
-    return [registry.factory("observer", "progress")(context)]
+    context = BuildContext(skeleton=s.skeleton, task=s.task, registry=registry)
+    return [context.build("observer", name) for name in names]
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
@@ -383,7 +385,10 @@ def build_parser() -> argparse.ArgumentParser:
                        help="start from the memory of the earlier run in RUN_DIR and learn "
                             "from another task (continual learning); the configuration is "
                             "that run's unless --config is given")
-    learn.add_argument("--quiet", action="store_true", help="no progress lines")
+    learn.add_argument("--observe", action="append", metavar="OBSERVER",
+                       help="an observer to watch the run (repeatable; default: "
+                            f"{', '.join(DEFAULT_OBSERVERS)}; see psalm components)")
+    learn.add_argument("--quiet", action="store_true", help="no observers, no progress lines")
     learn.set_defaults(func=cmd_learn)
     pm, _ = default_registry()
     pm.hook.psalm_cli_learn_arguments(parser=learn)

@@ -130,6 +130,8 @@ class LearnConfig:
 # solves. ``explore-lean`` is the same where a skeleton has no negative precondition
 # candidates (six of the seven), and uses more steps on termes.
 DEFAULT_CONFIG = "explore"
+# What watches a psalm learn run unless it is --quiet (psalm learn --observe NAME to choose).
+DEFAULT_OBSERVERS = ("progress",)
 
 # Active exploration without an LLM: probes chosen for what they settle, exact
 # settling of candidate literals, plans held back until exploration has nothing to try.

@@ -173,5 +173,6 @@ class RunSummary:
 
     @property
     def exit_code(self) -> int:
-        """``psalm learn``'s exit code for this run (docs/runs.md, "Stop reasons and exit codes")."""
+        """``psalm learn``'s exit code for this run (docs/runs.md, "Stop reasons and exit
+        codes")."""
         return exit_code_for(self.stop_reason)

@@ -115,6 +115,14 @@ def test_unknown_configuration_lists_the_known_ones(reference):
     assert "paper-random" in result.stderr
 
 
+def test_an_unknown_observer_lists_the_known_ones(reference, tmp_path, capsys):
+    code = main(["learn", str(reference("blocksworld").path), "--observe", "nosuch",
+                 "--out", str(tmp_path / "run")])
+    assert code == 1
+    assert "unknown observer 'nosuch'; known: progress" in capsys.readouterr().err
+    assert not (tmp_path / "run" / "state.pkl").exists()
+
+
 def test_task_number_out_of_range(reference):
     result = _psalm("learn", str(reference("blocksworld").path), "--task", "99")
     assert result.returncode == 1 and "has tasks 1 to 20" in result.stderr
