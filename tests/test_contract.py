@@ -204,3 +204,59 @@ def test_the_registry_is_filled_through_the_hooks_and_knows_each_owner():
     assert registry.owners[("environment", "watched")] == "watcher"
     assert registry.owners[("planner", "fast_downward")] == "fast_downward"
     assert "fast_downward" in registry.names("planner")
+
+
+# --------------------------------------------------------------------------- the core's shape
+
+
+def _module_imports() -> dict[str, set[str]]:
+    """Module -> psalm modules it imports at module level (the imports that can cycle)."""
+    found = {}
+    paths = [*(ROOT / "psalm_core").glob("*.py"), *PLUGINS.glob("*/*.py")]
+    for path in paths:
+        if path.parts[-2] == "psalm_core":
+            name = f"psalm_core.{path.stem}"
+        else:
+            name = f"psalm_plugins.{path.parts[-2]}" + ("" if path.stem == "__init__"
+                                                          else f".{path.stem}")
+        deps = set()
+        for node in ast.parse(path.read_text()).body:
+            if isinstance(node, ast.ImportFrom) and node.module and not node.level:
+                deps.add(node.module)
+                # ``from psalm_core import reach`` imports the module psalm_core.reach
+                deps.update(f"{node.module}.{alias.name}" for alias in node.names)
+            elif isinstance(node, ast.Import):
+                deps.update(alias.name for alias in node.names)
+        found[name] = {d for d in deps if d.split(".")[0] in ("psalm_core", "psalm_plugins")}
+    return found
+
+
+def test_no_module_imports_itself_round_a_cycle():
+    graph = _module_imports()
+    cycles, done, on_path = [], set(), []
+
+    def visit(module: str) -> None:
+        on_path.append(module)
+        for dep in sorted(graph.get(module, ())):
+            if dep in on_path:
+                cycles.append(on_path[on_path.index(dep):] + [dep])
+            elif dep in graph and dep not in done:
+                visit(dep)
+        on_path.pop()
+        done.add(module)
+
+    for module in sorted(graph):
+        if module not in done:
+            visit(module)
+    assert len(graph) > 40 and cycles == []
+
+
+def test_the_core_holds_no_grid_machinery():
+    names = {path.stem for path in (ROOT / "psalm_core").glob("*.py")}
+    assert not names & {"bench", "grids", "tables", "plots"}
+    heavy = [f"{module} imports {dep}" for module, deps in _module_imports().items()
+             if module.startswith("psalm_core.")
+             for dep in deps if dep.startswith("psalm_plugins")]
+    assert heavy == []
+    text = "\n".join(path.read_text() for path in (ROOT / "psalm_core").glob("*.py"))
+    assert "matplotlib" not in text and "dask" not in text and "tqdm" not in text
