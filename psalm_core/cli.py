@@ -19,7 +19,7 @@ from typing import Any, NoReturn
 
 import structlog
 
-from psalm_core.config import DEFAULT_CONFIG, DEFAULT_OBSERVERS
+from psalm_core.config import DEFAULT_CONFIG, DEFAULT_OBSERVERS, ERROR_MODES
 from psalm_core.errors import ConfigError, Interrupted, PsalmError
 from psalm_core.metrics import EXIT_BACKEND_FAILED
 from psalm_core.registry import default_registry
@@ -162,6 +162,8 @@ def cmd_learn(args: argparse.Namespace) -> int:
             changes["environment"] = ComponentSpec(args.env)
         if args.planner_time_limit is not None:
             changes["planner_time_limit"] = args.planner_time_limit
+        if args.errors is not None:
+            changes["errors"] = args.errors
         if args.val_time_limit is not None:
             changes["environment"] = _with_val_time_limit(
                 changes.get("environment", config.environment), args.val_time_limit)
@@ -377,6 +379,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="environment (default: the configuration's, simulator)")
     learn.add_argument("--config", help=f"named configuration (default {DEFAULT_CONFIG})")
     learn.add_argument("--planner-time-limit", type=float, help="seconds per planner call (W)")
+    learn.add_argument("--errors", choices=ERROR_MODES,
+                       help="what a failing action says: every unsatisfied precondition "
+                            "(all, the default), the first of them, or nothing (none)")
     learn.add_argument("--val-time-limit", type=positive_seconds, metavar="SECONDS",
                        help="seconds one VAL run may take before it is killed and counts as "
                             "a backend error (default 60; with --env val)")

@@ -93,6 +93,8 @@ class LearnerView:
     # their own making), and the time limit of a call (a safety net).
     planner: Planner | None = None
     planner_time_limit: float = 30.0
+    # What a failure says in this run (LearnConfig.errors): "all", "first" or "none".
+    errors: str = "all"
 
 
 @runtime_checkable
@@ -210,6 +212,15 @@ class CarriedOver(Protocol):
 
 
 @runtime_checkable
+class LearnsFromErrors(Protocol):
+    """A generator that learns only where failures say some things (``LearnConfig.errors``):
+    a run whose failures say less is refused before it starts."""
+
+    def error_modes(self) -> frozenset[str]:
+        """The modes of ``psalm_core.config.ERROR_MODES`` it learns under."""
+
+
+@runtime_checkable
 class KeepsByThreshold(Protocol):
     """A memory whose learned domain keeps the literals believed at least ``threshold``
     (any other memory keeps the certain ones, belief 1)."""
@@ -219,7 +230,7 @@ class KeepsByThreshold(Protocol):
 
 CAPABILITIES: tuple[type, ...] = (OffersSatisficing, ReportsTimeLimits, ReportsStatuses,
                                   OffersPrior, ReportsUndecided, ReportsUsage, CarriedOver,
-                                  KeepsByThreshold)
+                                  KeepsByThreshold, LearnsFromErrors)
 
 
 PROTOCOLS: dict[str, type] = {

@@ -11,6 +11,7 @@ import attrs
 from attrs import field, frozen
 
 from psalm_core.errors import ConfigError
+from psalm_core.types import restore_state, saved_state
 
 
 @frozen
@@ -64,6 +65,17 @@ def _stop_rule(value: str) -> None:
         raise ConfigError(f"stop_when must be one of {', '.join(STOP_RULES)}; got {value!r}")
 
 
+# What the environment says of a failing action (``Feedback.reasons``): every unsatisfied
+# precondition (VAL's "Follow each of"), the first of them (the paper's environments), or
+# nothing but the failure (a robot, a game).
+ERROR_MODES = ("all", "first", "none")
+
+
+def _error_mode(instance: Any, attribute: attrs.Attribute, value: Any) -> None:
+    if value not in ERROR_MODES:
+        raise ConfigError(f"errors must be one of {', '.join(ERROR_MODES)}; got {value!r}")
+
+
 def _positive(instance: Any, attribute: attrs.Attribute, value: Any) -> None:
     if value < 0:
         raise ConfigError(f"{attribute.name} must not be negative; got {value}")
@@ -95,9 +107,18 @@ class LearnConfig:
     # planner's (the paper). "settled": go on exploring while the sampler proposes anything,
     # and only then let a plan end the run.
     stop_when: str = field(default="goal", validator=lambda inst, attr, value: _stop_rule(value))
+    # How much a failure says (ERROR_MODES): the loop passes on no more of the environment's
+    # reasons than this.
+    errors: str = field(default="all", validator=_error_mode)
 
     def evolve(self, **changes: Any) -> LearnConfig:
         return attrs.evolve(self, **changes)
+
+    def __getstate__(self) -> dict:
+        return saved_state(self)
+
+    def __setstate__(self, state: dict) -> None:
+        restore_state(self, state)  # a run state saved before a field was added still loads
 
     def describe(self) -> dict[str, Any]:
         def text(value: Any) -> Any:
@@ -121,6 +142,9 @@ class LearnConfig:
             "planner_time_limit": self.planner_time_limit,
             "seed": self.seed,
             "stop_when": self.stop_when,
+            # NOTE: only where it differs from the default, so that earlier grid cells keep
+            # their fingerprints.
+            **({"errors": self.errors} if self.errors != "all" else {}),
         }
 
 

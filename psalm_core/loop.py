@@ -44,6 +44,7 @@ from psalm_core.components import (
     CarriedOver,
     FailedTrajectory,
     LearnerView,
+    LearnsFromErrors,
     OffersPrior,
     ReportsStatuses,
     ReportsTimeLimits,
@@ -260,6 +261,7 @@ class Learner:
         context = BuildContext(skeleton=skeleton, task=task, true_domain=true_domain,
                                seed=config.seed, run_dir=path, registry=registry)
         components = build_components(config, context, registry)
+        _check_error_modes(config, components)
         if continue_from is not None:
             _carry_over(Path(continue_from), config, skeleton, components)
         # NOTE: built observers (progress bars, open files) stay out of the pickled state; named
@@ -340,7 +342,7 @@ class Learner:
             iteration=s.iteration + 1, trajectory_length=s.config.prospection_steps or 10,
             statuses=memory.statuses() if isinstance(memory, ReportsStatuses) else None,
             goal_seen=s.goal_seen_at is not None, planner=s.components.planner,
-            planner_time_limit=s.config.planner_time_limit)
+            planner_time_limit=s.config.planner_time_limit, errors=s.config.errors)
 
     def _is_known_failure(self, actions: Sequence[GroundAction]) -> bool:
         return any(tuple(actions[:n]) in self.state.failing_prefixes
@@ -357,7 +359,8 @@ class Learner:
         """Execute ``trajectory`` and learn from it. A generator that fails is added to
         ``failed`` (by position) and sits out the iteration's later executions."""
         s = self.state
-        feedback = s.components.environment.execute(trajectory.actions)
+        feedback = s.components.environment.execute(trajectory.actions).with_reasons(
+            s.config.errors)
         s.executed_steps += feedback.executed_steps
         if not feedback.goal_reached:
             s.resets += 1
@@ -576,7 +579,7 @@ class Learner:
                              s.components.memory])
         return RunSummary(
             domain=s.domain_label, task=s.task.name, seed=s.config.seed, config=s.config.name,
-            stop_when=s.config.stop_when,
+            stop_when=s.config.stop_when, errors=s.config.errors,
             success=s.success, stop_reason=s.stop_reason or "running", iterations=s.iteration,
             resets=s.resets, executed_steps=s.executed_steps,
             recall=round(scores.recall, 4) if scores else None,
@@ -675,6 +678,15 @@ def _carry_over(previous_dir: Path, config: LearnConfig, skeleton: Domain,
             carried.take_run_parts(fresh)
     components.memory = previous.components.memory
     components.generators = previous.components.generators
+
+
+def _check_error_modes(config: LearnConfig, components: Components) -> None:
+    for spec, generator in zip(config.generators, components.generators):
+        if isinstance(generator, LearnsFromErrors) and config.errors not in (
+                modes := generator.error_modes()):
+            raise ConfigError(f"the semantics generator {spec!s} learns only where failures "
+                              f"say errors={'|'.join(sorted(modes))}; this run's errors are "
+                              f"{config.errors!r}")
 
 
 def _raise_unusable(failed: dict[int, BackendError]) -> None:

@@ -167,6 +167,8 @@ class RunSummary:
     llm_retries: int = 0
     llm_failed_calls: int = 0
     llm_dropped_items: int = 0
+    # What a failure said in this run (LearnConfig.errors).
+    errors: str = "all"
 
     def to_json(self) -> dict:
         return {**asdict(self), "exit_code": self.exit_code}

@@ -316,6 +316,9 @@ class ActionFailure:
     unsatisfied: tuple[Literal, ...] = field(default=(), converter=_tuple)
 
 
+_REASON_ORDER = ("none", "first", "all")
+
+
 @frozen
 class Feedback:
     """What the environment reports after executing a plan open loop from the initial state."""
@@ -328,6 +331,19 @@ class Feedback:
     # True when transitions list every effect applied, no-op ones too (as VAL does), not only
     # the facts that changed; learners may then rule out effects that were not reported.
     effects_complete: bool = False
+    # What ``failure.unsatisfied`` holds: "all" the unsatisfied preconditions of the failing
+    # action, "first" one of them, "none" nothing (only that the action failed).
+    reasons: str = "all"
+
+    def with_reasons(self, mode: str) -> Feedback:
+        """This feedback with no more of the failure's reasons than ``mode`` gives: "first"
+        keeps the first unsatisfied literal, "none" none."""
+        if self.failure is None or _REASON_ORDER.index(mode) >= _REASON_ORDER.index(
+                self.reasons):
+            return self
+        kept = self.failure.unsatisfied[:1] if mode == "first" else ()
+        return attrs.evolve(self, failure=attrs.evolve(self.failure, unsatisfied=kept),
+                            reasons=mode)
 
     @property
     def executed_steps(self) -> int:

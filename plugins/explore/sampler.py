@@ -947,6 +947,8 @@ class ExploreSampler:
     _probe_planner: object = attrs.field(default=None, repr=False)
     # A wider search found nothing: from then on planned probes come before it.
     _deep_failed: bool = attrs.field(default=False, repr=False)
+    # What a failure says in this run (LearnerView.errors).
+    _errors: str = attrs.field(default="all", repr=False)
 
     # NOTE: the compiled model is a cache; the run state is pickled after every iteration, so
     # it is left out and rebuilt on the first proposal after a resume.
@@ -975,6 +977,7 @@ class ExploreSampler:
         if self._model is None:
             self._model = _Model(view.index)
         model = self._model
+        self._errors = view.errors
         statuses = view_statuses(view)
         model.load(statuses)
         model.exclude(self._implied)
@@ -1353,6 +1356,7 @@ class ExploreSampler:
         best: _Probe | None = None
         best_key = (0.0, 0.0)
         leaning = self._leaning
+        reasons = self._errors
         weight = max(1.0, self.terminal_weight)
         share = depth + 1
 
@@ -1411,6 +1415,15 @@ class ExploreSampler:
                         + (negatives & truth & unique).bit_count()
                         + 0.25 * ((falsified & ~unique & ~unsure).bit_count()
                                   + (negatives & truth & ~unique & ~unsure).bit_count()))
+                if reasons != "all":
+                    if not may_succeed:
+                        continue  # a failure it must have says nothing new
+                    # A failure settles one candidate only: the one it reports ("first"), or
+                    # the only one false ("none"); a success rules out every one.
+                    decided = falsified.bit_count() + (negatives & truth).bit_count()
+                    succeeds = _OPEN_ODDS ** decided
+                    one = 1.0 if reasons == "first" or decided == 1 else 0.0
+                    info = info * succeeds + (1.0 - succeeds) * one
                 score = float(info)
                 if not s.known and may_succeed and s.name not in tried:
                     # The bonus is earned only if the probe succeeds: each open positive

@@ -170,6 +170,10 @@ class RuleBasedGenerator:
         self.emitted += sum(len(p.preconditions) + len(p.effects) for p in predictions)
         return predictions
 
+    def error_modes(self) -> frozenset[str]:
+        """Preconditions come from the reported errors alone: without them, none."""
+        return frozenset({"all", "first"})
+
     def undecided(self) -> dict[str, dict[str, str]]:
         """Observations still ambiguous, for the summary: ``"pre one of (a) | (b)"`` and the
         like, each with the reason ``ambiguous lifting``."""

@@ -54,6 +54,8 @@ from psalm_core.types import (
     Literal,
     SemanticsPrediction,
     Task,
+    restore_state,
+    saved_state,
 )
 
 log = structlog.get_logger(__name__)
@@ -72,6 +74,14 @@ class Execution:
     deleted: frozenset[Atom] = frozenset()
     unsatisfied: frozenset[Literal] = frozenset()
     effects_complete: bool = True
+    # What the failure's report holds (Feedback.reasons): "all", "first" or "none".
+    reasons: str = "all"
+
+    def __getstate__(self) -> dict:
+        return saved_state(self)
+
+    def __setstate__(self, state: dict) -> None:
+        restore_state(self, state)  # saved before ``reasons`` was kept: "all"
 
 
 @attrs.define(getstate_setstate=False)
@@ -106,7 +116,9 @@ class ActionBook(LiteralBook):
             return False
         if ex.succeeded:
             return True
-        return self.complete_failures and grounded not in ex.unsatisfied
+        # Only a report of every unsatisfied precondition says that an unreported one is none.
+        return (self.complete_failures and ex.reasons == "all"
+                and grounded not in ex.unsatisfied)
 
     def _eff_ruled_out_by(self, literal: Literal, ex: Execution) -> bool:
         if not ex.succeeded:
@@ -161,7 +173,26 @@ class ActionBook(LiteralBook):
                     continue
                 self._widen("pre", options)
                 self.pre_pending.append(options)
+            if not ex.unsatisfied:
+                self._failed_without_reason(ex)
         self._resolve()
+
+    def _failed_without_reason(self, ex: Execution) -> None:
+        """A failure that says nothing: some precondition was false before it, so one of the
+        candidates false there is a precondition (a clause, kept with the ambiguous sets and
+        settled once all but one are ruled out). Nothing is learned where a confirmed
+        precondition was false already. The clause holds only candidates: a precondition
+        outside them (a negative one where the skeleton's requirements allow none) cannot be
+        found this way."""
+        bind = self._bind(ex.action)
+        false = frozenset(literal for literal in self.pre_universe - self.pre_ruled_out
+                          if not literal.substitute(bind).holds_in(ex.before))
+        if false & self.pre_confirmed:
+            return
+        if not false:
+            log.warning("unexplained_failure", action=str(ex.action))
+            return
+        self.pre_pending.append(false)
 
     def _resolve(self) -> None:
         for kind in ("pre", "eff"):
@@ -196,9 +227,10 @@ class ActionBook(LiteralBook):
 class SettlingGenerator:
     """Settles candidate literals from each execution's feedback (see the module docstring).
 
-    :param complete_failures: the environment reports every unsatisfied precondition of a
-        failing action (VAL and the simulator do); unreported false candidates are then ruled
-        out. Set it False for an environment that reports only some.
+    :param complete_failures: where a failure's report holds every unsatisfied precondition
+        (``Feedback.reasons`` "all": VAL and the simulator unless ``errors`` says less), an
+        unreported false candidate is ruled out. Set it False for an environment that claims
+        "all" and reports only some.
     """
 
     skeleton: Domain
@@ -232,7 +264,8 @@ class SettlingGenerator:
             failure = feedback.failure
             book = self.books[failure.action.name]
             book.observe(Execution(failure.action, states[len(feedback.transitions)], False,
-                                   unsatisfied=frozenset(failure.unsatisfied)))
+                                   unsatisfied=frozenset(failure.unsatisfied),
+                                   reasons=feedback.reasons))
             touched.append(book.schema.name)
         return [self.books[name].prediction() for name in sorted(set(touched))]
 
