@@ -1,0 +1,148 @@
+"""What a failure says (errors all, first or none), and what the learners make of it."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from psalm_plugins.settled import SettledMemory, SettlingGenerator
+
+from psalm_core.candidates import parse_literal
+from psalm_core.cli import main
+from psalm_core.components import LearnerView
+from psalm_core.config import LearnConfig, named_config
+from psalm_core.errors import ConfigError
+from psalm_core.grounding import GroundingIndex
+from psalm_core.loop import Learner
+from psalm_core.pddl_io import parse_domain, parse_task
+from psalm_core.types import (
+    ActionFailure,
+    Atom,
+    Feedback,
+    GroundAction,
+    LiteralStatus,
+    Transition,
+)
+
+DOMAIN = """
+(define (domain switches) (:requirements :strips)
+  (:predicates (p ?x) (q ?x) (done ?x) (here ?x))
+  (:action go :parameters (?x) :precondition (p ?x) :effect (done ?x))
+  (:action set-p :parameters (?x) :precondition (here ?x) :effect (p ?x))
+  (:action set-q :parameters (?x) :precondition (here ?x) :effect (q ?x)))
+"""
+# (here o) holds throughout: never false, it is in no clause and never ruled out.
+TASK = ("(define (problem one) (:domain switches) (:objects o) (:init (here o))"
+        " (:goal (done o)))")
+GO, SET_P, SET_Q = (GroundAction(name, ("o",)) for name in ("go", "set-p", "set-q"))
+
+
+def lit(text: str):
+    return parse_literal(text)
+
+
+def _setting(fact: str) -> Transition:
+    action = SET_P if fact == "p" else SET_Q
+    return Transition(action, added={Atom(fact, ("o",))})
+
+
+def _run(*feedbacks: Feedback):
+    domain = parse_domain(DOMAIN)
+    task = parse_task(TASK, domain)
+    skeleton = domain.skeleton()
+    view = LearnerView(skeleton=skeleton, task=task, index=GroundingIndex.build(skeleton, task),
+                       hypothesis=skeleton.semantics, beliefs={})
+    generator, memory = SettlingGenerator(skeleton, task), SettledMemory(skeleton)
+    for feedback in feedbacks:
+        memory.update(generator.generate(feedback, view))
+    return generator.books["go"], memory
+
+
+def _failing(*before: str, reported=(), reasons="none") -> Feedback:
+    transitions = tuple(_setting(fact) for fact in before)
+    plan = (*(t.action for t in transitions), GO)
+    return Feedback(plan=plan, transitions=transitions, effects_complete=True, reasons=reasons,
+                    failure=ActionFailure(len(transitions), GO, tuple(map(lit, reported))))
+
+
+def _succeeding(*before: str) -> Feedback:
+    transitions = (*(_setting(fact) for fact in before),
+                   Transition(GO, added={Atom("done", ("o",))}))
+    return Feedback(plan=tuple(t.action for t in transitions), transitions=transitions,
+                    effects_complete=True)
+
+
+def test_a_reasonless_failure_is_a_clause_that_a_later_success_resolves():
+    book, memory = _run(_failing())
+    # Nothing held: one of (p ?x), (q ?x), (done ?x) is a precondition, none is settled.
+    assert book.pre_pending == [frozenset(map(lit, ("(p ?x)", "(q ?x)", "(done ?x)")))]
+    assert not book.pre_confirmed and not book.pre_ruled_out
+    assert memory.statuses()["go"].ambiguous_preconditions == (
+        frozenset(map(lit, ("(p ?x)", "(q ?x)", "(done ?x)"))),)
+    # A success where only (p o) held rules out the other two: the clause is settled.
+    book, memory = _run(_failing(), _succeeding("p"))
+    assert book.pre_confirmed == {lit("(p ?x)")}
+    assert book.pre_ruled_out == {lit("(q ?x)"), lit("(done ?x)")}
+    assert book.pre_pending == []
+    assert memory.statuses()["go"].preconditions[lit("(p ?x)")] is LiteralStatus.CONFIRMED
+    assert memory.final()["go"].preconditions == {lit("(p ?x)")}
+
+
+def test_a_clause_of_one_candidate_confirms_it_at_once():
+    # With (q o) true, (p ?x) and (done ?x) were false: a clause of the two.
+    book, _ = _run(_failing("q"))
+    assert book.pre_pending == [frozenset(map(lit, ("(p ?x)", "(done ?x)")))]
+    # Once a success has ruled out (done ?x) (and, with (p o) and (q o) true, nothing else),
+    # the same failure leaves (p ?x) alone: confirmed at once.
+    book, _ = _run(_succeeding("p", "q"), _failing("q"))
+    assert book.pre_ruled_out == {lit("(done ?x)")}
+    assert book.pre_confirmed == {lit("(p ?x)")} and book.pre_pending == []
+
+
+def test_a_failure_where_a_confirmed_precondition_was_false_adds_no_clause():
+    book, _ = _run(_succeeding("p", "q"), _failing("q"), _failing())
+    assert book.pre_confirmed == {lit("(p ?x)")} and book.pre_pending == []
+
+
+@pytest.mark.parametrize("reasons,ruled_out", [("all", {"(q ?x)", "(done ?x)"}),
+                                               ("first", set())])
+def test_only_a_report_of_every_reason_rules_out_the_unreported(reasons, ruled_out):
+    book, _ = _run(_failing(reported=("(p o)",), reasons=reasons))
+    assert book.pre_confirmed == {lit("(p ?x)")}
+    assert book.pre_ruled_out == set(map(lit, ruled_out))
+    assert book.pre_pending == []
+
+
+def test_the_loop_passes_on_no_more_reasons_than_the_mode_gives():
+    failure = ActionFailure(0, GO, (lit("(p o)"), lit("(q o)")))
+    feedback = Feedback(plan=(GO,), failure=failure)
+    assert feedback.with_reasons("all") is feedback
+    first = feedback.with_reasons("first")
+    assert (first.failure.unsatisfied, first.reasons) == ((lit("(p o)"),), "first")
+    none = feedback.with_reasons("none")
+    assert (none.failure.unsatisfied, none.reasons) == ((), "none")
+    assert none.with_reasons("all") is none  # what is withheld is not made up
+    success = Feedback(plan=(SET_P,), transitions=(_setting("p"),))
+    assert success.with_reasons("none") is success
+
+
+def test_an_unknown_mode_and_a_generator_that_needs_reasons_are_refused(reference):
+    with pytest.raises(ConfigError, match="errors must be one of all, first, none"):
+        LearnConfig(errors="some")
+    folder = reference("grippers")
+    config = named_config("paper-random").evolve(errors="none")
+    with pytest.raises(ConfigError, match="learns only where failures say errors=all|first"):
+        Learner.create(config, folder.domain.skeleton(), folder.task(1),
+                       true_domain=folder.domain)
+
+
+def test_the_mode_is_given_on_the_command_line_and_recorded(reference, tmp_path, capsys):
+    out = tmp_path / "run"
+    code = main(["learn", str(reference("grippers").path), "--errors", "first", "--quiet",
+                 "--out", str(out)])
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["errors"] == "first" and code == summary["exit_code"]
+    for line in (out / "log.jsonl").read_text().splitlines():
+        for execution in json.loads(line)["executions"]:
+            if execution["failure"] is not None:
+                assert len(execution["failure"]["unsatisfied"]) <= 1
