@@ -202,6 +202,11 @@ NAMED_CONFIGS: dict[str, LearnConfig] = {
                                       generators=("rules", "llm"),
                                       memory=ComponentSpec("forgetting", {"gamma": 0.8}),
                                       max_iterations=100, prospection_steps=0),
+    # Paper 5.4, without error messages: failures say only that the action failed, so the
+    # rules generator (which needs the reported preconditions) is left out.
+    "llm-no-errors": LearnConfig(name="llm-no-errors", sampler="llm", generators=("llm",),
+                                 memory=ComponentSpec("forgetting", {"gamma": 0.8}),
+                                 max_iterations=100, errors="none"),
     # Paper 5.4: the random baseline with LLM-predicted initial beliefs only (one prompt per
     # action and part before the first iteration, none after).
     "paper-random-llm-prior": LearnConfig(

@@ -4,6 +4,8 @@ only feedback settles literals, so a wrong model costs steps and never a wrong l
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
 pytest.importorskip("litellm", reason="the llm extra is not installed (pip install -e '.[llm]')")
@@ -114,3 +116,30 @@ def test_an_interrupted_run_with_predictions_resumes_to_the_same_result(referenc
     assert resumed.success
     assert (resumed.executed_steps, resumed.resets, resumed.recall) == (
         whole.executed_steps, whole.resets, whole.recall)
+
+
+def test_the_paper_ablation_without_error_messages_runs_on_the_model_alone(reference):
+    from psalm_plugins.llm.prompting import error_message
+
+    from psalm_core.types import ActionFailure, Feedback, GroundAction
+
+    folder = reference("grippers")
+    config = with_model(named_config("llm-no-errors"), MODEL)
+    learner = Learner.create(config, folder.domain.skeleton(), folder.task(2),
+                             true_domain=folder.domain)
+    assert learner.state.config.errors == "none"
+    assert [type(g).__name__ for g in learner.state.components.generators] == [
+        "LLMSemanticsGenerator"]
+    # What the model is told of a failure, in each mode.
+    pick = GroundAction("pick", ("ball1", "rooma", "left"))
+    failure = ActionFailure(0, pick, (parse_literal("(free left)"),
+                                      parse_literal("(at ball1 rooma)")))
+    told = {mode: error_message(Feedback(plan=(pick,), failure=failure).with_reasons(mode))
+            for mode in ("all", "first", "none")}
+    where = "The action (pick ball1 rooma left) at step 1 could not be executed"
+    assert told == {
+        "all": f"{where}: these of its preconditions did not hold: (free left), "
+               "(at ball1 rooma).",
+        "first": f"{where}: this precondition did not hold: (free left) (others may not have "
+                 "held either).",
+        "none": f"{where}; the environment did not say which precondition did not hold."}

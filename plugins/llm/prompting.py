@@ -149,9 +149,14 @@ def error_message(feedback: Feedback) -> str:
     """What went wrong, in the environment's terms (VAL's repair advice, in words)."""
     if feedback.failure is not None:
         failure = feedback.failure
-        missing = literal_list(str(lit) for lit in failure.unsatisfied) or "unknown"
-        return (f"The action {failure.action} at step {failure.step + 1} could not be executed: "
-                f"these of its preconditions did not hold: {missing}.")
+        where = f"The action {failure.action} at step {failure.step + 1} could not be executed"
+        missing = literal_list(str(lit) for lit in failure.unsatisfied)
+        if not missing:
+            return f"{where}; the environment did not say which precondition did not hold."
+        if feedback.reasons == "first":
+            return (f"{where}: this precondition did not hold: {missing} (others may not "
+                    "have held either).")
+        return f"{where}: these of its preconditions did not hold: {missing}."
     if feedback.goal_reached:
         return "Every action was executed and the goal was reached."
     missing = literal_list(str(g) for g in feedback.unsatisfied_goals) or "unknown"
