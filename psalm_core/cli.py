@@ -19,7 +19,7 @@ from typing import Any, NoReturn
 
 import structlog
 
-from psalm_core.config import DEFAULT_CONFIG, DEFAULT_OBSERVERS, ERROR_MODES
+from psalm_core.config import DEFAULT_CONFIG, DEFAULT_OBSERVERS, ERROR_MODES, RESET_MODES
 from psalm_core.errors import ConfigError, Interrupted, PsalmError
 from psalm_core.metrics import EXIT_BACKEND_FAILED
 from psalm_core.registry import default_registry
@@ -164,6 +164,8 @@ def cmd_learn(args: argparse.Namespace) -> int:
             changes["planner_time_limit"] = args.planner_time_limit
         if args.errors is not None:
             changes["errors"] = args.errors
+        if args.resets is not None:
+            changes["resets"] = args.resets
         if args.val_time_limit is not None:
             changes["environment"] = _with_val_time_limit(
                 changes.get("environment", config.environment), args.val_time_limit)
@@ -382,6 +384,10 @@ def build_parser() -> argparse.ArgumentParser:
     learn.add_argument("--errors", choices=ERROR_MODES,
                        help="what a failing action says: every unsatisfied precondition "
                             "(all, the default), the first of them, or nothing (none)")
+    learn.add_argument("--resets", choices=RESET_MODES,
+                       help="whether the environment returns to the initial state after a "
+                            "failure and at the end of a trajectory (always, the default) or "
+                            "goes on from where it is (never: online learning)")
     learn.add_argument("--val-time-limit", type=positive_seconds, metavar="SECONDS",
                        help="seconds one VAL run may take before it is killed and counts as "
                             "a backend error (default 60; with --env val)")

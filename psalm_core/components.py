@@ -16,6 +16,7 @@ from attrs import field, frozen
 from psalm_core.grounding import GroundingIndex
 from psalm_core.types import (
     ActionStatuses,
+    Atom,
     Domain,
     Feedback,
     GroundAction,
@@ -41,6 +42,9 @@ class BuildContext:
     true_domain: Domain | None = None
     seed: int = 0
     run_dir: Path | None = None
+    # Whether the run's environment resets (LearnConfig.resets): an environment built for a
+    # run with "never" goes on from the state it is in.
+    resets: str = "always"
     # The registry the component is built from, so that it can build others by name.
     registry: Registry | None = field(default=None, eq=False, repr=False)
 
@@ -100,7 +104,9 @@ class LearnerView:
 @runtime_checkable
 class Environment(Protocol):
     def execute(self, plan: Sequence[GroundAction]) -> Feedback:
-        """Execute ``plan`` open loop from the task's initial state, then reset."""
+        """Execute ``plan`` open loop from the task's initial state, then reset; built for a
+        run that never resets (``BuildContext.resets``), from the state it is in, and stay
+        there (after a failure, in the state before the failing action)."""
 
 
 @runtime_checkable
@@ -212,6 +218,15 @@ class CarriedOver(Protocol):
 
 
 @runtime_checkable
+class KeepsState(Protocol):
+    """An environment that can go on from where it is, without resetting (``resets`` never):
+    it says which state the next plan starts from."""
+
+    def state(self) -> frozenset[Atom]:
+        """The state the next plan is executed from."""
+
+
+@runtime_checkable
 class LearnsFromErrors(Protocol):
     """A generator that learns only where failures say some things (``LearnConfig.errors``):
     a run whose failures say less is refused before it starts."""
@@ -230,7 +245,7 @@ class KeepsByThreshold(Protocol):
 
 CAPABILITIES: tuple[type, ...] = (OffersSatisficing, ReportsTimeLimits, ReportsStatuses,
                                   OffersPrior, ReportsUndecided, ReportsUsage, CarriedOver,
-                                  KeepsByThreshold, LearnsFromErrors)
+                                  KeepsByThreshold, LearnsFromErrors, KeepsState)
 
 
 PROTOCOLS: dict[str, type] = {

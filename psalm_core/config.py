@@ -71,6 +71,16 @@ def _stop_rule(value: str) -> None:
 ERROR_MODES = ("all", "first", "none")
 
 
+# Whether the environment returns to the initial state after a failure and at the end of a
+# trajectory (the paper), or goes on from where it is (a robot, a game: online learning).
+RESET_MODES = ("always", "never")
+
+
+def _reset_mode(instance: Any, attribute: attrs.Attribute, value: Any) -> None:
+    if value not in RESET_MODES:
+        raise ConfigError(f"resets must be one of {', '.join(RESET_MODES)}; got {value!r}")
+
+
 def _error_mode(instance: Any, attribute: attrs.Attribute, value: Any) -> None:
     if value not in ERROR_MODES:
         raise ConfigError(f"errors must be one of {', '.join(ERROR_MODES)}; got {value!r}")
@@ -110,6 +120,8 @@ class LearnConfig:
     # How much a failure says (ERROR_MODES): the loop passes on no more of the environment's
     # reasons than this.
     errors: str = field(default="all", validator=_error_mode)
+    # Whether the environment resets (RESET_MODES); "never" needs one that keeps its state.
+    resets: str = field(default="always", validator=_reset_mode)
 
     def evolve(self, **changes: Any) -> LearnConfig:
         return attrs.evolve(self, **changes)
@@ -145,6 +157,7 @@ class LearnConfig:
             # NOTE: only where it differs from the default, so that earlier grid cells keep
             # their fingerprints.
             **({"errors": self.errors} if self.errors != "all" else {}),
+            **({"resets": self.resets} if self.resets != "always" else {}),
         }
 
 

@@ -43,6 +43,7 @@ from psalm_core.components import (
     BuildContext,
     CarriedOver,
     FailedTrajectory,
+    KeepsState,
     LearnerView,
     LearnsFromErrors,
     OffersPrior,
@@ -259,9 +260,13 @@ class Learner:
                 raise ConfigError(f"{path} already holds a run; use --resume {path} to continue "
                                   "it, or choose another --out")
         context = BuildContext(skeleton=skeleton, task=task, true_domain=true_domain,
-                               seed=config.seed, run_dir=path, registry=registry)
+                               seed=config.seed, run_dir=path, registry=registry,
+                               resets=config.resets)
         components = build_components(config, context, registry)
         _check_error_modes(config, components)
+        if config.resets == "never" and not isinstance(components.environment, KeepsState):
+            raise ConfigError(f"resets='never' needs an environment that goes on from where it "
+                              f"is; {config.environment!s} does not say which state it is in")
         if continue_from is not None:
             _carry_over(Path(continue_from), config, skeleton, components)
         # NOTE: built observers (progress bars, open files) stay out of the pickled state; named
@@ -304,7 +309,7 @@ class Learner:
         pm, registry = _plugins(pm, registry)
         context = BuildContext(skeleton=state.skeleton, task=state.task,
                                true_domain=state.true_domain, seed=state.config.seed,
-                               run_dir=path, registry=registry)
+                               run_dir=path, registry=registry, resets=state.config.resets)
         learner = cls(state=state, run_dir=path, pm=pm)
         learner.observers = [build_component("observer", o, context, registry)
                              for o in state.config.observers]
@@ -330,12 +335,24 @@ class Learner:
         else:
             caller(**kwargs)
 
+    def _start(self) -> frozenset | None:
+        """Where the next plan starts: None for the task's initial state (the environment
+        resets), else the state the environment is in."""
+        s = self.state
+        return None if s.config.resets == "always" else s.components.environment.state()
+
+    def _task_now(self) -> Task:
+        """The task as the next plan sees it: from the state the environment is in."""
+        start = self._start()
+        s = self.state
+        return s.task if start is None else attrs.evolve(s.task, init=start)
+
     def _view(self, hypothesis) -> LearnerView:
         s = self.state
         long_failures = [f for f in s.failed if f.feedback.executed_steps >= 3]
         memory = s.components.memory
         return LearnerView(
-            skeleton=s.skeleton, task=s.task, index=self.index, hypothesis=hypothesis,
+            skeleton=s.skeleton, task=self._task_now(), index=self.index, hypothesis=hypothesis,
             beliefs=s.components.memory.beliefs(), candidates=s.candidates,
             failed=tuple(long_failures[-s.config.failed_trajectories:])
             if s.config.failed_trajectories else (),
@@ -362,14 +379,15 @@ class Learner:
         feedback = s.components.environment.execute(trajectory.actions).with_reasons(
             s.config.errors)
         s.executed_steps += feedback.executed_steps
-        if not feedback.goal_reached:
+        online = s.config.resets == "never"
+        if not feedback.goal_reached and not online:
             s.resets += 1
         seen_after = goal_seen_after(feedback, s.task)
         if seen_after is not None and s.goal_seen_at is None:
             s.goal_seen_at = (s.iteration + 1, seen_after)
         if feedback.failure is not None:
-            failing = tuple(trajectory.actions[:feedback.failure.step + 1])
-            s.failing_prefixes.add(failing)
+            if not online:  # a prefix fails again only from the same state
+                s.failing_prefixes.add(tuple(trajectory.actions[:feedback.failure.step + 1]))
             s.failed.append(FailedTrajectory(trajectory, feedback))
             del s.failed[:-50]
         predictions = []
@@ -447,7 +465,7 @@ class Learner:
             reached = False
             for proposal in proposals[:s.config.trajectories_per_iteration]:
                 trajectory = prospect(proposal, self.index, view.hypothesis,
-                                      s.config.prospection_steps, rng)
+                                      s.config.prospection_steps, rng, start=self._start())
                 feedback, record = self._execute(trajectory, view, failed)
                 executions.append(record)
                 _raise_unusable(failed)
@@ -468,7 +486,7 @@ class Learner:
                     hypothesis = memory.sample(rng)
                     domain = s.skeleton.with_semantics(hypothesis)
                     s.planner_calls += 1
-                    result = s.components.planner.plan(domain, s.task,
+                    result = s.components.planner.plan(domain, self._task_now(),
                                                        s.config.planner_time_limit)
                     planner_info = {"status": result.status,
                                     "seconds": round(result.seconds, 3),
@@ -496,6 +514,8 @@ class Learner:
         except BackendError as exc:
             planner_info = {"status": "backend_error", "error": str(exc)}
             self._backend_failed(exc, number)
+        if s.config.resets == "never":
+            s.candidates = ()  # prefixes planned from a state the environment has left
         s.iteration = number
         seconds = time.perf_counter() - started
         s.wall_seconds += seconds
@@ -579,7 +599,7 @@ class Learner:
                              s.components.memory])
         return RunSummary(
             domain=s.domain_label, task=s.task.name, seed=s.config.seed, config=s.config.name,
-            stop_when=s.config.stop_when, errors=s.config.errors,
+            stop_when=s.config.stop_when, errors=s.config.errors, reset_mode=s.config.resets,
             success=s.success, stop_reason=s.stop_reason or "running", iterations=s.iteration,
             resets=s.resets, executed_steps=s.executed_steps,
             recall=round(scores.recall, 4) if scores else None,

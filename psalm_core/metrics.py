@@ -167,8 +167,10 @@ class RunSummary:
     llm_retries: int = 0
     llm_failed_calls: int = 0
     llm_dropped_items: int = 0
-    # What a failure said in this run (LearnConfig.errors).
+    # What a failure said in this run (LearnConfig.errors), and whether the environment
+    # reset (LearnConfig.resets; ``resets`` above counts the resets, NR).
     errors: str = "all"
+    reset_mode: str = "always"
 
     def to_json(self) -> dict:
         return {**asdict(self), "exit_code": self.exit_code}

@@ -59,12 +59,14 @@ def random_applicable(index: GroundingIndex, hypothesis: Semantics, state: froze
 
 
 def prospect(trajectory: Trajectory, index: GroundingIndex, hypothesis: Semantics, steps: int,
-             rng: random.Random) -> Trajectory:
+             rng: random.Random, start: frozenset[Atom] | None = None) -> Trajectory:
+    """The trajectory cut where the hypothesis says it fails, and continued at random, from
+    ``start`` (the task's initial state by default)."""
     if steps <= 0:
         return trajectory
     window = trajectory.prefix_length + steps
     domain = index.domain
-    state = frozenset(index.task.init)
+    state = frozenset(index.task.init if start is None else start)
     kept: list[GroundAction] = []
     for action in trajectory.actions[:window]:
         schema = domain.action(action.name)

@@ -321,7 +321,8 @@ _REASON_ORDER = ("none", "first", "all")
 
 @frozen
 class Feedback:
-    """What the environment reports after executing a plan open loop from the initial state."""
+    """What the environment reports after executing a plan open loop: from the initial state,
+    or, where the environment does not reset, from ``start``."""
 
     plan: tuple[GroundAction, ...] = field(converter=_tuple)
     transitions: tuple[Transition, ...] = field(default=(), converter=_tuple)
@@ -334,6 +335,10 @@ class Feedback:
     # What ``failure.unsatisfied`` holds: "all" the unsatisfied preconditions of the failing
     # action, "first" one of them, "none" nothing (only that the action failed).
     reasons: str = "all"
+    # The state the plan started from, where it was not the task's initial state (an
+    # environment that does not reset).
+    start: frozenset[Atom] | None = field(
+        default=None, converter=attrs.converters.optional(frozenset))
 
     def with_reasons(self, mode: str) -> Feedback:
         """This feedback with no more of the failure's reasons than ``mode`` gives: "first"
@@ -351,8 +356,9 @@ class Feedback:
         return len(self.transitions) + (1 if self.failure is not None else 0)
 
     def states(self, init: frozenset[Atom]) -> list[frozenset[Atom]]:
-        """The states before each transition and after the last one, replayed from ``init``."""
-        states = [frozenset(init)]
+        """The states before each transition and after the last one, replayed from ``start``,
+        or from ``init`` (the task's initial state) where the plan started there."""
+        states = [frozenset(init if self.start is None else self.start)]
         for transition in self.transitions:
             current = (states[-1] - transition.deleted) | transition.added
             states.append(frozenset(current))

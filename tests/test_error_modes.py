@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
-from psalm_plugins.settled import SettledMemory, SettlingGenerator
 
 from psalm_core.candidates import parse_literal
 from psalm_core.cli import main
@@ -23,6 +23,7 @@ from psalm_core.types import (
     LiteralStatus,
     Transition,
 )
+from psalm_plugins.settled import SettledMemory, SettlingGenerator
 
 DOMAIN = """
 (define (domain switches) (:requirements :strips)
@@ -131,7 +132,9 @@ def test_an_unknown_mode_and_a_generator_that_needs_reasons_are_refused(referenc
         LearnConfig(errors="some")
     folder = reference("grippers")
     config = named_config("paper-random").evolve(errors="none")
-    with pytest.raises(ConfigError, match="learns only where failures say errors=all|first"):
+    with pytest.raises(ConfigError, match=re.escape("learns only where failures say "
+                                                    "errors=all|first; this run's errors "
+                                                    "are 'none'")):
         Learner.create(config, folder.domain.skeleton(), folder.task(1),
                        true_domain=folder.domain)
 

@@ -78,6 +78,7 @@ from psalm_core.reach import alike_classes, books_of, implied_by_confirmed
 from psalm_core.statuses import view_statuses
 from psalm_core.types import (
     ActionStatuses,
+    Atom,
     GroundAction,
     Literal,
     LiteralStatus,
@@ -688,17 +689,27 @@ class _Model:
         self.schemas = {s.name: _Schema(self, s, domain, index.by_action[s.name])
                         for s in domain.actions}
         self.order = [self.schemas[s.name] for s in domain.actions]
+        self.start = frozenset(index.task.init)
+        self.init = self._ids(self.start)
+        self.goal = frozenset(self.atom_id(lit.atom.predicate, lit.atom.args)
+                              for lit in index.task.goal if lit.positive)
+
+    def _ids(self, atoms: frozenset[Atom]) -> frozenset[int]:
         # Sorted: atom ids follow the order they are first met in, which must not depend on
         # string hashing, or ties between probes would break differently in every process.
-        init = [self.atom_id(a.predicate, a.args) for a in sorted(index.task.init)]
+        ids = [self.atom_id(a.predicate, a.args) for a in sorted(atoms)]
         if any(atom.is_equality for s in self.order for atom in s.atoms):
             # Equality holds of each object with itself, in every state: as atoms no action
             # changes, it is read like any other candidate.
-            objects = sorted({o.name for o in (*domain.constants, *index.task.objects)})
-            init += [self.atom_id("=", (o, o)) for o in objects]
-        self.init = frozenset(init)
-        self.goal = frozenset(self.atom_id(lit.atom.predicate, lit.atom.args)
-                              for lit in index.task.goal if lit.positive)
+            objects = sorted({o.name for o in (*self.domain.constants, *self.task.objects)})
+            ids += [self.atom_id("=", (o, o)) for o in objects]
+        return frozenset(ids)
+
+    def start_from(self, atoms: frozenset[Atom]) -> None:
+        """Plan probes from ``atoms``, where the environment does not reset, instead of the
+        task's initial state."""
+        self.start = atoms
+        self.init = self._ids(atoms)
 
     def atom_id(self, predicate: str, args: tuple[str, ...]) -> int:
         key = (predicate, *args)
@@ -977,6 +988,8 @@ class ExploreSampler:
         if self._model is None:
             self._model = _Model(view.index)
         model = self._model
+        if frozenset(view.task.init) != model.start:
+            model.start_from(frozenset(view.task.init))
         self._errors = view.errors
         statuses = view_statuses(view)
         model.load(statuses)

@@ -23,7 +23,7 @@ def build_simulator(context: BuildContext, **params: Any) -> SimulatorEnvironmen
     """Factory of the ``simulator`` environment; it takes no parameters."""
     check_parameters("the simulator environment", params, ())
     return SimulatorEnvironment(context.require_true_domain("the simulator environment"),
-                                context.task)
+                                context.task, resets=context.resets)
 
 
 @hookimpl

@@ -26,6 +26,8 @@ from psalm_core.types import (
     Literal,
     Task,
     Transition,
+    restore_state,
+    saved_state,
 )
 
 
@@ -65,6 +67,8 @@ class SimulatorEnvironment:
 
     domain: Domain
     task: Task
+    # "never": each plan goes on from where the last one left the world (see state()).
+    resets: str = "always"
     _checker: PlanChecker = attrs.field(init=False, repr=False)
     _compiled: dict[GroundAction, _CompiledAction] = attrs.field(init=False, factory=dict,
                                                                  repr=False)
@@ -74,39 +78,64 @@ class SimulatorEnvironment:
     _goal: tuple[Literal, ...] = attrs.field(init=False, repr=False)
     _goal_true: frozenset[Atom] = attrs.field(init=False, repr=False)
     _goal_false: frozenset[Atom] = attrs.field(init=False, repr=False)
+    _state: frozenset[Atom] = attrs.field(init=False, repr=False)
 
     def __attrs_post_init__(self) -> None:
         self._checker = PlanChecker(self.domain, self.task)
         self._init = frozenset(self._intern(atom) for atom in self.task.init)
         self._goal = self._literals(self.task.goal)
         self._goal_true, self._goal_false = _required_and_forbidden(self._goal)
+        self._state = self._init
+
+    def state(self) -> frozenset[Atom]:
+        """The state the next plan starts from: the initial one, unless resets are "never"."""
+        return self._state
+
+    def __getstate__(self) -> dict:
+        return saved_state(self)
+
+    def __setstate__(self, state: dict) -> None:
+        restore_state(self, state)
+        if "_state" not in state:  # saved before the environment kept its state
+            self._state = self._init
 
     def execute(self, plan: Sequence[GroundAction]) -> Feedback:
-        """Execute ``plan`` open loop from the initial state; stop at the first failing action."""
+        """Execute ``plan`` open loop from the initial state (or, with resets "never", from
+        where the last plan left off); stop at the first failing action."""
         steps = tuple(plan)
         try:
             compiled = [self._compiled[action] for action in steps]
         except (KeyError, TypeError):  # a step not seen before: check the plan, then compile
             self._checker.check(steps)
             compiled = [self._compile(action) for action in steps]
-        state = set(self._init)
+        online = self.resets == "never"
+        start = self._state if online else None
+        state = set(self._state)
         transitions: list[Transition] = []
+        feedback = None
         for step, action in enumerate(compiled):
             if not (action.required <= state and state.isdisjoint(action.forbidden)):
                 # Preconditions and goal are kept in canonical order; filtering keeps it.
                 unsatisfied = [lit for lit in action.preconditions if not lit.holds_in(state)]
-                return Feedback(steps, transitions,
-                                ActionFailure(step, steps[step], unsatisfied),
-                                effects_complete=True)
+                feedback = Feedback(steps, transitions,
+                                    ActionFailure(step, steps[step], unsatisfied),
+                                    effects_complete=True, start=start)
+                break
             transition = action.transition
             state -= transition.deleted
             state |= transition.added
             transitions.append(transition)
-        if self._goal_true <= state and state.isdisjoint(self._goal_false):
-            return Feedback(steps, transitions, goal_reached=True, effects_complete=True)
-        unsatisfied_goals = [lit for lit in self._goal if not lit.holds_in(state)]
-        return Feedback(steps, transitions, unsatisfied_goals=unsatisfied_goals,
-                        effects_complete=True)
+        if feedback is None:
+            if self._goal_true <= state and state.isdisjoint(self._goal_false):
+                feedback = Feedback(steps, transitions, goal_reached=True,
+                                    effects_complete=True, start=start)
+            else:
+                unsatisfied_goals = [lit for lit in self._goal if not lit.holds_in(state)]
+                feedback = Feedback(steps, transitions, unsatisfied_goals=unsatisfied_goals,
+                                    effects_complete=True, start=start)
+        if online:
+            self._state = frozenset(state)
+        return feedback
 
     def _intern(self, atom: Atom) -> Atom:
         return self._atoms.setdefault(atom, atom)

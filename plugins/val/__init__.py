@@ -31,7 +31,7 @@ def build_val(context: BuildContext, **params: Any) -> ValEnvironment:
     """
     check_parameters("the val environment", params, PARAMETERS)
     return ValEnvironment(context.require_true_domain("the val environment"), context.task,
-                          **params)
+                          resets=context.resets, **params)
 
 
 @hookimpl

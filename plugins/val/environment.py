@@ -27,7 +27,15 @@ from psalm_core import processes
 from psalm_core.errors import BackendError, BackendUnavailableError, ConfigError
 from psalm_core.pddl_io import render_domain, render_plan, render_task
 from psalm_core.plan_checking import PlanChecker
-from psalm_core.types import Domain, Feedback, GroundAction, Task, restore_state, saved_state
+from psalm_core.types import (
+    Atom,
+    Domain,
+    Feedback,
+    GroundAction,
+    Task,
+    restore_state,
+    saved_state,
+)
 from psalm_plugins.val.output import ValOutputError, parse_validate_output
 
 DEFAULT_TIMEOUT = 60.0
@@ -74,7 +82,10 @@ class ValEnvironment:
     task: Task
     timeout: float = attrs.field(default=DEFAULT_TIMEOUT, validator=_positive_timeout)
     binary: Path | None = attrs.field(default=None, converter=attrs.converters.optional(Path))
+    # "never": each plan goes on from where the last one left the world (see state()).
+    resets: str = "always"
     timeouts: int = attrs.field(default=0, init=False)
+    _state: frozenset[Atom] | None = attrs.field(default=None, init=False, repr=False)
     _checker: PlanChecker = attrs.field(init=False, repr=False)
     _domain_text: str = attrs.field(init=False, repr=False)
     _task_text: str = attrs.field(init=False, repr=False)
@@ -86,6 +97,10 @@ class ValEnvironment:
         self._checker = PlanChecker(self.domain, self.task)
         self._domain_text = render_domain(self.domain)
         self._task_text = render_task(self.task, self.domain)
+
+    def state(self) -> frozenset[Atom]:
+        """The state the next plan starts from: the initial one, unless resets are "never"."""
+        return frozenset(self.task.init) if self._state is None else self._state
 
     def execute(self, plan: Sequence[GroundAction]) -> Feedback:
         """Execute ``plan`` open loop from the initial state; stop at the first failing action.
@@ -110,12 +125,17 @@ class ValEnvironment:
             shutil.rmtree(folder, ignore_errors=True)
             raise
         shutil.rmtree(folder, ignore_errors=True)
+        if self.resets == "never":
+            feedback = attrs.evolve(feedback, start=self.state())
+            self._state = feedback.states(self.task.init)[-1]
         return feedback
 
     def _validate(self, steps: tuple[GroundAction, ...], folder: Path) -> Feedback:
         try:
             (folder / "domain.pddl").write_text(self._domain_text, encoding="utf-8")
-            (folder / "problem.pddl").write_text(self._task_text, encoding="utf-8")
+            task_text = self._task_text if self._state is None else render_task(
+                attrs.evolve(self.task, init=self._state), self.domain)
+            (folder / "problem.pddl").write_text(task_text, encoding="utf-8")
             (folder / "plan.txt").write_text(render_plan(steps), encoding="utf-8")
         except OSError as exc:
             raise BackendError(f"cannot write VAL's input files: {exc}") from exc

@@ -1,0 +1,87 @@
+"""Environments that do not reset (resets "never"): each plan goes on from where the last one
+left the world, and the learner plans from there."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from psalm_core.cli import main
+from psalm_core.components import BuildContext
+from psalm_core.config import named_config
+from psalm_core.errors import ConfigError
+from psalm_core.loop import Learner
+from psalm_core.registry import default_registry
+from psalm_core.types import GroundAction
+
+
+def _environment(folder, name: str, resets: str):
+    _, registry = default_registry()
+    task = folder.task(1)
+    context = BuildContext(skeleton=folder.domain.skeleton(), task=task,
+                           true_domain=folder.domain, registry=registry, resets=resets)
+    return context.build("environment", name), task
+
+
+@pytest.mark.parametrize("name", ["simulator", "val"])
+def test_an_environment_that_never_resets_goes_on_from_where_it_is(reference, name):
+    folder = reference("grippers")
+    online, task = _environment(folder, name, "never")
+    resetting, _ = _environment(folder, name, "always")
+    pick = GroundAction("pick", ("robot1", "ball1", "room1", "lgripper1"))
+    move = GroundAction("move", ("robot1", "room1", "room2"))
+    first = online.execute((pick, move))
+    assert first.failure is None and first.start == task.init
+    after = first.states(task.init)[-1]
+    assert online.state() == after != task.init
+    # The same pick again fails where the ball is held and the robot is elsewhere; the world
+    # stays as it was before the failing action.
+    second = online.execute((pick,))
+    assert second.failure is not None and second.start == after
+    assert online.state() == after
+    # An environment that resets starts every plan from the initial state.
+    assert resetting.execute((pick, move)).start is None
+    assert resetting.execute((pick,)).failure is None and resetting.state() == task.init
+
+
+def test_online_without_reasons_learns_blocksworld_exactly(reference, tmp_path):
+    folder = reference("blocksworld")
+    config = named_config("explore").evolve(errors="none", resets="never")
+    learner = Learner.create(config, folder.domain.skeleton(), folder.task(2),
+                             true_domain=folder.domain, run_dir=tmp_path / "run")
+    summary = learner.run()
+    assert (summary.recall, summary.precision, summary.stop_reason) == (1.0, 1.0,
+                                                                          "goal_reached")
+    assert summary.resets == 0 and summary.undecided == {}
+    assert summary.executed_steps == 40
+    saved = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert (saved["errors"], saved["reset_mode"], saved["resets"]) == ("none", "never", 0)
+
+
+def test_online_with_reasons_takes_fewer_steps_than_with_resets(reference, tmp_path):
+    folder = reference("blocksworld")
+    steps = {}
+    for resets in ("always", "never"):
+        out = tmp_path / resets
+        assert main(["learn", str(folder.path), "--resets", resets, "--quiet", "--out",
+                     str(out)]) == 0
+        summary = json.loads((out / "summary.json").read_text())
+        assert summary["recall"] == summary["precision"] == 1.0
+        steps[resets] = summary["executed_steps"]
+    assert steps == {"always": 20, "never": 17}
+
+
+class _Forgetful:
+    """An environment that cannot say which state it is in."""
+
+    def execute(self, plan):
+        raise AssertionError("never run")
+
+
+def test_an_environment_that_cannot_say_its_state_cannot_run_online(reference):
+    folder = reference("grippers")
+    config = named_config("explore").evolve(resets="never", environment=_Forgetful())
+    with pytest.raises(ConfigError, match="resets='never' needs an environment that goes on"):
+        Learner.create(config, folder.domain.skeleton(), folder.task(1),
+                       true_domain=folder.domain)
