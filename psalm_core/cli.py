@@ -134,6 +134,11 @@ def cmd_learn(args: argparse.Namespace) -> int:
 
     pm, _ = default_registry()
     if args.resume:
+        fixed = [flag for flag, value in (("--errors", args.errors), ("--resets", args.resets))
+                 if value is not None]
+        if fixed:
+            raise ConfigError(f"{' and '.join(fixed)} cannot change a run being resumed: it "
+                              "keeps what it was started with")
         learner = Learner.resume(args.resume, max_iterations=args.max_iterations)
         out = Path(args.resume)
         pm.hook.psalm_cli_resume(learner=learner, args=args)

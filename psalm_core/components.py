@@ -30,6 +30,7 @@ from psalm_core.types import (
 if TYPE_CHECKING:
     from psalm_core.registry import Registry
 
+
 @frozen
 class BuildContext:
     """What a factory may know when it builds a component for one learning run.
@@ -219,8 +220,11 @@ class CarriedOver(Protocol):
 
 @runtime_checkable
 class KeepsState(Protocol):
-    """An environment that can go on from where it is, without resetting (``resets`` never):
-    it says which state the next plan starts from."""
+    """An environment that can go on from where it is, without resetting: ``resets`` says
+    whether it does ("never", as ``BuildContext.resets`` asked) or not ("always"), and
+    ``state`` which state the next plan starts from."""
+
+    resets: str
 
     def state(self) -> frozenset[Atom]:
         """The state the next plan is executed from."""
@@ -237,10 +241,10 @@ class LearnsFromErrors(Protocol):
 
 @runtime_checkable
 class KeepsByThreshold(Protocol):
-    """A memory whose learned domain keeps the literals believed at least ``threshold``
-    (any other memory keeps the certain ones, belief 1)."""
+    """A memory whose learned domain keeps the literals believed at least as much as
+    ``belief_threshold()`` (any other memory keeps the certain ones, belief 1)."""
 
-    threshold: float
+    def belief_threshold(self) -> float: ...
 
 
 CAPABILITIES: tuple[type, ...] = (OffersSatisficing, ReportsTimeLimits, ReportsStatuses,

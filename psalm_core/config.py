@@ -11,7 +11,7 @@ import attrs
 from attrs import field, frozen
 
 from psalm_core.errors import ConfigError
-from psalm_core.types import restore_state, saved_state
+from psalm_core.types import REASONS, restore_state, saved_state
 
 
 @frozen
@@ -68,7 +68,7 @@ def _stop_rule(value: str) -> None:
 # What the environment says of a failing action (``Feedback.reasons``): every unsatisfied
 # precondition (VAL's "Follow each of"), the first of them (the paper's environments), or
 # nothing but the failure (a robot, a game).
-ERROR_MODES = ("all", "first", "none")
+ERROR_MODES = tuple(reversed(REASONS))  # ("all", "first", "none")
 
 
 # Whether the environment returns to the initial state after a failure and at the end of a

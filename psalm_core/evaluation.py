@@ -29,7 +29,6 @@ from psalm_core.cache import DiskCache
 from psalm_core.components import BuildContext, ReportsTimeLimits
 from psalm_core.config import ComponentSpec, as_component, cache_root
 from psalm_core.errors import BackendError, ConfigError, Interrupted
-from psalm_core.loop import build_component
 from psalm_core.pddl_io import render_domain, render_task
 from psalm_core.problems import DomainFolder
 from psalm_core.registry import Registry, default_registry
@@ -114,7 +113,7 @@ def _solve(planner: Any, environment_spec: Any, domain: Domain, true_domain: Dom
     if result.plan is None:
         return TaskOutcome(task.name, False, result.status, None, result.seconds, result.message)
     context = BuildContext(skeleton=true_domain.skeleton(), task=task, true_domain=true_domain)
-    environment = build_component("environment", environment_spec, context, registry)
+    environment = registry.build("environment", environment_spec, context)
     before = _limits("environment", environment)
     try:
         feedback = environment.execute(result.plan)
@@ -220,7 +219,7 @@ def evaluate(folder: DomainFolder, learned: Domain, *, time_limit: float = 30.0,
     def one(task: Task) -> tuple[dict, collections.Counter]:
         hits: collections.Counter = collections.Counter()
         context = BuildContext(skeleton=folder.domain.skeleton(), task=task)
-        task_planner = build_component("planner", planner_spec, context, registry)
+        task_planner = registry.build("planner", planner_spec, context)
         before = _limits("planner", task_planner)
         outcomes = []
         for domain in (learned, folder.domain):

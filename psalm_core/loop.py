@@ -201,20 +201,15 @@ def goal_seen_after(feedback: Feedback, task: Task) -> int | None:
     return None
 
 
-def build_component(kind: str, value: Any, context: BuildContext, registry: Registry) -> Any:
-    """A spec is built by its registered factory; a built object is used as it is."""
-    return registry.build(kind, value, context)
-
-
 def build_components(config: LearnConfig, context: BuildContext,
                      registry: Registry) -> Components:
     return Components(
-        environment=build_component("environment", config.environment, context, registry),
-        planner=build_component("planner", config.planner, context, registry),
-        sampler=build_component("trajectory_sampler", config.sampler, context, registry),
-        generators=[build_component("semantics_generator", g, context, registry)
+        environment=registry.build("environment", config.environment, context),
+        planner=registry.build("planner", config.planner, context),
+        sampler=registry.build("trajectory_sampler", config.sampler, context),
+        generators=[registry.build("semantics_generator", g, context)
                     for g in config.generators],
-        memory=build_component("memory_policy", config.memory, context, registry),
+        memory=registry.build("memory_policy", config.memory, context),
     )
 
 
@@ -264,9 +259,7 @@ class Learner:
                                resets=config.resets)
         components = build_components(config, context, registry)
         _check_error_modes(config, components)
-        if config.resets == "never" and not isinstance(components.environment, KeepsState):
-            raise ConfigError(f"resets='never' needs an environment that goes on from where it "
-                              f"is; {config.environment!s} does not say which state it is in")
+        _check_resets(config, components.environment)
         if continue_from is not None:
             _carry_over(Path(continue_from), config, skeleton, components)
         # NOTE: built observers (progress bars, open files) stay out of the pickled state; named
@@ -278,7 +271,7 @@ class Learner:
                          continued_from=str(continue_from) if continue_from else "",
                          domain_folder=str(domain_folder) if domain_folder else "")
         learner = cls(state=state, run_dir=path, pm=pm)
-        learner.observers = [build_component("observer", o, context, registry)
+        learner.observers = [registry.build("observer", o, context)
                              for o in config.observers]
         if path is not None:
             (path / LOG_FILE).write_text("")
@@ -311,7 +304,7 @@ class Learner:
                                true_domain=state.true_domain, seed=state.config.seed,
                                run_dir=path, registry=registry, resets=state.config.resets)
         learner = cls(state=state, run_dir=path, pm=pm)
-        learner.observers = [build_component("observer", o, context, registry)
+        learner.observers = [registry.build("observer", o, context)
                              for o in state.config.observers]
         return learner
 
@@ -325,13 +318,15 @@ class Learner:
 
     def _notify(self, hook: str, **kwargs: Any) -> None:
         """One pluggy call reaches the plugins' implementations of ``hook`` and the run's
-        observers' methods of that name (first, as pluggy calls the methods it is given)."""
+        observers' methods of that name: the observers in their order, after the plugins'
+        ``tryfirst`` implementations and before the others."""
         if self.pm is None:
             self.pm = observer_manager()
         caller = getattr(self.pm.hook, hook)
         methods = observer_methods(self.observers, hook)
         if methods:
-            caller.call_extra(methods, kwargs)
+            # NOTE: pluggy calls the methods it is given last first.
+            caller.call_extra(list(reversed(methods)), kwargs)
         else:
             caller(**kwargs)
 
@@ -463,7 +458,9 @@ class Learner:
             proposals = s.components.sampler.propose(view, rng,
                                                      s.config.trajectories_per_iteration)
             reached = False
-            for proposal in proposals[:s.config.trajectories_per_iteration]:
+            # Online, only the first proposal: the others were made for the state it leaves.
+            tried = 1 if s.config.resets == "never" else s.config.trajectories_per_iteration
+            for proposal in proposals[:tried]:
                 trajectory = prospect(proposal, self.index, view.hypothesis,
                                       s.config.prospection_steps, rng, start=self._start())
                 feedback, record = self._execute(trajectory, view, failed)
@@ -698,6 +695,17 @@ def _carry_over(previous_dir: Path, config: LearnConfig, skeleton: Domain,
             carried.take_run_parts(fresh)
     components.memory = previous.components.memory
     components.generators = previous.components.generators
+
+
+def _check_resets(config: LearnConfig, environment: object) -> None:
+    if isinstance(environment, KeepsState):
+        if environment.resets != config.resets:
+            raise ConfigError(f"the environment {config.environment!s} was built with "
+                              f"resets={environment.resets!r}; this run's are "
+                              f"{config.resets!r}")
+    elif config.resets == "never":
+        raise ConfigError(f"resets='never' needs an environment that goes on from where it "
+                          f"is; {config.environment!s} does not say which state it is in")
 
 
 def _check_error_modes(config: LearnConfig, components: Components) -> None:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import attrs
 from attrs import asdict, frozen
 
@@ -78,12 +80,20 @@ NEVER_SUCCEEDED = "never executed successfully"
 AMBIGUOUS_LIFTING = "ambiguous lifting"
 
 
+def undecided_items(items: Mapping[str, str] | list) -> dict[str, str]:
+    """One action's ``undecided`` entry as ``{item: reason}``; summaries written before it had
+    one shape list the rules generator's ambiguous liftings as lists of options."""
+    if isinstance(items, Mapping):
+        return dict(items)
+    return {"one of " + " | ".join(map(str, options)): AMBIGUOUS_LIFTING for options in items}
+
+
 def unproven_missed(missed: dict, undecided: dict) -> dict[str, list[str]]:
     """Per action, the true literals a run missed without a proof that no execution of its task
     could decide them (``missed`` and ``undecided`` as in :class:`RunSummary`)."""
     found: dict[str, list[str]] = {}
     for action, items in sorted(missed.items()):
-        reasons = undecided.get(action, {})
+        reasons = undecided_items(undecided.get(action, {}))
         kept = [item for item in items
                 if reasons.get(item, reasons.get("eff *") if item.startswith("eff ") else None)
                 not in PROVEN_UNDECIDABLE]

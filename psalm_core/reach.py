@@ -165,8 +165,8 @@ def never_falsifiable(domain: Domain, task: Task, books: Mapping[str, LiteralBoo
                       ) -> dict[str, set[Literal]]:
     """Per action, the open precondition candidates proven never false in a reachable state.
 
-    ``books`` maps action names to :class:`~psalm_plugins.settled.generator.ActionBook` (or
-    :class:`~psalm_core.statuses.LiteralBook`); ``reach`` is :func:`reachable` of the same books.
+    ``books`` maps action names to :class:`~psalm_core.statuses.LiteralBook`; ``reach`` is
+    :func:`reachable` of the same books.
     """
     reach = reach or reachable(domain, task, books)
     if reach.states is not None:

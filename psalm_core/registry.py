@@ -16,6 +16,7 @@ from psalm_core import hookspecs
 from psalm_core.components import PROTOCOLS, BuildContext
 from psalm_core.config import ComponentSpec, as_component
 from psalm_core.errors import ConfigError, UnknownComponentError
+from psalm_core.hookspecs import Register
 
 ENTRY_POINT_GROUP = "psalm"
 
@@ -67,25 +68,20 @@ class Registry:
 
     @classmethod
     def from_plugin_manager(cls, pm: pluggy.PluginManager) -> Registry:
-        """The registrations of every plugin, through ``pm.hook``; each is owned by the plugin
-        whose hook implementation made it (so that a duplicate name names both owners)."""
+        """The registrations of every plugin, through ``pm.hook``. Each is owned by the plugin
+        whose hook implementation made it, and they are added in the order the plugins were
+        registered (so that a duplicate name names the earlier owner first)."""
         registry = cls()
         for kind, hook_name in REGISTRATION_HOOKS.items():
             hook = getattr(pm.hook, hook_name)
             owners = _implementations(pm, hook)
-
-            def register(name: str, factory: Any, kind: str = kind,
-                         owners: dict = owners) -> None:
-                registry.add(kind, name, factory, _caller(owners))
-
-            hook(register=register)
+            made: list[tuple[str, str, Any]] = []
+            hook(register=_collector(made, owners))
+            order = {owner: n for n, owner in enumerate(
+                pm.get_name(impl.plugin) or repr(impl.plugin) for impl in hook.get_hookimpls())}
+            for owner, name, factory in sorted(made, key=lambda m: order.get(m[0], len(order))):
+                registry.add(kind, name, factory, owner)
         return registry
-
-    def registrar(self, kind: str, owner: str) -> Callable[[str, Callable[..., Any]], None]:
-        def register(name: str, factory: Callable[..., Any]) -> None:
-            self.add(kind, name, factory, owner)
-
-        return register
 
     def add(self, kind: str, name: str, factory: Callable[..., Any], owner: str = "") -> None:
         table = self.factories.setdefault(kind, {})
@@ -122,13 +118,25 @@ class Registry:
             raise UnknownComponentError(kind.replace("_", " "), name, self.names(kind)) from None
 
 
+def _collector(made: list[tuple[str, str, Any]], owners: dict) -> Register:
+    """The ``register(name, factory)`` a registration hook is given: it keeps each call with
+    the plugin that made it."""
+
+    def register(name: str, factory: Any) -> None:
+        made.append((_caller(owners), name, factory))
+
+    return register
+
+
 def _implementations(pm: pluggy.PluginManager, hook: Any) -> dict[Any, list[tuple[Any, str]]]:
-    """code object -> [(plugin, name)] of each implementation of ``hook``."""
+    """code object -> [(plugin, name)] of each implementation of ``hook`` (one without code,
+    a builtin, is found by no caller: its registrations are owned by nobody)."""
     found: dict[Any, list[tuple[Any, str]]] = {}
     for impl in hook.get_hookimpls():
-        function = getattr(impl.function, "__func__", impl.function)
-        found.setdefault(function.__code__, []).append(
-            (impl.plugin, pm.get_name(impl.plugin) or repr(impl.plugin)))
+        code = getattr(getattr(impl.function, "__func__", impl.function), "__code__", None)
+        if code is not None:
+            found.setdefault(code, []).append(
+                (impl.plugin, pm.get_name(impl.plugin) or repr(impl.plugin)))
     return found
 
 

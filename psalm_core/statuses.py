@@ -37,6 +37,22 @@ def view_statuses(view: LearnerView) -> Mapping[str, ActionStatuses]:
     return view.statuses if view.statuses is not None else statuses_of(view.beliefs)
 
 
+def with_literal_keys(statuses: Mapping[str, ActionStatuses]) -> dict[str, ActionStatuses]:
+    """Statuses saved by an older psalm, which wrote literals as text, with Literal values."""
+    def literal(x):
+        return parse_literal(x) if isinstance(x, str) else x
+
+    def keyed(items):
+        return None if items is None else {literal(k): v for k, v in items.items()}
+
+    return {name: ActionStatuses(
+        keyed(s.preconditions), keyed(s.effects),
+        frozenset(map(literal, s.predicted_preconditions)),
+        frozenset(map(literal, s.predicted_effects)),
+        [frozenset(map(literal, options)) for options in s.ambiguous_preconditions])
+        for name, s in statuses.items()}
+
+
 def statuses_of(beliefs: Mapping[str, Mapping[str, Mapping[str, float]]]
                 ) -> dict[str, ActionStatuses]:
     """Belief values read as statuses: 1 confirmed, between 0 and 1 open, 0 or absent ruled

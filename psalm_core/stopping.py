@@ -57,15 +57,16 @@ class GoalRule:
 
     ends_at_goal = True
 
-    def skip_planning(self, run, proposals, undecided) -> dict | None:
+    def skip_planning(self, run: RunProgress, proposals: Sequence[Any],
+                      undecided: Undecided) -> dict | None:
         return None
 
-    def plan_reached_goal(self, run) -> None:
+    def plan_reached_goal(self, run: RunProgress) -> None:
         run.success = True
         run.stop_reason = "goal_reached"
         run.candidates = ()
 
-    def no_plan(self, run, proposals, undecided) -> None:
+    def no_plan(self, run: RunProgress, proposals: Sequence[Any], undecided: Undecided) -> None:
         pass
 
 
@@ -78,7 +79,8 @@ class SettledRule:
 
     ends_at_goal = False
 
-    def skip_planning(self, run, proposals, undecided) -> dict | None:
+    def skip_planning(self, run: RunProgress, proposals: Sequence[Any],
+                      undecided: Undecided) -> dict | None:
         if proposals:
             return {"status": "skipped", "reason": "exploring"}
         if run.goal_seen_at is not None:
@@ -89,12 +91,12 @@ class SettledRule:
             return {"status": "skipped", "reason": "goal already reached"}
         return None
 
-    def plan_reached_goal(self, run) -> None:
+    def plan_reached_goal(self, run: RunProgress) -> None:
         # The run ends once nothing is left to try, which the next iteration's sampler tells
         # (the plan may have taught it more).
         run.candidates = ()
 
-    def no_plan(self, run, proposals, undecided) -> None:
+    def no_plan(self, run: RunProgress, proposals: Sequence[Any], undecided: Undecided) -> None:
         if proposals:
             return
         run.idle_iterations += 1

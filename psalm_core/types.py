@@ -316,7 +316,8 @@ class ActionFailure:
     unsatisfied: tuple[Literal, ...] = field(default=(), converter=_tuple)
 
 
-_REASON_ORDER = ("none", "first", "all")
+# What a failure's report can hold, from least to most (config.ERROR_MODES names them).
+REASONS = ("none", "first", "all")
 
 
 @frozen
@@ -340,11 +341,18 @@ class Feedback:
     start: frozenset[Atom] | None = field(
         default=None, converter=attrs.converters.optional(frozenset))
 
+    # NOTE: run states keep failed executions' feedback; one saved before a field was added
+    # (``reasons``, ``start``) gets its default.
+    def __getstate__(self) -> dict:
+        return saved_state(self)
+
+    def __setstate__(self, state: dict) -> None:
+        restore_state(self, state)
+
     def with_reasons(self, mode: str) -> Feedback:
         """This feedback with no more of the failure's reasons than ``mode`` gives: "first"
         keeps the first unsatisfied literal, "none" none."""
-        if self.failure is None or _REASON_ORDER.index(mode) >= _REASON_ORDER.index(
-                self.reasons):
+        if self.failure is None or REASONS.index(mode) >= REASONS.index(self.reasons):
             return self
         kept = self.failure.unsatisfied[:1] if mode == "first" else ()
         return attrs.evolve(self, failure=attrs.evolve(self.failure, unsatisfied=kept),
@@ -431,7 +439,7 @@ class ActionStatuses:
 
     ``effects`` is None while the action has never executed successfully: nothing is known
     about its effects then, not even which candidates are open. The literals of each mapping
-    come in the order of their text.
+    come in the order the memory gives them (the settled memory: the order of their text).
 
     ``predicted_preconditions`` and ``predicted_effects`` are guesses that no feedback has
     settled (a language model's, say): a sampler may use them to choose what to try, never to

@@ -98,7 +98,7 @@ def _capability_words() -> set[str]:
 
 def test_the_capability_words_are_those_of_the_protocols():
     words = _capability_words()
-    assert {"statuses", "prior", "undecided", "usage", "take_run_parts", "threshold",
+    assert {"statuses", "prior", "undecided", "usage", "take_run_parts", "belief_threshold",
             "satisficing", "time_limits_hit", "execute", "plan", "propose", "generate",
             "update", "sample", "final", "beliefs"} <= words
 
@@ -128,7 +128,9 @@ def test_no_component_is_probed_for_a_capability():
     ("memory_policy", "settled", {"ReportsStatuses"}),
     ("memory_policy", "forgetting", {"KeepsByThreshold"}),
     ("semantics_generator", "settling", {"ReportsUndecided"}),
-    ("semantics_generator", "rules", {"ReportsUndecided"}),
+    ("semantics_generator", "rules", {"ReportsUndecided", "LearnsFromErrors"}),
+    ("environment", "simulator", {"KeepsState"}),
+    ("environment", "val", {"KeepsState", "ReportsTimeLimits"}),
     ("planner", "fast_downward", {"OffersSatisficing", "ReportsTimeLimits"}),
 ])
 def test_the_shipped_components_offer_their_capabilities(reference, kind, name, capabilities):
@@ -260,3 +262,38 @@ def test_the_core_holds_no_grid_machinery():
     assert heavy == []
     text = "\n".join(path.read_text() for path in (ROOT / "psalm_core").glob("*.py"))
     assert "matplotlib" not in text and "dask" not in text and "tqdm" not in text
+
+
+class _Recorder:
+    def __init__(self, name: str, calls: list) -> None:
+        self.name, self.calls = name, calls
+
+    def psalm_on_run_start(self, run) -> None:
+        self.calls.append(self.name)
+
+
+class _PluginWatcher:
+    __name__ = "plugin-watcher"
+
+    def __init__(self, calls: list) -> None:
+        self.calls = calls
+
+    @hookimpl
+    def psalm_on_run_start(self, run) -> None:
+        self.calls.append("plugin")
+
+
+def test_observers_are_called_in_their_order_in_the_one_hook_call(reference):
+    from psalm_core.config import named_config
+    from psalm_core.loop import Learner
+    from psalm_core.registry import Registry, get_plugin_manager
+
+    calls: list[str] = []
+    pm = get_plugin_manager(plugins=[_PluginWatcher(calls)])
+    folder = reference("grippers")
+    learner = Learner.create(named_config("explore").evolve(max_iterations=0),
+                             folder.domain.skeleton(), folder.task(1), true_domain=folder.domain,
+                             pm=pm, registry=Registry.from_plugin_manager(pm))
+    learner.observers = [_Recorder(name, calls) for name in ("first", "second", "third")]
+    learner._notify("psalm_on_run_start", run=None)
+    assert calls == ["first", "second", "third", "plugin"]

@@ -58,7 +58,8 @@ MEMORY_COLUMNS = ("learn_peak_mb", "learn_subprocess_peak_mb")
 
 COLUMNS = (
     "cell", "domain", "config", "series", "x", "seed", "task", "task_name", "status", "error",
-    "success", "stop_reason", "exit_code", "stop_when", "errors", "time_limits_hit",
+    "success", "stop_reason", "exit_code", "stop_when", "errors", "reset_mode",
+    "time_limits_hit",
     "iterations", "nr",
     "nes",
     "recall", "precision", "f1", "learned_literals", "true_literals", "undecided", "missed",
@@ -374,6 +375,7 @@ def _learn_and_evaluate(cell: Cell, own_process: bool = False) -> dict:
         "stop_reason": summary.stop_reason, "exit_code": summary.exit_code,
         "stop_when": summary.stop_when,
         "errors": summary.errors,
+        "reset_mode": summary.reset_mode,
         "time_limits_hit": sum((summary.time_limits_hit or {}).values()),
         "iterations": summary.iterations,
         "nr": summary.resets, "nes": summary.executed_steps, "recall": summary.recall,

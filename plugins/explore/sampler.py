@@ -75,7 +75,7 @@ from psalm_core.grounding import (
     matching_groundings,
 )
 from psalm_core.reach import alike_classes, books_of, implied_by_confirmed
-from psalm_core.statuses import view_statuses
+from psalm_core.statuses import view_statuses, with_literal_keys
 from psalm_core.types import (
     ActionStatuses,
     Atom,
@@ -968,9 +968,12 @@ class ExploreSampler:
 
     def __setstate__(self, state: dict) -> None:
         restore_state(self, state)
-        if self._implied is not None:  # older run states kept these literals as text
+        # Older run states kept these literals as text.
+        if self._implied is not None:
             self._implied = {name: [parse_literal(x) if isinstance(x, str) else x for x in found]
                              for name, found in self._implied.items()}
+        if self._tried_under is not None:
+            self._tried_under = with_literal_keys(self._tried_under)
 
     def time_limits_hit(self) -> dict[str, int]:
         """How often the schedule's solver stopped at its safety net of seconds."""
@@ -1430,7 +1433,9 @@ class ExploreSampler:
                                   + (negatives & truth & ~unique & ~unsure).bit_count()))
                 if reasons != "all":
                     if not may_succeed:
-                        continue  # a failure it must have says nothing new
+                        # It fails on a confirmed precondition: with no reasons that teaches
+                        # nothing, and the first reason given is most often that one.
+                        continue
                     # A failure settles one candidate only: the one it reports ("first"), or
                     # the only one false ("none"); a success rules out every one.
                     decided = falsified.bit_count() + (negatives & truth).bit_count()

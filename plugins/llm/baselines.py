@@ -24,7 +24,6 @@ from psalm_core.components import BuildContext
 from psalm_core.config import as_component
 from psalm_core.errors import BackendError, BackendUnusableError
 from psalm_core.evaluation import EvaluationReport, evaluate, outcome_message
-from psalm_core.loop import build_component
 from psalm_core.metrics import score_semantics
 from psalm_core.problems import DomainFolder
 from psalm_core.registry import Registry, default_registry
@@ -93,7 +92,7 @@ def direct_plan(folder: DomainFolder, model: str | LLMClient, *, tasks: Any = No
             continue
         plan = parse_plan(answer, skeleton, task, report)
         context = BuildContext(skeleton=skeleton, task=task, true_domain=folder.domain)
-        env = build_component("environment", as_component(environment), context, registry)
+        env = registry.build("environment", as_component(environment), context)
         try:
             feedback = env.execute(plan)
         except BackendError as exc:

@@ -17,11 +17,12 @@ from typing import Any
 import attrs
 import structlog
 
-from psalm_core.components import BuildContext, LearnerView, TrajectorySampler
+from psalm_core.candidates import parse_literal
+from psalm_core.components import BuildContext, LearnerView, ReportsTimeLimits, TrajectorySampler
 from psalm_core.config import ComponentSpec
 from psalm_core.errors import ConfigError
 from psalm_core.statuses import view_statuses
-from psalm_core.types import ActionStatuses, Trajectory
+from psalm_core.types import ActionStatuses, Trajectory, restore_state, saved_state
 from psalm_plugins.llm.components import LLMTrajectorySampler, build_llm_sampler
 
 log = structlog.get_logger(__name__)
@@ -70,6 +71,23 @@ class LLMThenExplore:
 
     def usage(self) -> dict[str, float]:
         return self.llm.usage()
+
+    def time_limits_hit(self) -> dict[str, int]:
+        explore = self.explore
+        return dict(explore.time_limits_hit()) if isinstance(explore, ReportsTimeLimits) else {}
+
+    def __getstate__(self) -> dict:
+        return saved_state(self)
+
+    def __setstate__(self, state: dict) -> None:
+        restore_state(self, state)
+        before = self._before
+        if before and before[0] and isinstance(before[0][1], tuple):
+            # Saved by an older psalm: sorted (text, status) pairs, now Literal-keyed sets.
+            self._before = tuple(
+                (name, frozenset((parse_literal(t), st) for t, st in pre),
+                 None if eff is None else frozenset((parse_literal(t), st) for t, st in eff))
+                for name, pre, eff in before)
 
     @property
     def client(self):

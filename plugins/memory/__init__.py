@@ -94,6 +94,10 @@ class ForgettingMemory:
             chosen[action] = ActionSemantics(picked["pre"], picked["eff"])
         return Semantics(chosen)
 
+    def belief_threshold(self) -> float:
+        """The belief at or above which a literal is in the learned domain."""
+        return self.threshold
+
     def final(self) -> Semantics:
         return Semantics({
             action: ActionSemantics(

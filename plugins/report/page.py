@@ -12,6 +12,7 @@ from importlib import resources
 from string import Template
 
 from psalm_core.compare import domain_differences
+from psalm_core.metrics import undecided_items
 from psalm_plugins.report.charts import belief_curves, render_chart
 from psalm_plugins.report.comparison import (
     KIND_NAMES,
@@ -100,7 +101,7 @@ def _undecided(undecided: dict) -> str:
         return ""
     items = []
     for action, open_items in sorted(undecided.items()):
-        for literal, reason in open_items.items():
+        for literal, reason in undecided_items(open_items).items():
             items.append(f"<li><b>{escape(action)}</b> <code>{escape(str(literal))}</code>: "
                          f"{escape(str(reason))}</li>")
     return (f'<div class="undecided"><h3>Undecided literals ({len(items)})</h3>'

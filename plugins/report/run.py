@@ -46,7 +46,7 @@ class RunData:
     def threshold(self) -> float:
         """The belief at or above which a literal is in the learned domain."""
         memory = self.state.components.memory
-        return float(memory.threshold) if isinstance(memory, KeepsByThreshold) else CERTAIN
+        return memory.belief_threshold() if isinstance(memory, KeepsByThreshold) else CERTAIN
 
     def final_literals(self) -> set[tuple[str, str, str]]:
         """``(action, kind, literal)`` of every literal in the learned domain."""

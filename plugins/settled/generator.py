@@ -173,7 +173,7 @@ class ActionBook(LiteralBook):
                     continue
                 self._widen("pre", options)
                 self.pre_pending.append(options)
-            if not ex.unsatisfied:
+            if ex.reasons == "none":
                 self._failed_without_reason(ex)
         self._resolve()
 

@@ -31,7 +31,7 @@ planner gets the settled literals alone.
 from __future__ import annotations
 
 import random
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 
 import attrs
 
@@ -120,13 +120,13 @@ class SettledMemory:
             status.eff_ruled_out |= p.non_effects - status.eff_confirmed
             status.executed = status.executed or p.succeeded
             if p.source == "settling":
-                status.pre_pending = list(frozenset(
+                status.pre_pending = _in_text_order(
                     options - status.pre_ruled_out - status.pre_confirmed
                     for options in p.ambiguous_preconditions
-                    if not options & status.pre_confirmed))
-                status.eff_pending = list(frozenset(
+                    if not options & status.pre_confirmed)
+                status.eff_pending = _in_text_order(
                     options - status.eff_ruled_out for options in p.ambiguous_effects
-                    if not options & status.eff_confirmed))
+                    if not options & status.eff_confirmed)
 
     def cautious(self) -> Semantics:
         return Semantics({
@@ -178,6 +178,12 @@ class SettledMemory:
                                              if len(options) > 1])
                 for name, status in sorted(self.table.items())}
         return self._status_cache
+
+def _in_text_order(sets: Iterable[frozenset[Literal]]) -> list[frozenset[Literal]]:
+    """The distinct sets, in the order of their literals' text (a set's iteration order
+    depends on string hashing, which differs between processes)."""
+    return sorted(set(sets), key=lambda s: sorted(map(literal_text, s)))
+
 
 def _statuses(confirmed: set[Literal], open_: set[Literal], ruled_out: set[Literal]
               ) -> dict[Literal, LiteralStatus]:
