@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 from psalm_core.candidates import parse_literal
-from psalm_plugins.settled.choice import one_of_each
-
 from psalm_core.pddl_io import parse_domain
+from psalm_plugins.settled.choice import one_of_each
 
 UNLOAD = """
 (define (domain depot) (:requirements :strips)

@@ -241,7 +241,7 @@ def test_no_module_imports_itself_round_a_cycle():
         on_path.append(module)
         for dep in sorted(graph.get(module, ())):
             if dep in on_path:
-                cycles.append(on_path[on_path.index(dep):] + [dep])
+                cycles.append([*on_path[on_path.index(dep):], dep])
             elif dep in graph and dep not in done:
                 visit(dep)
         on_path.pop()

@@ -9,12 +9,10 @@ import sys
 from pathlib import Path
 
 import attrs
-import psalm_domains
 import pytest
 import structlog.testing
-from psalm_domains import DOMAIN_NAMES, bundled_domain_dir
-from psalm_domains.generators import TASKS_PER_DOMAIN, generate
 
+import psalm_domains
 from psalm_core.compare import domain_differences, semantically_equal
 from psalm_core.errors import UnknownComponentError
 from psalm_core.grounding import (
@@ -27,6 +25,8 @@ from psalm_core.grounding import (
 from psalm_core.pddl_io import load_domain, load_task, render_domain, render_task
 from psalm_core.registry import Registry, get_plugin_manager, installed_entry_points
 from psalm_core.types import ActionSemantics, Domain, Literal, Task, TypedName
+from psalm_domains import DOMAIN_NAMES, bundled_domain_dir
+from psalm_domains.generators import TASKS_PER_DOMAIN, generate
 
 # Precondition and effect literals per domain, as the loader counts them.
 LITERAL_COUNTS = {"barman": (52, 45), "blocksworld": (9, 18), "floortile": (22, 22),

@@ -7,14 +7,13 @@ import functools
 import itertools
 import os
 import random
+import re
 import stat
 import tempfile
 import time
 from pathlib import Path
 
 import pytest
-from psalm_plugins.simulator import InvalidPlanError, SimulatorEnvironment
-from psalm_plugins.val import ValEnvironment, default_validate_path
 
 from psalm_core.components import BuildContext, Environment
 from psalm_core.errors import BackendError, BackendUnavailableError, ConfigError, PsalmError
@@ -34,6 +33,8 @@ from psalm_core.pddl_io import (
 )
 from psalm_core.registry import Registry, get_plugin_manager
 from psalm_core.types import Atom, Domain, Feedback, GroundAction, Literal, Task
+from psalm_plugins.simulator import InvalidPlanError, SimulatorEnvironment
+from psalm_plugins.val import ValEnvironment, default_validate_path
 
 BENCHMARKS = Path(__file__).resolve().parents[2] / "shared" / "benchmarks" / "llmp"
 
@@ -244,12 +245,12 @@ def test_val_and_simulator_agree_on_random_plans(name: str) -> None:
     val, sim = environments(name, task_name)
     operators = Operators(domain, task)
     rng = random.Random(f"psalm-{name}")
-    plans = [[]] + operators.random_plans(rng, RANDOM_PLANS)
+    plans = [[], *operators.random_plans(rng, RANDOM_PLANS)]
     if search:
         solution = operators.shortest_plan()
         assert solution, f"no plan found for {name} {task_name}"
         extra = rng.choice([row[0] for row in operators.table])
-        plans += [solution, solution[:-1], solution + [extra]]
+        plans += [solution, solution[:-1], [*solution, extra]]
 
     outcomes = collections.Counter()
     for plan in plans:
@@ -298,8 +299,8 @@ def test_val_and_simulator_agree_on_ipc_dev_plans(name: str) -> None:
     val, sim = ValEnvironment(domain, task), SimulatorEnvironment(domain, task)
     rng = random.Random(f"psalm-{name}")
     solution = plan_of(IPC_DEV_PLANS[name])
-    plans = [[], solution, solution[:-1]] + JoinedOperators(domain, task).random_plans(
-        rng, RANDOM_PLANS)
+    randoms = JoinedOperators(domain, task).random_plans(rng, RANDOM_PLANS)
+    plans = [[], solution, solution[:-1], *randoms]
     outcomes = collections.Counter()
     for plan in plans:
         expected, actual = val.execute(plan), sim.execute(plan)
@@ -618,7 +619,7 @@ def test_wrongly_typed_step_fails_identically():
 
 def test_step_that_is_not_a_ground_action_is_rejected():
     for env in environments("blocksworld", "p02"):
-        with pytest.raises(InvalidPlanError, match="plan step 0 .*expected a GroundAction"):
+        with pytest.raises(InvalidPlanError, match=r"plan step 0 .*expected a GroundAction"):
             env.execute(["(pickup b1)"])
 
 
@@ -662,7 +663,7 @@ def test_timeout_kills_the_process_group(tmp_path, kept_inputs):
                        f"#!/bin/sh\nsleep 30 &\necho $! > {pid_file}\nwait\n")
     env = ValEnvironment(domain, task, binary=slow, timeout=0.5)
     started = time.monotonic()
-    with pytest.raises(BackendError, match="timed out after 0.5 s") as caught:
+    with pytest.raises(BackendError, match=re.escape("timed out after 0.5 s")) as caught:
         env.execute(plan_of("(unstack b1 b3)"))
     assert time.monotonic() - started < 3
     assert caught.value.command[0] == str(slow)

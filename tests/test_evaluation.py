@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import attrs
 import pytest
-from psalm_plugins.fast_downward import FastDownwardPlanner, factory
 
 from psalm_core.errors import ConfigError
 from psalm_core.evaluation import EVALUATION_PLANNER, evaluate
 from psalm_core.testing import write_domain_folder
 from psalm_core.types import Literal, Semantics
+from psalm_plugins.fast_downward import FastDownwardPlanner, factory
 
 # join has six untyped parameters over 13 objects: 13**6 = 4 826 809 ground actions, of which
 # Fast Downward's own grounding keeps one (only o1 is selected).

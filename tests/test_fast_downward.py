@@ -11,15 +11,6 @@ from pathlib import Path
 
 import attrs
 import pytest
-from psalm_plugins.fast_downward import (
-    PARAMETERS,
-    FastDownwardPlanner,
-    factory,
-    find_driver,
-    parse_plan,
-)
-from psalm_plugins.fast_downward.planner import OPTIMAL_SEARCH
-from psalm_plugins.fast_downward.relaxed import RelaxedAnalyser, lifted_reachability
 
 from psalm_core.components import BuildContext, Planner, ReportsTimeLimits
 from psalm_core.errors import BackendError, BackendUnavailableError, ConfigError
@@ -35,6 +26,15 @@ from psalm_core.pddl_io import (
 )
 from psalm_core.registry import Registry, get_plugin_manager
 from psalm_core.types import Domain, GroundAction, Literal, Semantics, Task
+from psalm_plugins.fast_downward import (
+    PARAMETERS,
+    FastDownwardPlanner,
+    factory,
+    find_driver,
+    parse_plan,
+)
+from psalm_plugins.fast_downward.planner import OPTIMAL_SEARCH
+from psalm_plugins.fast_downward.relaxed import RelaxedAnalyser, lifted_reachability
 
 BENCHMARKS = Path(__file__).resolve().parents[2] / "shared" / "benchmarks" / "llmp"
 

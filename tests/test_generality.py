@@ -9,7 +9,6 @@ import time
 
 import attrs
 import pytest
-from psalm_plugins.fast_downward.planner import FastDownwardPlanner
 
 import psalm_core.grounding
 from psalm_core.config import named_config
@@ -17,6 +16,7 @@ from psalm_core.grounding import GroundingIndex
 from psalm_core.loop import Learner
 from psalm_core.metrics import INDISTINGUISHABLE, NEVER_FALSIFIABLE, unproven_missed
 from psalm_core.pddl_io import parse_domain, parse_task
+from psalm_plugins.fast_downward.planner import FastDownwardPlanner
 
 # A rover must drive out, sample, and drive back to the base (a domain constant) to send.
 # With one rover its equipment never changes: no execution can show whether it is needed.

@@ -7,21 +7,9 @@ import random
 import subprocess
 import sys
 
-import psalm_plugins.llm as llm
 import pytest
-from psalm_plugins.llm.parsing import (
-    ParseReport,
-    parse_candidate_choice,
-    parse_literals,
-    parse_plan,
-)
-from psalm_plugins.llm.prompting import (
-    TEMPLATE_NAMES,
-    PromptTemplates,
-    belief_sentence,
-    feedback_text,
-)
 
+import psalm_plugins.llm as llm
 from psalm_core.components import FailedTrajectory, LearnerView
 from psalm_core.config import NAMED_CONFIGS, ComponentSpec, named_config
 from psalm_core.errors import ConfigError
@@ -37,6 +25,18 @@ from psalm_core.types import (
     Semantics,
     Trajectory,
     Transition,
+)
+from psalm_plugins.llm.parsing import (
+    ParseReport,
+    parse_candidate_choice,
+    parse_literals,
+    parse_plan,
+)
+from psalm_plugins.llm.prompting import (
+    TEMPLATE_NAMES,
+    PromptTemplates,
+    belief_sentence,
+    feedback_text,
 )
 
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 import random
 
 import pytest
-from psalm_plugins.memory import ForgettingMemory
 
 from psalm_core.errors import ConfigError
 from psalm_core.types import Literal, SemanticsPrediction
+from psalm_plugins.memory import ForgettingMemory
 
 CLEAR = Literal.of("clear", "?x")
 EMPTY = Literal.of("arm-empty")

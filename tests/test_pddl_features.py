@@ -9,10 +9,6 @@ from pathlib import Path
 
 import pytest
 import structlog
-from psalm_plugins.fast_downward import FastDownwardPlanner
-from psalm_plugins.fast_downward.planner import OPTIMAL_SEARCH
-from psalm_plugins.simulator import SimulatorEnvironment
-from psalm_plugins.val import ValEnvironment
 
 from psalm_core.errors import PddlError
 from psalm_core.pddl_io import (
@@ -25,6 +21,10 @@ from psalm_core.pddl_io import (
 )
 from psalm_core.problems import open_domain
 from psalm_core.types import Atom, GroundAction, Literal, TypedName
+from psalm_plugins.fast_downward import FastDownwardPlanner
+from psalm_plugins.fast_downward.planner import OPTIMAL_SEARCH
+from psalm_plugins.simulator import SimulatorEnvironment
+from psalm_plugins.val import ValEnvironment
 
 IPC_DEV = Path(__file__).resolve().parents[2] / "shared" / "benchmarks" / "ipc-dev"
 # Fast Downward's lama-first plan length for p01, as VERIFIED.md lists it for the original files.

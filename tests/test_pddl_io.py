@@ -112,7 +112,8 @@ def test_malformed_domain_reports_line_and_column(text, line, column, expected):
 
 def test_task_with_unknown_predicate_is_rejected(reference):
     domain = reference("blocksworld").domain
-    text = "(define (problem p) (:domain blocksworld-4ops) (:objects a)\n (:init (onn a))\n (:goal (and (clear a))))"
+    text = ("(define (problem p) (:domain blocksworld-4ops) (:objects a)\n (:init (onn a))\n"
+            " (:goal (and (clear a))))")
     with pytest.raises(PddlError, match="unknown predicate 'onn'"):
         parse_task(text, domain, file="p.pddl")
 

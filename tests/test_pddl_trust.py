@@ -412,7 +412,7 @@ def test_only_the_asked_task_of_a_folder_is_read(tmp_path, capsys):
         folder.task(1)
     # Asked first, the domain types its constants from task 1, and says which file it read.
     with pytest.raises(PddlError) as caught:
-        load_domain_folder(tmp_path).domain
+        _ = load_domain_folder(tmp_path).domain
     assert (caught.value.file, caught.value.line, caught.value.column) == (
         str(tmp_path / "p01.pddl"), 5, 3)
     assert main(["learn", str(tmp_path), "--task", "1"]) == 1

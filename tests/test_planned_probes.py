@@ -4,10 +4,9 @@ that keep those equalities."""
 
 from __future__ import annotations
 
-from psalm_plugins.explore.planned import ActionKnowledge, probe_plan, probe_task
-
 from psalm_core.pddl_io import parse_domain, parse_task
 from psalm_core.types import Atom, GroundAction, Literal
+from psalm_plugins.explore.planned import ActionKnowledge, probe_plan, probe_task
 
 # The shape of mprime's drink: seven parameters, and nothing learned yet but distinctness.
 DOMAIN = """

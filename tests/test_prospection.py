@@ -17,7 +17,7 @@ def _setup(reference):
 
 
 def test_valid_proposal_runs_unchanged(reference):
-    folder, task, index = _setup(reference)
+    folder, _task, index = _setup(reference)
     plan = actions("(unstack b1 b3)", "(putdown b1)", "(unstack b3 b2)")
     proposal = Trajectory(plan, source="test")
     checked = prospect(proposal, index, folder.domain.semantics, 10, random.Random(0))
@@ -40,7 +40,7 @@ def test_first_inapplicable_action_and_after_are_replaced_by_applicable_ones(ref
 
 
 def test_window_covers_the_candidate_prefix_plus_v_steps(reference):
-    folder, task, index = _setup(reference)
+    folder, _task, index = _setup(reference)
     truth = folder.domain.semantics
     prefix = actions("(unstack b1 b3)", "(putdown b1)")
     proposal = Trajectory(prefix + actions("(stack b2 b2)"), source="random", prefix_length=2)
@@ -49,12 +49,12 @@ def test_window_covers_the_candidate_prefix_plus_v_steps(reference):
 
 
 def test_zero_steps_disables_prospection(reference):
-    folder, task, index = _setup(reference)
+    folder, _task, index = _setup(reference)
     proposal = Trajectory(actions("(stack b2 b2)"), source="random")
     assert prospect(proposal, index, folder.domain.semantics, 0, random.Random(0)) == proposal
 
 
 def test_empty_hypothesis_accepts_everything(reference):
-    folder, task, index = _setup(reference)
+    _folder, _task, index = _setup(reference)
     proposal = Trajectory(actions("(stack b2 b2)", "(pickup b1)"), source="random")
     assert prospect(proposal, index, Semantics(), 10, random.Random(0)) == proposal

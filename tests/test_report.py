@@ -14,6 +14,14 @@ from pathlib import Path
 
 import attrs
 import pytest
+
+from psalm_core.cli import main
+from psalm_core.compare import domain_differences
+from psalm_core.config import LearnConfig
+from psalm_core.loop import LOG_FILE, STATE_FILE, Learner, load_state
+from psalm_core.problems import open_domain
+from psalm_core.run_files import dump_state
+from psalm_core.types import Literal
 from psalm_plugins.report import (
     EVALUATION_FILE,
     REPORT_FILE,
@@ -25,14 +33,6 @@ from psalm_plugins.report.charts import belief_curves, render_chart
 from psalm_plugins.report.page import DETAILED_HEAD, DETAILED_TAIL
 from psalm_plugins.report.timeline import QuietSpan, build_timeline, visible_steps
 from psalm_plugins.report.writer import _tasks_folder
-
-from psalm_core.cli import main
-from psalm_core.compare import domain_differences
-from psalm_core.config import LearnConfig
-from psalm_core.loop import LOG_FILE, STATE_FILE, Learner, load_state
-from psalm_core.problems import open_domain
-from psalm_core.run_files import dump_state
-from psalm_core.types import Literal
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 NASTY_LABEL = '<script>alert("x")</script> & grippers'
@@ -103,7 +103,7 @@ def test_a_complete_run_has_every_section_and_matches_the_true_domain(complete_r
     failure = next(ex["failure"] for r in records for ex in r["executions"] if ex["failure"])
     assert f'failed at step {failure["step"] + 1}: {escape(failure["action"])}' in html
     assert all(escape(lit) in html for lit in failure["unsatisfied"])
-    assert '<li value="%d" class="failed">' % (failure["step"] + 1) in html
+    assert f'<li value="{failure["step"] + 1}" class="failed">' in html
     last = records[-1]["iteration"]
     assert f'<details class="iteration success" id="it-{last}" open>' in html
     assert f"No {EVALUATION_FILE}" in html

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-from psalm_plugins.rules import RuleBasedGenerator, build_rules
-
-from psalm_core.metrics import AMBIGUOUS_LIFTING
 from psalm_core.components import BuildContext
+from psalm_core.metrics import AMBIGUOUS_LIFTING
 from psalm_core.pddl_io import parse_domain, parse_task
 from psalm_core.types import ActionFailure, Atom, Feedback, GroundAction, Literal, Transition
+from psalm_plugins.rules import RuleBasedGenerator, build_rules
 
 DOMAIN = parse_domain("""
 (define (domain hands)

@@ -8,16 +8,14 @@ import random
 
 import attrs
 import pytest
-from psalm_plugins.settled import SettledMemory, SettlingGenerator, build_settled
 
 from psalm_core.candidates import candidate_literals, parse_literal, precondition_candidates
-from psalm_core.metrics import IMPLIED, NEVER_FALSIFIABLE, NOT_TRIED, REPORTED_TOGETHER
-from psalm_core.statuses import LiteralBook, statuses_of
-
 from psalm_core.components import BuildContext, LearnerView
 from psalm_core.errors import ConfigError
 from psalm_core.grounding import GroundingIndex
+from psalm_core.metrics import IMPLIED, NEVER_FALSIFIABLE, NOT_TRIED, REPORTED_TOGETHER
 from psalm_core.pddl_io import parse_domain, parse_task
+from psalm_core.statuses import LiteralBook, statuses_of
 from psalm_core.types import (
     ActionFailure,
     Atom,
@@ -27,6 +25,7 @@ from psalm_core.types import (
     LiteralStatus,
     Transition,
 )
+from psalm_plugins.settled import SettledMemory, SettlingGenerator, build_settled
 
 DOMAIN = """
 (define (domain arm)
@@ -78,7 +77,7 @@ def test_candidates_cover_both_polarities_without_repeated_terms():
 
 
 def test_a_success_rules_out_what_was_false_and_settles_the_effects():
-    skeleton, task, view, generator, memory = setup()
+    _skeleton, _task, view, generator, memory = setup()
     feedback = Feedback(plan=(pick("a").action,), transitions=(pick("a"),),
                         effects_complete=True)
     memory.update(generator.generate(feedback, view))
@@ -97,7 +96,7 @@ def test_a_success_rules_out_what_was_false_and_settles_the_effects():
 
 
 def test_an_error_confirms_what_it_reports_and_rules_out_what_it_does_not():
-    skeleton, task, view, generator, memory = setup()
+    _skeleton, _task, view, generator, memory = setup()
     # (stack a b) in the initial state: (holding a) is false and reported; (not (clear a)),
     # (not (clear b)), (not (table a)) ... are false as well but not reported.
     failure = ActionFailure(0, GroundAction("stack", ("a", "b")), (lit("(holding a)"),))
@@ -113,7 +112,7 @@ def test_an_error_confirms_what_it_reports_and_rules_out_what_it_does_not():
 
 
 def test_an_ambiguous_report_is_resolved_by_a_second_observation():
-    skeleton, task, view, generator, memory = setup()
+    _skeleton, _task, view, generator, memory = setup()
     # (stack a a) after (pick a): (clear a) is reported; it lifts to (clear ?x) or (clear ?y).
     failure = ActionFailure(1, GroundAction("stack", ("a", "a")), (lit("(clear a)"),))
     feedback = Feedback(plan=(pick("a").action, failure.action), transitions=(pick("a"),),
@@ -139,7 +138,7 @@ def test_an_ambiguous_report_is_resolved_by_a_second_observation():
 
 
 def test_an_ambiguous_effect_is_resolved_by_a_second_observation():
-    skeleton, task, view, generator, memory = setup()
+    _skeleton, _task, view, generator, memory = setup()
     same = Transition(GroundAction("stack", ("a", "a")),
                       added={atom("(clear a)"), atom("(empty)")},
                       deleted={atom("(holding a)"), atom("(clear a)")})
@@ -161,7 +160,7 @@ def test_an_ambiguous_effect_is_resolved_by_a_second_observation():
 
 
 def test_hypotheses_are_cautious_then_settled_only_when_nothing_is_executed():
-    skeleton, task, view, generator, memory = setup()
+    _skeleton, _task, view, generator, memory = setup()
     feedback = Feedback(plan=(pick("a").action,), transitions=(pick("a"),),
                         effects_complete=True)
     rng = random.Random(0)
@@ -181,7 +180,7 @@ def test_hypotheses_are_cautious_then_settled_only_when_nothing_is_executed():
 
 
 def test_statuses_are_typed_and_beliefs_say_the_same():
-    skeleton, task, view, generator, memory = setup()
+    _skeleton, _task, view, generator, memory = setup()
     # (stack b a) after (pick a): (holding b) and (clear a) are false, and reported.
     failure = ActionFailure(1, GroundAction("stack", ("b", "a")),
                             (lit("(holding b)"), lit("(clear a)")))
@@ -226,7 +225,7 @@ def test_unknown_parameters_are_refused():
 
 
 def test_undecided_names_the_reason():
-    skeleton, task, view, generator, memory = setup()
+    _skeleton, _task, view, generator, _memory = setup()
     feedback = Feedback(plan=(pick("a").action,), transitions=(pick("a"),),
                         effects_complete=True)
     generator.generate(feedback, view)
@@ -236,7 +235,7 @@ def test_undecided_names_the_reason():
 
 
 def test_a_literal_no_reachable_state_falsifies_is_proven_undecidable():
-    skeleton, task, view, generator, memory = setup()
+    _skeleton, _task, view, generator, _memory = setup()
     stack = Transition(GroundAction("stack", ("a", "b")),
                        added={atom("(on a b)"), atom("(clear a)"), atom("(empty)")},
                        deleted={atom("(holding a)"), atom("(clear b)")})
@@ -252,7 +251,7 @@ def test_a_literal_no_reachable_state_falsifies_is_proven_undecidable():
 
 
 def test_a_literal_the_confirmed_preconditions_imply_is_proven_irrelevant():
-    skeleton, task, view, generator, memory = setup()
+    _skeleton, _task, view, generator, _memory = setup()
     stack = Transition(GroundAction("stack", ("a", "b")),
                        added={atom("(on a b)"), atom("(clear a)"), atom("(empty)")},
                        deleted={atom("(holding a)"), atom("(clear b)")})
