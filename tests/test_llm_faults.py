@@ -112,7 +112,10 @@ def provider(monkeypatch):
 
     fake.server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
     fake.server.daemon_threads = True
-    thread = threading.Thread(target=fake.server.serve_forever, daemon=True)
+    # NOTE: shutdown() waits for serve_forever to look at its flag, every poll_interval
+    # (0.5 s by default): a short one ends each test at once.
+    thread = threading.Thread(target=fake.server.serve_forever, kwargs={"poll_interval": 0.01},
+                              daemon=True)
     thread.start()
     try:
         yield fake
@@ -228,12 +231,12 @@ def test_truncated_and_invalid_bodies_are_retried(provider, sleeps, body):
 
 
 def test_a_server_that_never_answers_times_out(provider, sleeps):
-    client = _client(provider, timeout=0.5, retries=1, backoff=0, max_backoff=0)
+    client = _client(provider, timeout=0.2, retries=1, backoff=0, max_backoff=0)
     provider.script(default=Reply(hang=True))
     with pytest.raises(BackendUnusableError, match="failed after 2 attempts: Timeout"):
         client.complete("hello?")
     assert len(provider.requests) == 2 and client.retried == 1
-    assert client.worst_case_seconds() == 0.5 * 2
+    assert client.worst_case_seconds() == 0.2 * 2
     assert LLMClient(MODEL).worst_case_seconds() == 120 * 5 + 60 * 4
 
 
