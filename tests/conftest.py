@@ -1,4 +1,5 @@
-"""Shared fixtures: the reference benchmark set in ../shared, when it is there."""
+"""Shared fixtures: the reference benchmark set in ../shared, when it is there, and learning
+runs on it that several tests assert on."""
 
 from __future__ import annotations
 
@@ -7,7 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from psalm_core.problems import find_reference_set, load_domain_folder
+from psalm_core.config import named_config
+from psalm_core.loop import Learner
+from psalm_core.problems import PAPER_TRAINING_TASK, find_reference_set, load_domain_folder
 
 # Test modules import litellm (pytest.importorskip) before psalm's client can say this: without
 # it, litellm fetches its price map from the network in a background thread.
@@ -41,3 +44,26 @@ def reference(llmp):
         return cache[name]
 
     return load
+
+
+@pytest.fixture(scope="session")
+def explore_run(reference, tmp_path_factory):
+    """``explore_run("storage", seed=0)`` -> ``(summary, run_dir)``: the ``explore``
+    configuration learning a reference domain from its training task, on the simulator with
+    the real Fast Downward. Each run is made once a session; the tests that read it must not
+    change its run directory."""
+    runs = {}
+
+    def run(name: str, seed: int = 0):
+        if (name, seed) not in runs:
+            folder = reference(name)
+            run_dir = tmp_path_factory.mktemp(f"explore-{name}-s{seed}") / "run"
+            learner = Learner.create(named_config("explore").evolve(seed=seed),
+                                     folder.domain.skeleton(),
+                                     folder.task(PAPER_TRAINING_TASK[name]),
+                                     true_domain=folder.domain, run_dir=run_dir,
+                                     domain_label=name)
+            runs[name, seed] = (learner.run(), run_dir)
+        return runs[name, seed]
+
+    return run

@@ -35,7 +35,11 @@ from psalm_core.types import Feedback, GroundAction, Trajectory, Transition
 # (blocksworld 20, grippers 11, storage 14) are printed by the benchmark beside them; the
 # final plan alone is 6, 9 and 3.
 NES_LIMIT = {"blocksworld": 21, "grippers": 16, "storage": 21}
-LEAN_NES_LIMIT = {"blocksworld": 21, "grippers": 18, "storage": 29}
+# explore-lean proves what it leaves open over every reachable state; on grippers' training
+# task that proof alone takes most of half a minute, so the test learns grippers from task 1
+# (9 steps, the same kind of literal left open) instead of task 2 (the 17 above).
+LEAN_TASK = {**PAPER_TRAINING_TASK, "grippers": 1}
+LEAN_NES_LIMIT = {"blocksworld": 21, "grippers": 10, "storage": 29}
 
 
 def allowing_negatives(skeleton):
@@ -44,10 +48,10 @@ def allowing_negatives(skeleton):
                                                 ":negative-preconditions"))
 
 
-def learn(folder, domain, config, negatives=False):
+def learn(folder, domain, config, negatives=False, task=None):
     skeleton = folder.domain.skeleton()
     learner = Learner.create(config, allowing_negatives(skeleton) if negatives else skeleton,
-                             folder.task(PAPER_TRAINING_TASK[domain]),
+                             folder.task(task or PAPER_TRAINING_TASK[domain]),
                              true_domain=folder.domain, domain_label=domain)
     return learner.run()
 
@@ -55,8 +59,8 @@ def learn(folder, domain, config, negatives=False):
 @pytest.mark.slow
 @pytest.mark.parametrize("domain", sorted(NES_LIMIT))
 @pytest.mark.parametrize("seed", [0, 1])
-def test_explore_learns_the_domain_exactly(reference, domain, seed):
-    summary = learn(reference(domain), domain, named_config("explore").evolve(seed=seed))
+def test_explore_learns_the_domain_exactly(explore_run, domain, seed):
+    summary, _ = explore_run(domain, seed)
     assert summary.success and summary.stop_reason == "goal_reached"
     assert summary.llm_calls == 0
     # Exact over what executions can decide: whatever is open must be proven undecidable.
@@ -68,7 +72,7 @@ def test_explore_learns_the_domain_exactly(reference, domain, seed):
     assert summary.executed_steps <= NES_LIMIT[domain]
 
 
-def test_planning_the_end_as_a_whole_saves_steps_on_storage(reference, tmp_path):
+def test_planning_the_end_as_a_whole_saves_steps_on_storage(reference, explore_run):
     """Once the effects of all actions but one are known, the rest of a storage run is one
     program: 20 steps against 24 probe by probe (``schedule_states=0``), with the goal met
     by an exploring execution, so no final plan is executed."""
@@ -76,21 +80,19 @@ def test_planning_the_end_as_a_whole_saves_steps_on_storage(reference, tmp_path)
     greedy = named_config("explore").evolve(
         sampler=ComponentSpec("explore", {"schedule_states": 0}))
     alone = learn(folder, "storage", greedy)
-    planned = Learner.create(named_config("explore"), folder.domain.skeleton(),
-                             folder.task(PAPER_TRAINING_TASK["storage"]),
-                             true_domain=folder.domain, run_dir=tmp_path / "run").run()
+    planned, run_dir = explore_run("storage")
     assert alone.executed_steps == 24 and planned.executed_steps == 20
     assert planned.recall == planned.precision == 1.0 and not planned.undecided
     assert planned.planner_calls == 0 and planned.goal_seen_at is not None
-    records = [json.loads(line)
-               for line in (tmp_path / "run" / "log.jsonl").read_text().splitlines()]
+    records = [json.loads(line) for line in (run_dir / "log.jsonl").read_text().splitlines()]
     assert all(e["source"] == "explore" for r in records for e in r["executions"])
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("domain", sorted(LEAN_NES_LIMIT))
 def test_explore_lean_leaves_open_only_what_cannot_matter(reference, domain):
-    summary = learn(reference(domain), domain, named_config("explore-lean"), negatives=True)
+    summary = learn(reference(domain), domain, named_config("explore-lean"), negatives=True,
+                    task=LEAN_TASK[domain])
     assert summary.success and summary.llm_calls == 0
     assert summary.recall == 1.0 and summary.precision == 1.0, (
         summary.missed_literals, summary.extra_literals)
@@ -101,12 +103,13 @@ def test_explore_lean_leaves_open_only_what_cannot_matter(reference, domain):
 
 
 @pytest.mark.parametrize("name", ["explore", "explore-lean"])
-def test_an_interrupted_explore_run_resumes_to_the_same_result(reference, tmp_path, name):
+def test_an_interrupted_explore_run_resumes_to_the_same_result(reference, explore_run,
+                                                               tmp_path, name):
     folder = reference("blocksworld")
     task = folder.task(PAPER_TRAINING_TASK["blocksworld"])
     config = named_config(name)
-    whole = Learner.create(config, folder.domain.skeleton(), task,
-                           true_domain=folder.domain).run()
+    whole = explore_run("blocksworld")[0] if name == "explore" else Learner.create(
+        config, folder.domain.skeleton(), task, true_domain=folder.domain).run()
     first = Learner.create(config.evolve(max_iterations=6), folder.domain.skeleton(), task,
                            true_domain=folder.domain, run_dir=tmp_path / "run")
     assert not first.run().success
@@ -230,7 +233,7 @@ def _lower_bound_module():
 
 
 @pytest.mark.parametrize(("domain", "expected"), [("blocksworld", 11), ("storage", 8)])
-def test_lower_bound_on_executed_steps(reference, domain, expected):
+def test_lower_bound_on_executed_steps(reference, explore_run, domain, expected):
     found = _lower_bound_module().bound(reference(domain), max_states=10_000)
     # blocksworld: a 6-step plan; pickup and unstack can only miss (arm-empty) after a step.
     # storage: a 3-step plan; lift misses (available ?h) only while the hoist lifts a crate.
@@ -239,9 +242,7 @@ def test_lower_bound_on_executed_steps(reference, domain, expected):
     assert found["failures"]["lift" if domain == "storage" else "pickup"] == \
         {"blocksworld": 2, "storage": 3}[domain]
     # What explore spends lies above the bound.
-    summary = Learner.create(named_config("explore"), reference(domain).domain.skeleton(),
-                             reference(domain).task(PAPER_TRAINING_TASK[domain]),
-                             true_domain=reference(domain).domain).run()
+    summary, _ = explore_run(domain)
     assert summary.executed_steps >= found["bound"]
 
 
@@ -273,7 +274,9 @@ def test_the_oracle_schedule_settles_everything_in_its_steps(reference, domain):
     the learner's: replayed through the real simulator and settling generator, it leaves
     nothing open, passes the goal, and costs the steps it claims."""
     folder = reference(domain)
-    schedule = _lower_bound_module().schedule_bound(folder, max_states=2_000, longest=14)
+    # Executions of at most 10 steps: the longest one needed has 8, and the program grows
+    # fast with the bound (storage takes seconds at 14).
+    schedule = _lower_bound_module().schedule_bound(folder, max_states=2_000, longest=10)
     # blocksworld: a 6-step plan, one step more, then unstack again (the arm is full), beside
     # three failures from the initial state or one step from it. storage: four failures in
     # the initial state, and one execution that drops the crate in the depot (the goal), has

@@ -56,11 +56,10 @@ def test_the_model_proposes_and_exploration_fills_the_rest(reference, tmp_path):
     assert summary.executed_steps <= 15
 
 
-def test_predicted_semantics_guide_exploration_but_settle_nothing(reference, tmp_path):
+def test_predicted_semantics_guide_exploration_but_settle_nothing(reference, explore_run,
+                                                                 tmp_path):
     folder = reference("storage")
-    alone = Learner.create(named_config("explore"), folder.domain.skeleton(),
-                           folder.task(PAPER_TRAINING_TASK["storage"]),
-                           true_domain=folder.domain).run()
+    alone, _ = explore_run("storage")
     _, guided, oracle = learn(folder, "storage", named_config("explore-llm-prior"), tmp_path)
     assert oracle.answered["preconditions"] == oracle.answered["effects"] == 5
     assert guided.llm_calls == 10
