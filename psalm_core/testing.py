@@ -1,8 +1,9 @@
 """Public fakes for testing components and plugins without the real backends.
 
 They are small real implementations, not mocks: a breadth-first planner over the hypothesis,
-an environment that replays scripted feedback, and an observer that records what it saw; and
-:func:`write_domain_folder`, a domain of a test's own as psalm reads one.
+an environment that replays scripted feedback, and an observer that records what it saw;
+:class:`FakesPlugin`, which registers the planner by name; and :func:`write_domain_folder`, a
+domain of a test's own as psalm reads one.
 """
 
 from __future__ import annotations
@@ -52,6 +53,18 @@ class BreadthFirstPlanner:
                         parents[nxt] = (state, action)
                         frontier.append(nxt)
         return PlanResult("unsolvable")
+
+
+class FakesPlugin:
+    """A plugin that registers the fakes by name, for runs of the loop that need a planner
+    but not Fast Downward: ``breadth_first`` is :class:`BreadthFirstPlanner` (its parameter
+    ``max_states``)."""
+
+    __name__ = "psalm-testing-fakes"  # the plugin's name in the manager
+
+    @hookimpl
+    def psalm_register_planners(self, register: Any) -> None:
+        register("breadth_first", lambda context=None, **params: BreadthFirstPlanner(**params))
 
 
 @attrs.define

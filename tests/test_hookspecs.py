@@ -1,5 +1,8 @@
 """Every hook spec has a test here (datasette's meta-test): a small plugin implements the hook,
-is registered in a plugin manager, and the component it adds is then used by a real run."""
+is registered in a plugin manager, and the component it adds is then used by a run of the real
+loop. These runs plan with the breadth-first fake (``psalm_core.testing.FakesPlugin``): what
+they test is the plumbing; test_learning, test_explore and test_fast_downward run Fast
+Downward itself."""
 
 from __future__ import annotations
 
@@ -26,7 +29,7 @@ from psalm_core.loop import IterationRecord, Learner, RunInfo
 from psalm_core.metrics import EXIT_BACKEND_FAILED, EXIT_OUT_OF_BUDGET, RunSummary
 from psalm_core.problems import open_domain
 from psalm_core.registry import ENTRY_POINT_GROUP, Registry, get_plugin_manager
-from psalm_core.testing import BreadthFirstPlanner, RecordingObserver
+from psalm_core.testing import BreadthFirstPlanner, FakesPlugin, RecordingObserver
 
 BUILT_IN_PLUGINS = {"fast_downward", "val", "simulator", "rules", "random", "memory",
                     "progress", "domains"}
@@ -60,14 +63,15 @@ def test_hookspecs_are_the_managers_hooks():
 # ---------------------------------------------------------------------- helpers
 
 def _manager(*plugins: object) -> tuple[pluggy.PluginManager, Registry]:
-    pm = get_plugin_manager(plugins=plugins)
+    pm = get_plugin_manager(plugins=(*plugins, FakesPlugin()))
     return pm, Registry.from_plugin_manager(pm)
 
 
 def _learn(tmp_path: Path, pm: pluggy.PluginManager, registry: Registry, seed: int = 0,
            **changes) -> tuple[Learner, RunSummary]:
     folder = open_domain("blocksworld", registry)
-    config = LearnConfig(**{"max_iterations": 100, "seed": seed, **changes})
+    config = LearnConfig(**{"max_iterations": 100, "seed": seed, "planner": "breadth_first",
+                            **changes})
     learner = Learner.create(config, folder.domain.skeleton(), folder.task(1),
                              true_domain=folder.domain, run_dir=tmp_path / "run",
                              registry=registry, pm=pm, domain_label=folder.name)
@@ -294,8 +298,8 @@ def test_hook_psalm_register_domains(tmp_path):
         open_domain("tiny-block", registry)
     # A registered domain is learned from like a bundled one.
     found = open_domain("tiny-blocks", registry)
-    learner = Learner.create(LearnConfig(max_iterations=100), found.domain.skeleton(),
-                             found.task(2), true_domain=found.domain,
+    learner = Learner.create(LearnConfig(max_iterations=100, planner="breadth_first"),
+                             found.domain.skeleton(), found.task(2), true_domain=found.domain,
                              registry=registry, pm=pm, domain_label=found.name)
     summary = learner.run()
     assert summary.success and summary.domain == "tiny-blocks"
