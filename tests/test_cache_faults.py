@@ -53,10 +53,26 @@ def _answers(report) -> list:
 ANSWER = [("lamps-1", "learned", "valid", True, 4), ("lamps-1", "true", "valid", True, 4)]
 
 
-def _entry(tmp_path: Path, folder) -> Path:
-    """The one plan cache entry (the learned domain is the true one: one key)."""
-    assert _answers(evaluate(folder, folder.domain, time_limit=10, jobs=1)) == ANSWER
-    (entry,) = (tmp_path / "cache" / "plans").glob("*.json")
+@pytest.fixture(scope="module")
+def written_entry(tmp_path_factory) -> tuple[str, bytes]:
+    """The name and bytes of the one plan cache entry (the learned domain is the true one: one
+    key) that an evaluation with an empty cache writes; made once for the module."""
+    base = tmp_path_factory.mktemp("first-evaluation")
+    with pytest.MonkeyPatch.context() as patch, structlog.testing.capture_logs() as logs:
+        patch.setenv("PSALM_CACHE_DIR", str(base / "cache"))
+        folder = write_domain_folder(base / "lamps", DOMAIN, TASK)
+        assert _answers(evaluate(folder, folder.domain, time_limit=10, jobs=1)) == ANSWER
+    assert [log for log in logs if log["log_level"] in ("warning", "error")] == []
+    (entry,) = (base / "cache" / "plans").glob("*.json")
+    return entry.name, entry.read_bytes()
+
+
+def _entry(tmp_path: Path, written_entry: tuple[str, bytes]) -> Path:
+    """The plan cache entry in this test's cache, as the first evaluation wrote it."""
+    name, data = written_entry
+    entry = tmp_path / "cache" / "plans" / name
+    entry.parent.mkdir(parents=True)
+    entry.write_bytes(data)
     return entry
 
 
@@ -95,8 +111,8 @@ DAMAGES = {
 
 @pytest.mark.parametrize("damage", DAMAGES.values(), ids=DAMAGES.keys())
 def test_a_damaged_plan_cache_entry_is_a_miss_and_is_replaced(folder, tmp_path, damage,
-                                                              warnings):
-    entry = _entry(tmp_path, folder)
+                                                              written_entry, warnings):
+    entry = _entry(tmp_path, written_entry)
     damage(entry)
     assert _answers(evaluate(folder, folder.domain, time_limit=10, jobs=1)) == ANSWER
     assert warnings == []
@@ -106,8 +122,9 @@ def test_a_damaged_plan_cache_entry_is_a_miss_and_is_replaced(folder, tmp_path, 
 
 
 def test_a_full_directory_in_place_of_an_entry_is_left_and_planning_goes_on(folder, tmp_path,
+                                                                           written_entry,
                                                                            warnings):
-    entry = _entry(tmp_path, folder)
+    entry = _entry(tmp_path, written_entry)
     entry.unlink()
     entry.mkdir()
     (entry / "something").write_text("not psalm's")
