@@ -106,23 +106,29 @@ def novelty_site(tmp_path_factory) -> Path:
     return target
 
 
-def _with_site(site: Path, **extra: str) -> dict[str, str]:
-    env = {k: v for k, v in os.environ.items() if k != "PSALM_DISABLE_PLUGINS"}
-    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(site), env.get("PYTHONPATH", "")]))
-    env.update(extra)
-    return env
+@pytest.fixture
+def with_site(novelty_site, monkeypatch):
+    """This process as one started with the plugin's site on PYTHONPATH: the site on sys.path
+    and psalm's plugin manager not yet built (entry points are read when it is)."""
+    import psalm_core.registry as registry_module
+
+    monkeypatch.syspath_prepend(str(novelty_site))
+    monkeypatch.delenv("PSALM_DISABLE_PLUGINS", raising=False)
+    monkeypatch.setattr(registry_module, "_cached", None)
+    return novelty_site
 
 
-def _cli_json(site: Path, tmp_path: Path, *args: str, **extra: str):
-    result = _run(["-m", "psalm_core.cli", *args, "--json"], cwd=tmp_path,
-                  env=_with_site(site, **extra))
-    return json.loads(result.stdout)
+def _cli_json(capsys, *args: str):
+    from psalm_core.cli import main
+
+    assert main([*args, "--json"]) == 0
+    return json.loads(capsys.readouterr().out)
 
 
-def test_installed_plugin_is_listed_by_components_and_plugins(novelty_site, tmp_path):
-    components = _cli_json(novelty_site, tmp_path, "components")
+def test_installed_plugin_is_listed_by_components_and_plugins(with_site, capsys):
+    components = _cli_json(capsys, "components")
     assert {"novelty", "random"} <= set(components["trajectory_sampler"])
-    plugins = {row["name"]: row for row in _cli_json(novelty_site, tmp_path, "plugins")}
+    plugins = {row["name"]: row for row in _cli_json(capsys, "plugins")}
     version = tomllib.loads((NOVELTY / "pyproject.toml").read_text())["project"]["version"]
     assert plugins["novelty"]["distribution"] == "psalm-novelty-sampler"
     assert plugins["novelty"]["version"] == version
@@ -130,39 +136,30 @@ def test_installed_plugin_is_listed_by_components_and_plugins(novelty_site, tmp_
     assert plugins["random"]["distribution"] == "psalm-planning"
 
 
-def test_disabled_plugin_is_hidden(novelty_site, tmp_path):
-    components = _cli_json(novelty_site, tmp_path, "components",
-                           PSALM_DISABLE_PLUGINS="novelty")
+def test_disabled_plugin_is_hidden(with_site, monkeypatch, capsys):
+    monkeypatch.setenv("PSALM_DISABLE_PLUGINS", "novelty")
+    components = _cli_json(capsys, "components")
     assert "novelty" not in components["trajectory_sampler"]
     assert "random" in components["trajectory_sampler"]
-    rows = _cli_json(novelty_site, tmp_path, "plugins", PSALM_DISABLE_PLUGINS="novelty")
+    rows = _cli_json(capsys, "plugins")
     assert "random" in {row["name"] for row in rows}
     # Blocked, so not loaded: listed with no distribution and no hooks, if listed at all.
     assert all(row["hooks"] == [] and row["distribution"] == ""
                for row in rows if row["name"] == "novelty")
 
 
-LEARN_WITH_NOVELTY = """
-import json, logging, sys
-import structlog
-structlog.configure(wrapper_class=structlog.make_filtering_bound_logger(logging.WARNING))
-from psalm_core.config import LearnConfig
-from psalm_core.loop import Learner
-from psalm_core.problems import open_domain
+def test_learning_run_uses_the_installed_sampler(with_site, tmp_path):
+    from psalm_core.config import LearnConfig
+    from psalm_core.loop import Learner
 
-folder = open_domain("blocksworld")
-config = LearnConfig(sampler="novelty", max_iterations=100, seed=int(sys.argv[1]))
-learner = Learner.create(config, folder.domain.skeleton(), folder.task(1),
-                         true_domain=folder.domain, run_dir="run", domain_label=folder.name)
-summary = learner.run()
-print(json.dumps({"success": summary.success, "iterations": summary.iterations,
-                  "sampler": type(learner.state.components.sampler).__name__}))
-"""
-
-
-def test_learning_run_uses_the_installed_sampler(novelty_site, tmp_path):
-    result = _run(["-c", LEARN_WITH_NOVELTY, "2"], cwd=tmp_path, env=_with_site(novelty_site))
-    outcome = json.loads(result.stdout.strip().splitlines()[-1])
+    folder = open_domain("blocksworld")
+    config = LearnConfig(sampler="novelty", max_iterations=100, seed=2)
+    learner = Learner.create(config, folder.domain.skeleton(), folder.task(1),
+                             true_domain=folder.domain, run_dir=tmp_path / "run",
+                             domain_label=folder.name)
+    summary = learner.run()
+    outcome = {"success": summary.success, "iterations": summary.iterations,
+               "sampler": type(learner.state.components.sampler).__name__}
     assert outcome["success"] is True
     assert outcome["sampler"] == "NoveltySampler"
     lines = [json.loads(line) for line in (tmp_path / "run" / "log.jsonl").read_text()
