@@ -236,16 +236,16 @@ def test_a_hung_validate_is_stopped_by_the_val_time_limit(llmp, tmp_path):
     psalm = Psalm(tmp_path, PSALM_VAL_BINARY=str(hanging))
     run = tmp_path / "run"
     result = psalm.run("learn", str(llmp / "grippers"), "--env", "val", "--quiet",
-                       "--val-time-limit", "0.3", "--out", str(run))
+                       "--val-time-limit", "0.1", "--out", str(run))
     assert result.returncode == 3, result.stderr  # a backend kept failing
-    assert f"VAL timed out after 0.3 s (inputs kept in {psalm.tmp}" in result.stderr
+    assert f"VAL timed out after 0.1 s (inputs kept in {psalm.tmp}" in result.stderr
     assert f"(command: {hanging} -v " in result.stderr
     summary = json.loads((run / "summary.json").read_text())
     assert summary["stop_reason"] == "backend_error"
     assert summary["time_limits_hit"] == {"environment.validate": 3}
     # The resumed run has the new limit, and counts on.
-    psalm.run("learn", "--resume", str(run), "--quiet", "--val-time-limit", "0.2")
-    later = (run / "log.jsonl").read_text().count("VAL timed out after 0.2 s")
+    psalm.run("learn", "--resume", str(run), "--quiet", "--val-time-limit", "0.05")
+    later = (run / "log.jsonl").read_text().count("VAL timed out after 0.05 s")
     assert later >= 1
     hits = json.loads((run / "summary.json").read_text())["time_limits_hit"]
     assert hits == {"environment.validate": 3 + later}
@@ -262,11 +262,11 @@ def test_evaluate_names_the_validate_command_that_hung(llmp, tmp_path):
     hanging = _script(tmp_path / "Validate", "#!/bin/sh\nexec sleep 300\n")
     psalm = Psalm(tmp_path, PSALM_VAL_BINARY=str(hanging))
     result = psalm.run("evaluate", str(folder), "--learned", str(folder / "domain.pddl"),
-                       "--val-time-limit", "0.3", "--out", str(tmp_path / "eval"))
+                       "--val-time-limit", "0.1", "--out", str(tmp_path / "eval"))
     assert result.returncode == 3, result.stderr
     errors = [line for line in result.stderr.splitlines() if line.startswith("psalm: error:")]
     assert len(errors) == 4
-    assert all("VAL timed out after 0.3 s" in line and f"(command: {hanging} -v " in line
+    assert all("VAL timed out after 0.1 s" in line and f"(command: {hanging} -v " in line
                for line in errors)
     report = json.loads((tmp_path / "eval" / "evaluation.json").read_text())
     assert report["time_limits_hit"] == {"environment.validate": 4}
