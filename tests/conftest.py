@@ -3,6 +3,8 @@ runs on it that several tests assert on."""
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import os
 from pathlib import Path
 
@@ -12,9 +14,40 @@ from psalm_core.config import named_config
 from psalm_core.loop import Learner
 from psalm_core.problems import PAPER_TRAINING_TASK, find_reference_set, load_domain_folder
 
-# Test modules import litellm (pytest.importorskip) before psalm's client can say this: without
-# it, litellm fetches its price map from the network in a background thread.
+# Tests may import litellm before psalm's client can say this: without it, litellm fetches its
+# price map from the network in a background thread.
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+
+
+# NOTE: every backend psalm runs (Fast Downward, VAL, the CLI in a subprocess) is started with a
+# preexec_fn, so the test process is forked, not vforked, and a fork copies the page tables of
+# all the memory the process holds: VAL takes 20 ms to run from a test process of 80 MB and
+# 85 ms from one of 600 MB. Hence two things. Tests that drive litellm (250 MB once imported,
+# for good) are marked ``litellm`` and run after all others; and after each test the C heap
+# gives back to the system what the test freed.
+def pytest_configure(config):
+    config.addinivalue_line("markers", "litellm: drives litellm (run after the other tests)")
+
+
+def pytest_collection_modifyitems(config, items):
+    items.sort(key=lambda item: item.get_closest_marker("litellm") is not None)
+
+
+def _load_malloc_trim():
+    try:
+        return ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").malloc_trim
+    except (OSError, AttributeError):  # not glibc
+        return None
+
+
+_malloc_trim = _load_malloc_trim()
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_runtest_teardown(item, nextitem):
+    if _malloc_trim is not None:
+        _malloc_trim(0)
+
 
 DOMAINS = ("barman", "blocksworld", "floortile", "grippers", "storage", "termes", "tyreworld")
 TRAINING_TASK = {"barman": 1, "blocksworld": 2, "floortile": 1, "grippers": 2, "storage": 3,

@@ -181,6 +181,7 @@ def test_continual_chain_starts_each_stage_from_the_last(tmp_path):
     assert "| paper-random (task 2) |" in grid_tables(result.rows)
 
 
+@pytest.mark.litellm
 def test_llm_cells_run_only_with_a_model(tmp_path):
     from psalm_plugins.llm import with_model
     from psalm_plugins.llm.testing import OracleModel, script_provider
@@ -298,6 +299,7 @@ def test_python_grid_file_and_cli(tmp_path, capsys):
     assert "continual-storage" in capsys.readouterr().out
 
 
+@pytest.mark.litellm
 def test_cli_gives_the_model_to_the_cells_that_need_one(tmp_path, capsys):
     from psalm_core.problems import open_domain
     from psalm_plugins.llm.testing import OracleModel, script_provider

@@ -189,6 +189,7 @@ LLM_DAMAGES = {
 }
 
 
+@pytest.mark.litellm
 @pytest.mark.parametrize("damage", LLM_DAMAGES.values(), ids=LLM_DAMAGES.keys())
 def test_a_damaged_llm_cache_entry_is_a_miss_and_is_replaced(scripted, tmp_path, damage):
     from psalm_plugins.llm.client import LLMClient
@@ -203,6 +204,7 @@ def test_a_damaged_llm_cache_entry_is_a_miss_and_is_replaced(scripted, tmp_path,
     assert client.complete("which lamp?") == "(on a)" and len(scripted.prompts) == 2
 
 
+@pytest.mark.litellm
 @pytest.mark.parametrize("kind", ("a file", "an unwritable folder"))
 def test_an_unusable_llm_cache_turns_caching_off_with_one_warning(scripted, tmp_path, kind,
                                                                    warnings):

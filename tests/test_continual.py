@@ -70,6 +70,7 @@ def test_a_different_memory_or_domain_is_refused(tmp_path, capsys):
     assert "holds no run to continue from" in capsys.readouterr().err
 
 
+@pytest.mark.litellm
 def test_a_continuing_llm_run_keeps_its_configuration_and_counts_its_own_calls(tmp_path,
                                                                                 capsys):
     from psalm_plugins.llm.testing import OracleModel, script_provider

@@ -4,9 +4,16 @@ only feedback settles literals, so a wrong model costs steps and never a wrong l
 
 from __future__ import annotations
 
+import importlib.util
+
 import pytest
 
-pytest.importorskip("litellm", reason="the llm extra is not installed (pip install -e '.[llm]')")
+# NOTE: litellm is looked for here, not imported: imported, it holds 250 MB in the test
+# process, and every later fork of a backend is slower (see conftest.py).
+if importlib.util.find_spec("litellm") is None:
+    pytest.skip("the llm extra is not installed (pip install -e '.[llm]')",
+                allow_module_level=True)
+pytestmark = pytest.mark.litellm
 
 from psalm_plugins.llm import with_model
 from psalm_plugins.llm.explore import LLMThenExplore

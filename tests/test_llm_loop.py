@@ -3,11 +3,17 @@ whole learning runs, failure paths, the cache, budgets and resume, retries, base
 
 from __future__ import annotations
 
+import importlib.util
 import json
 
 import pytest
 
-pytest.importorskip("litellm", reason="the llm extra is not installed (pip install -e '.[llm]')")
+# NOTE: litellm is looked for here, not imported: imported, it holds 250 MB in the test
+# process, and every later fork of a backend is slower (see conftest.py).
+if importlib.util.find_spec("litellm") is None:
+    pytest.skip("the llm extra is not installed (pip install -e '.[llm]')",
+                allow_module_level=True)
+pytestmark = pytest.mark.litellm
 
 import psalm_plugins.llm as llm  # noqa: E402
 from psalm_plugins.llm import client as client_module
