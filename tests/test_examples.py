@@ -3,6 +3,7 @@ package installs with pip and is then found through its entry point like any plu
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import random
@@ -11,6 +12,7 @@ import shutil
 import subprocess
 import sys
 import tomllib
+from importlib import metadata
 from pathlib import Path
 
 import attrs
@@ -82,6 +84,15 @@ def test_compose_learns_blocksworld_and_evaluates_every_task(tmp_path):
 
 # ---------------------------------------------------------------------- the plugin package
 
+def _can_build_in_place() -> bool:
+    """Whether this venv's setuptools builds a wheel without pip's isolated environment."""
+    try:
+        version = tuple(int(part) for part in metadata.version("setuptools").split(".")[:2])
+    except (metadata.PackageNotFoundError, ValueError):
+        return False
+    return version >= (70, 1) or importlib.util.find_spec("wheel") is not None
+
+
 @pytest.fixture(scope="module")
 def novelty_site(tmp_path_factory) -> Path:
     """The plugin package installed by pip into a fresh target directory."""
@@ -92,12 +103,15 @@ def novelty_site(tmp_path_factory) -> Path:
     target = base / "site"
     command = [sys.executable, "-m", "pip", "install", "--no-deps", "--no-cache-dir",
                "--disable-pip-version-check", "--target", str(target)]
-    done = subprocess.run([*command, "--no-build-isolation", str(source)],
-                          capture_output=True, text=True, timeout=180)
-    if done.returncode != 0:
-        # NOTE: --no-build-isolation needs a PEP 517 capable setuptools in the venv (with
-        # setuptools < 70.1 also the `wheel` package for bdist_wheel); otherwise pip builds in
-        # an isolated environment of its own.
+    # NOTE: --no-build-isolation needs a PEP 517 capable setuptools in the venv (with
+    # setuptools < 70.1 also the `wheel` package for bdist_wheel); otherwise pip builds in an
+    # isolated environment of its own. A venv made by `python -m venv` has no `wheel`: there
+    # the first way is not tried.
+    done = None
+    if _can_build_in_place():
+        done = subprocess.run([*command, "--no-build-isolation", str(source)],
+                              capture_output=True, text=True, timeout=180)
+    if done is None or done.returncode != 0:
         shutil.rmtree(target, ignore_errors=True)
         done = subprocess.run([*command, str(source)], capture_output=True, text=True,
                               timeout=300)
