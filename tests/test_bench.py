@@ -234,8 +234,9 @@ def test_shipped_grids_cover_the_paper():
 def test_domains_by_path_and_by_name(tmp_path, llmp):
     from psalm_core.problems import bundled_domains
 
+    # One iteration per cell: which domain and task a cell learns from is what is tested.
     bundled = Grid(name="g", domains=("grippers",), configs=("explore",), seeds=(0,),
-                   evaluate=False)
+                   evaluate=False, max_iterations=1)
     first = run_grid(bundled, tmp_path, engine="serial")
     assert first.rows[0]["task"] == "1"  # a bundled domain learns from its first task
     # the same name in another folder is another domain: its cells run again
@@ -244,8 +245,7 @@ def test_domains_by_path_and_by_name(tmp_path, llmp):
     with pytest.raises(ConfigError, match="not found in"):
         run_grid(bundled, tmp_path, engine="serial", domains_root=tmp_path,
                  require_root=True)
-    by_path = Grid(name="g", domains=(str(bundled_domains()["grippers"]),),
-                   configs=("explore",), seeds=(0,), evaluate=False)
+    by_path = bundled.evolve(domains=(str(bundled_domains()["grippers"]),))
     result = run_grid(by_path, tmp_path / "p", engine="serial")
     assert result.rows[0]["cell"] == "grippers__explore__s0"
     assert (tmp_path / "p" / "runs" / "grippers__explore__s0" / "summary.json").exists()
