@@ -3,12 +3,9 @@ runs on it that several tests assert on."""
 
 from __future__ import annotations
 
-import atexit
 import ctypes
 import ctypes.util
 import os
-import shutil
-import tempfile
 from pathlib import Path
 
 import pytest
@@ -20,15 +17,6 @@ from psalm_core.problems import PAPER_TRAINING_TASK, find_reference_set, load_do
 # Tests may import litellm before psalm's client can say this: without it, litellm fetches its
 # price map from the network in a background thread.
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
-
-
-# NOTE: with PYTHONDONTWRITEBYTECODE set, every Python the suite starts (the CLI, bench workers)
-# compiles psalm anew, which doubles its start-up; they write their bytecode in a folder of the
-# session instead, never beside the sources.
-if os.environ.get("PYTHONDONTWRITEBYTECODE") and not os.environ.get("PYTHONPYCACHEPREFIX"):
-    os.environ["PYTHONPYCACHEPREFIX"] = tempfile.mkdtemp(prefix="psalm-tests-bytecode-")
-    del os.environ["PYTHONDONTWRITEBYTECODE"]
-    atexit.register(shutil.rmtree, os.environ["PYTHONPYCACHEPREFIX"], ignore_errors=True)
 
 
 # NOTE: every backend psalm runs (Fast Downward, VAL, the CLI in a subprocess) is started with a
