@@ -36,8 +36,8 @@ from psalm_core.types import Feedback, GroundAction, Trajectory, Transition
 # final plan alone is 6, 9 and 3.
 NES_LIMIT = {"blocksworld": 21, "grippers": 16, "storage": 21}
 # explore-lean proves what it leaves open over every reachable state; on grippers' training
-# task that proof alone takes most of half a minute, so the test learns grippers from task 1
-# (9 steps, the same kind of literal left open) instead of task 2 (the 17 above).
+# task that proof takes some 25 s, so the test learns grippers from task 1 (9 steps, with the
+# same kind of literal left open) instead of task 2 (the 17 above).
 LEAN_TASK = {**PAPER_TRAINING_TASK, "grippers": 1}
 LEAN_NES_LIMIT = {"blocksworld": 21, "grippers": 10, "storage": 29}
 
