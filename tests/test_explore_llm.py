@@ -78,12 +78,13 @@ def test_predicted_semantics_guide_exploration_but_settle_nothing(reference, exp
 
 @pytest.mark.parametrize("seed", [1, 2])
 def test_wrong_predictions_cost_steps_not_literals(reference, tmp_path, seed):
-    folder = reference("storage")
+    # On blocksworld, whose exploration takes half the time of storage's.
+    folder = reference("blocksworld")
     noisy = ComponentSpec("llm", {"prior": True, "after_feedback": False})
     config = named_config("explore-llm-prior").evolve(generators=("settling", noisy))
-    _, summary, oracle = learn(folder, "storage", config, tmp_path,
+    _, summary, oracle = learn(folder, "blocksworld", config, tmp_path,
                                noise=OracleNoise(drop=0.3, add=0.3), seed=seed)
-    assert oracle.answered["preconditions"] == 5
+    assert oracle.answered["preconditions"] == 4
     assert summary.success and exact(summary)
 
 
