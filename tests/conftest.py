@@ -1,17 +1,53 @@
-"""Shared fixtures: the reference benchmark set in ../shared, when it is there."""
+"""Shared fixtures: the reference benchmark set in ../shared, when it is there, and learning
+runs on it that several tests assert on."""
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import os
 from pathlib import Path
 
 import pytest
 
-from psalm_core.problems import find_reference_set, load_domain_folder
+from psalm_core.config import named_config
+from psalm_core.loop import Learner
+from psalm_core.problems import PAPER_TRAINING_TASK, find_reference_set, load_domain_folder
 
-# Test modules import litellm (pytest.importorskip) before psalm's client can say this: without
-# it, litellm fetches its price map from the network in a background thread.
+# Tests may import litellm before psalm's client can say this: without it, litellm fetches its
+# price map from the network in a background thread.
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+
+
+# NOTE: every backend psalm runs (Fast Downward, VAL, the CLI in a subprocess) is started with a
+# preexec_fn, so the test process is forked, not vforked, and a fork copies the page tables of
+# all the memory the process holds: VAL takes 20 ms to run from a test process of 80 MB and
+# 85 ms from one of 600 MB. Hence two things. Tests that drive litellm (250 MB once imported,
+# for good) are marked ``litellm`` and run after all others; and after each test the C heap
+# gives back to the system what the test freed.
+def pytest_configure(config):
+    config.addinivalue_line("markers", "litellm: drives litellm (run after the other tests)")
+
+
+def pytest_collection_modifyitems(config, items):
+    items.sort(key=lambda item: item.get_closest_marker("litellm") is not None)
+
+
+def _load_malloc_trim():
+    try:
+        return ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").malloc_trim
+    except (OSError, AttributeError):  # not glibc
+        return None
+
+
+_malloc_trim = _load_malloc_trim()
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_runtest_teardown(item, nextitem):
+    if _malloc_trim is not None:
+        _malloc_trim(0)
+
 
 DOMAINS = ("barman", "blocksworld", "floortile", "grippers", "storage", "termes", "tyreworld")
 TRAINING_TASK = {"barman": 1, "blocksworld": 2, "floortile": 1, "grippers": 2, "storage": 3,
@@ -41,3 +77,26 @@ def reference(llmp):
         return cache[name]
 
     return load
+
+
+@pytest.fixture(scope="session")
+def explore_run(reference, tmp_path_factory):
+    """``explore_run("storage", seed=0)`` -> ``(summary, run_dir)``: the ``explore``
+    configuration learning a reference domain from its training task, on the simulator with
+    the real Fast Downward. Each run is made once a session; the tests that read it must not
+    change its run directory."""
+    runs = {}
+
+    def run(name: str, seed: int = 0):
+        if (name, seed) not in runs:
+            folder = reference(name)
+            run_dir = tmp_path_factory.mktemp(f"explore-{name}-s{seed}") / "run"
+            learner = Learner.create(named_config("explore").evolve(seed=seed),
+                                     folder.domain.skeleton(),
+                                     folder.task(PAPER_TRAINING_TASK[name]),
+                                     true_domain=folder.domain, run_dir=run_dir,
+                                     domain_label=name)
+            runs[name, seed] = (learner.run(), run_dir)
+        return runs[name, seed]
+
+    return run

@@ -11,6 +11,10 @@ from pathlib import Path
 
 import pytest
 
+from psalm_core.cli import main
+from psalm_core.config import DEFAULT_CONFIG
+from psalm_core.errors import ConfigError
+from psalm_core.metrics import unproven_missed
 from psalm_plugins.bench.engine import (
     COLUMNS,
     MEMORY_COLUMNS,
@@ -22,11 +26,7 @@ from psalm_plugins.bench.engine import (
     read_results,
     run_grid,
 )
-from psalm_core.cli import main
-from psalm_core.config import DEFAULT_CONFIG
-from psalm_core.errors import ConfigError
 from psalm_plugins.bench.grids import IPC_DEV_DOMAINS, PAPER_DOMAINS, SHIPPED_GRIDS
-from psalm_core.metrics import unproven_missed
 from psalm_plugins.bench.plots import write_plots
 from psalm_plugins.bench.tables import gaps_and_cost, grid_tables
 
@@ -181,11 +181,11 @@ def test_continual_chain_starts_each_stage_from_the_last(tmp_path):
     assert "| paper-random (task 2) |" in grid_tables(result.rows)
 
 
+@pytest.mark.litellm
 def test_llm_cells_run_only_with_a_model(tmp_path):
+    from psalm_core.problems import open_domain
     from psalm_plugins.llm import with_model
     from psalm_plugins.llm.testing import OracleModel, script_provider
-
-    from psalm_core.problems import open_domain
 
     grid = Grid(name="llm", domains=("grippers",), seeds=(0,), evaluate=False,
                 configs=(ConfigEntry("PSALM", "paper-llm", needs_model=True),
@@ -208,7 +208,7 @@ def test_llm_cells_run_only_with_a_model(tmp_path):
 def test_ablation_rows_get_a_curve(tmp_path):
     rows = []
     for x, nes in ((0, 40), (5, 20), (10, 10)):
-        rows.append({column: None for column in COLUMNS} | {
+        rows.append(dict.fromkeys(COLUMNS) | {
             "cell": f"grippers__v={x}", "domain": "grippers", "config": f"random v={x}",
             "series": "random", "x": x, "seed": 0, "status": "ok", "success": True,
             "nes": nes, "nr": 1})
@@ -233,8 +233,9 @@ def test_shipped_grids_cover_the_paper():
 def test_domains_by_path_and_by_name(tmp_path, llmp):
     from psalm_core.problems import bundled_domains
 
+    # One iteration per cell: which domain and task a cell learns from is what is tested.
     bundled = Grid(name="g", domains=("grippers",), configs=("explore",), seeds=(0,),
-                   evaluate=False)
+                   evaluate=False, max_iterations=1)
     first = run_grid(bundled, tmp_path, engine="serial")
     assert first.rows[0]["task"] == "1"  # a bundled domain learns from its first task
     # the same name in another folder is another domain: its cells run again
@@ -243,8 +244,7 @@ def test_domains_by_path_and_by_name(tmp_path, llmp):
     with pytest.raises(ConfigError, match="not found in"):
         run_grid(bundled, tmp_path, engine="serial", domains_root=tmp_path,
                  require_root=True)
-    by_path = Grid(name="g", domains=(str(bundled_domains()["grippers"]),),
-                   configs=("explore",), seeds=(0,), evaluate=False)
+    by_path = bundled.evolve(domains=(str(bundled_domains()["grippers"]),))
     result = run_grid(by_path, tmp_path / "p", engine="serial")
     assert result.rows[0]["cell"] == "grippers__explore__s0"
     assert (tmp_path / "p" / "runs" / "grippers__explore__s0" / "summary.json").exists()
@@ -298,6 +298,7 @@ def test_python_grid_file_and_cli(tmp_path, capsys):
     assert "continual-storage" in capsys.readouterr().out
 
 
+@pytest.mark.litellm
 def test_cli_gives_the_model_to_the_cells_that_need_one(tmp_path, capsys):
     from psalm_core.problems import open_domain
     from psalm_plugins.llm.testing import OracleModel, script_provider
@@ -312,8 +313,8 @@ def test_cli_gives_the_model_to_the_cells_that_need_one(tmp_path, capsys):
     folder = open_domain("grippers")
     oracle = OracleModel(folder.domain, folder.task(1))
     with script_provider({"oracle": oracle}):
-        assert main(args + ["--llm", "psalm-script/oracle", "--llm-cache", "off",
-                            "--max-llm-calls", "500"]) == 0
+        assert main([*args, "--llm", "psalm-script/oracle", "--llm-cache", "off",
+                     "--max-llm-calls", "500"]) == 0
     row = read_results(tmp_path / "out")["grippers__PSALM__s0"]
     assert row["status"] == "ok" and row["success"]
     assert row["llm_calls"] == sum(oracle.answered.values()) > 0
@@ -418,7 +419,7 @@ def test_the_peak_memory_of_a_cell_leaves_out_what_ran_before():
 
 
 def test_gaps_and_cost_table_sums_and_takes_the_largest():
-    rows = [{column: None for column in COLUMNS} | {
+    rows = [dict.fromkeys(COLUMNS) | {
         "cell": f"d__c__s{seed}", "domain": "d", "config": "c", "seed": seed, "status": "ok",
         "success": success, "nes": nes, "missed_unproven": missed, "tasks_total": 10,
         "solved_learned": 5, "solved_true": 10, "learn_seconds": seconds,

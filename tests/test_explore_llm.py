@@ -4,23 +4,27 @@ only feedback settles literals, so a wrong model costs steps and never a wrong l
 
 from __future__ import annotations
 
-import json
+import importlib.util
 
 import pytest
 
-pytest.importorskip("litellm", reason="the llm extra is not installed (pip install -e '.[llm]')")
+# NOTE: litellm is looked for here, not imported: imported, it holds 250 MB in the test
+# process, and every later fork of a backend is slower (see conftest.py).
+if importlib.util.find_spec("litellm") is None:
+    pytest.skip("the llm extra is not installed (pip install -e '.[llm]')",
+                allow_module_level=True)
+pytestmark = pytest.mark.litellm
 
+from psalm_core.candidates import parse_literal
+from psalm_core.config import ComponentSpec, named_config
+from psalm_core.loop import Learner
+from psalm_core.metrics import IMPLIED, NEVER_FALSIFIABLE
+from psalm_core.problems import PAPER_TRAINING_TASK
+from psalm_core.types import LiteralStatus, SemanticsPrediction
 from psalm_plugins.llm import with_model
 from psalm_plugins.llm.explore import LLMThenExplore
 from psalm_plugins.llm.testing import OracleModel, OracleNoise, script_provider
 from psalm_plugins.settled import SettledMemory
-from psalm_core.candidates import parse_literal
-from psalm_core.metrics import IMPLIED, NEVER_FALSIFIABLE
-
-from psalm_core.config import ComponentSpec, named_config
-from psalm_core.loop import Learner
-from psalm_core.problems import PAPER_TRAINING_TASK
-from psalm_core.types import LiteralStatus, SemanticsPrediction
 
 MODEL = "psalm-script/oracle"
 
@@ -59,11 +63,10 @@ def test_the_model_proposes_and_exploration_fills_the_rest(reference, tmp_path):
     assert summary.executed_steps <= 15
 
 
-def test_predicted_semantics_guide_exploration_but_settle_nothing(reference, tmp_path):
+def test_predicted_semantics_guide_exploration_but_settle_nothing(reference, explore_run,
+                                                                 tmp_path):
     folder = reference("storage")
-    alone = Learner.create(named_config("explore"), folder.domain.skeleton(),
-                           folder.task(PAPER_TRAINING_TASK["storage"]),
-                           true_domain=folder.domain).run()
+    alone, _ = explore_run("storage")
     _, guided, oracle = learn(folder, "storage", named_config("explore-llm-prior"), tmp_path)
     assert oracle.answered["preconditions"] == oracle.answered["effects"] == 5
     assert guided.llm_calls == 10
@@ -75,12 +78,13 @@ def test_predicted_semantics_guide_exploration_but_settle_nothing(reference, tmp
 
 @pytest.mark.parametrize("seed", [1, 2])
 def test_wrong_predictions_cost_steps_not_literals(reference, tmp_path, seed):
-    folder = reference("storage")
+    # On blocksworld, whose exploration takes half the time of storage's.
+    folder = reference("blocksworld")
     noisy = ComponentSpec("llm", {"prior": True, "after_feedback": False})
     config = named_config("explore-llm-prior").evolve(generators=("settling", noisy))
-    _, summary, oracle = learn(folder, "storage", config, tmp_path,
+    _, summary, oracle = learn(folder, "blocksworld", config, tmp_path,
                                noise=OracleNoise(drop=0.3, add=0.3), seed=seed)
-    assert oracle.answered["preconditions"] == 5
+    assert oracle.answered["preconditions"] == 4
     assert summary.success and exact(summary)
 
 
@@ -109,7 +113,7 @@ def test_an_interrupted_run_with_predictions_resumes_to_the_same_result(referenc
     folder = reference("grippers")
     _, whole, _ = learn(folder, "grippers", named_config("explore-llm-prior"), tmp_path / "a")
     config = named_config("explore-llm-prior").evolve(max_iterations=3)
-    learner, first, _ = learn(folder, "grippers", config, tmp_path / "b")
+    _learner, first, _ = learn(folder, "grippers", config, tmp_path / "b")
     assert not first.success
     with script_provider({"oracle": OracleModel(folder.domain, folder.task(2))}):
         resumed = Learner.resume(tmp_path / "b" / "run", max_iterations=300).run()
@@ -119,9 +123,8 @@ def test_an_interrupted_run_with_predictions_resumes_to_the_same_result(referenc
 
 
 def test_the_paper_ablation_without_error_messages_runs_on_the_model_alone(reference):
-    from psalm_plugins.llm.prompting import error_message
-
     from psalm_core.types import ActionFailure, Feedback, GroundAction
+    from psalm_plugins.llm.prompting import error_message
 
     folder = reference("grippers")
     config = with_model(named_config("llm-no-errors"), MODEL)

@@ -4,6 +4,7 @@ model fails while the rules go on learning."""
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import threading
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
@@ -11,18 +12,14 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 import attrs
 import pytest
 
-pytest.importorskip("litellm", reason="the llm extra is not installed (pip install -e '.[llm]')")
+# NOTE: litellm is looked for here, not imported: imported, it holds 250 MB in the test
+# process, and every later fork of a backend is slower (see conftest.py).
+if importlib.util.find_spec("litellm") is None:
+    pytest.skip("the llm extra is not installed (pip install -e '.[llm]')",
+                allow_module_level=True)
+pytestmark = pytest.mark.litellm
 
-import psalm_plugins.llm as llm  # noqa: E402
-from psalm_plugins.llm import client as client_module
-from psalm_plugins.llm.client import LLMClient
-from psalm_plugins.llm.testing import (
-    OracleModel,
-    OracleNoise,
-    registry_with_llm,
-    script_provider,
-)
-
+import psalm_plugins.llm as llm
 from psalm_core.cli import main
 from psalm_core.components import BuildContext
 from psalm_core.config import ComponentSpec, LearnConfig, named_config
@@ -32,6 +29,14 @@ from psalm_core.problems import open_domain
 from psalm_core.registry import Registry
 from psalm_core.testing import ScriptedPlanner
 from psalm_core.types import PlanResult
+from psalm_plugins.llm import client as client_module
+from psalm_plugins.llm.client import LLMClient
+from psalm_plugins.llm.testing import (
+    OracleModel,
+    OracleNoise,
+    registry_with_llm,
+    script_provider,
+)
 
 MODEL = "openai/whatever"
 
@@ -112,7 +117,10 @@ def provider(monkeypatch):
 
     fake.server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
     fake.server.daemon_threads = True
-    thread = threading.Thread(target=fake.server.serve_forever, daemon=True)
+    # NOTE: shutdown() waits for serve_forever to look at its flag, every poll_interval
+    # (0.5 s by default): a short one ends each test at once.
+    thread = threading.Thread(target=fake.server.serve_forever, kwargs={"poll_interval": 0.01},
+                              daemon=True)
     thread.start()
     try:
         yield fake
@@ -141,8 +149,8 @@ def test_server_errors_are_retried_then_fail_as_a_backend_error(provider, sleeps
     client = _client(provider, retries=2, backoff=0.5)
     provider.script(default=Reply.error(500, "boom"))
     # A provider that has not answered one request of the run stops it.
-    with pytest.raises(BackendUnusableError, match="failed after 3 attempts: Internal"
-                                                   "ServerError.*boom.*succeeded yet"):
+    with pytest.raises(BackendUnusableError, match=r"failed after 3 attempts: Internal"
+                                                   r"ServerError.*boom.*succeeded yet"):
         client.complete("first")
     assert len(provider.requests) == 3 and sleeps == [0.5, 1.0]
     assert client.usage() == {**client.usage(), "llm_calls": 0, "llm_requests": 3,
@@ -228,12 +236,12 @@ def test_truncated_and_invalid_bodies_are_retried(provider, sleeps, body):
 
 
 def test_a_server_that_never_answers_times_out(provider, sleeps):
-    client = _client(provider, timeout=0.5, retries=1, backoff=0, max_backoff=0)
+    client = _client(provider, timeout=0.2, retries=1, backoff=0, max_backoff=0)
     provider.script(default=Reply(hang=True))
     with pytest.raises(BackendUnusableError, match="failed after 2 attempts: Timeout"):
         client.complete("hello?")
     assert len(provider.requests) == 2 and client.retried == 1
-    assert client.worst_case_seconds() == 0.5 * 2
+    assert client.worst_case_seconds() == 0.2 * 2
     assert LLMClient(MODEL).worst_case_seconds() == 120 * 5 + 60 * 4
 
 
@@ -249,9 +257,8 @@ def test_timeout_and_retries_in_params_are_the_clients_own(provider, sleeps):
 
 
 def test_llm_flags_reach_the_clients(tmp_path):
-    from psalm_plugins.llm.cli import apply_llm_arguments
-
     from psalm_core.cli import build_parser
+    from psalm_plugins.llm.cli import apply_llm_arguments
 
     folder = open_domain("grippers")
     context = BuildContext(skeleton=folder.domain.skeleton(), task=folder.task(1))
@@ -372,7 +379,7 @@ def test_a_sampler_whose_provider_stays_down_stops_the_run(provider, sleeps, reg
                     default=Reply.error(500, "down"))
     config = llm.with_model(named_config("llm-no-llm-asg"), MODEL, api_base=provider.url,
                             cache="off", retries=0)
-    learner, summary = _run(config.evolve(planner=ScriptedPlanner([PlanResult("timeout")])),
+    _learner, summary = _run(config.evolve(planner=ScriptedPlanner([PlanResult("timeout")])),
                             tmp_path, "down", registry)
     records = _log(tmp_path, "down")
     assert summary.stop_reason == "backend_error" and summary.iterations == 6

@@ -3,13 +3,27 @@ whole learning runs, failure paths, the cache, budgets and resume, retries, base
 
 from __future__ import annotations
 
+import importlib.util
 import json
 
 import pytest
 
-pytest.importorskip("litellm", reason="the llm extra is not installed (pip install -e '.[llm]')")
+# NOTE: litellm is looked for here, not imported: imported, it holds 250 MB in the test
+# process, and every later fork of a backend is slower (see conftest.py).
+if importlib.util.find_spec("litellm") is None:
+    pytest.skip("the llm extra is not installed (pip install -e '.[llm]')",
+                allow_module_level=True)
+pytestmark = pytest.mark.litellm
 
-import psalm_plugins.llm as llm  # noqa: E402
+import psalm_plugins.llm as llm
+from psalm_core.config import named_config
+from psalm_core.errors import BackendError, BudgetExhaustedError
+from psalm_core.loop import Learner
+from psalm_core.pddl_io import load_domain
+from psalm_core.problems import open_domain
+from psalm_core.registry import Registry
+from psalm_core.testing import ScriptedPlanner
+from psalm_core.types import PlanResult, Trajectory
 from psalm_plugins.llm import client as client_module
 from psalm_plugins.llm.baselines import direct_plan, one_shot_domain
 from psalm_plugins.llm.client import LLMClient
@@ -25,15 +39,6 @@ from psalm_plugins.llm.testing import (
     registry_with_llm,
     script_provider,
 )
-
-from psalm_core.config import named_config
-from psalm_core.errors import BackendError, BudgetExhaustedError
-from psalm_core.loop import Learner
-from psalm_core.pddl_io import load_domain
-from psalm_core.problems import open_domain
-from psalm_core.registry import Registry
-from psalm_core.testing import ScriptedPlanner
-from psalm_core.types import PlanResult, Trajectory
 
 MODEL = "psalm-script/oracle"
 
@@ -52,11 +57,11 @@ def registry() -> Registry:
     return registry_with_llm()
 
 
-def _learn(registry, name, run_dir, cache_dir, config="paper-llm", noise=OracleNoise(),
+def _learn(registry, name, run_dir, cache_dir, config="paper-llm", noise=None,
            seed=0, oracle=None, max_iterations=None, **params):
     folder = open_domain(name)
     task = folder.task(folder.training_task)
-    oracle = oracle or OracleModel(folder.domain, task, noise, seed=seed)
+    oracle = oracle or OracleModel(folder.domain, task, noise or OracleNoise(), seed=seed)
     learn = llm.with_model(named_config(config), MODEL, cache=str(cache_dir), backoff=0,
                            **params).evolve(seed=seed)
     if max_iterations is not None:
@@ -71,7 +76,7 @@ def _learn(registry, name, run_dir, cache_dir, config="paper-llm", noise=OracleN
 
 @pytest.mark.parametrize("name", ["grippers", "blocksworld", "tyreworld"])
 def test_noise_free_answers_learn_the_domain(registry, tmp_path, name):
-    learner, summary, oracle = _learn(registry, name, tmp_path / "run", tmp_path / "cache")
+    _learner, summary, oracle = _learn(registry, name, tmp_path / "run", tmp_path / "cache")
     assert summary.success and summary.stop_reason == "goal_reached"
     assert summary.recall == 1.0 and summary.precision == 1.0
     assert summary.iterations <= 3
@@ -93,7 +98,7 @@ def test_prompts_carry_beliefs_candidates_and_error_messages(registry, tmp_path)
     folder = open_domain("blocksworld")
     task = folder.task(folder.training_task)
     oracle = OracleModel(folder.domain, task, OracleNoise(drop=0.5), seed=1)
-    _, summary, _ = _learn(registry, "blocksworld", tmp_path / "run", tmp_path / "cache",
+    _, _summary, _ = _learn(registry, "blocksworld", tmp_path / "run", tmp_path / "cache",
                            config="llm-random-sampler", oracle=oracle, max_iterations=8)
     errors = [p for p in oracle.prompts if "could not be executed: these of its preconditions "
               "did not hold: (" in p]
@@ -121,10 +126,10 @@ def test_prompts_carry_beliefs_candidates_and_error_messages(registry, tmp_path)
 
 def test_a_rerun_is_answered_from_the_cache_with_the_same_result(registry, tmp_path):
     noise = OracleNoise(drop=0.3, add=0.1)
-    _, first, oracle = _learn(registry, "grippers", tmp_path / "a", tmp_path / "cache",
+    _, first, _oracle = _learn(registry, "grippers", tmp_path / "a", tmp_path / "cache",
                               noise=noise, max_iterations=15)
     assert first.llm_calls > 0 and first.cached_calls < first.llm_calls
-    learner, second, again = _learn(registry, "grippers", tmp_path / "b", tmp_path / "cache",
+    _learner, second, again = _learn(registry, "grippers", tmp_path / "b", tmp_path / "cache",
                                     noise=noise, max_iterations=15)
     assert again.prompts == []
     assert second.cached_calls == second.llm_calls == first.llm_calls
@@ -192,13 +197,13 @@ def test_noisy_malformed_and_failing_answers_never_break_the_run(registry, tmp_p
     skeleton = open_domain("blocksworld").domain.skeleton()
     for action, kinds in learner.state.components.memory.beliefs().items():
         schema = skeleton.action(action)
-        for kind, literals in kinds.items():
+        for literals in kinds.values():
             for text in literals:
                 assert len(parse_literals(text, skeleton, schema)) == 1, (action, text)
 
 
 def test_llm_prior_seeds_the_memory_before_the_first_iteration(registry, tmp_path):
-    learner, summary, oracle = _learn(registry, "grippers", tmp_path / "run",
+    _learner, summary, oracle = _learn(registry, "grippers", tmp_path / "run",
                                       tmp_path / "cache", config="paper-random-llm-prior")
     actions = len(open_domain("grippers").domain.actions)
     assert summary.success
