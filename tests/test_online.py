@@ -45,8 +45,9 @@ def test_an_environment_that_never_resets_goes_on_from_where_it_is(reference, na
     assert resetting.execute((pick,)).failure is None and resetting.state() == task.init
 
 
-def test_online_without_reasons_learns_blocksworld_exactly(reference, tmp_path):
-    folder = reference("blocksworld")
+@pytest.mark.parametrize("name,steps", [("blocksworld", 40), ("grippers", 19)])
+def test_online_without_reasons_learns_exactly(reference, tmp_path, name, steps):
+    folder = reference(name)
     config = named_config("explore").evolve(errors="none", resets="never")
     learner = Learner.create(config, folder.domain.skeleton(), folder.task(2),
                              true_domain=folder.domain, run_dir=tmp_path / "run")
@@ -54,7 +55,7 @@ def test_online_without_reasons_learns_blocksworld_exactly(reference, tmp_path):
     assert (summary.recall, summary.precision, summary.stop_reason) == (1.0, 1.0,
                                                                           "goal_reached")
     assert summary.resets == 0 and summary.undecided == {}
-    assert summary.executed_steps == 40
+    assert summary.executed_steps == steps
     saved = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert (saved["errors"], saved["reset_mode"], saved["resets"]) == ("none", "never", 0)
 
