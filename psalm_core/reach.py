@@ -184,24 +184,17 @@ def never_falsifiable(domain: Domain, task: Task, books: Mapping[str, LiteralBoo
         for literal in sorted(book.pre_open()):
             if literal.atom.is_equality:
                 safe = not _equality_falsifiable(literal, pools)
-            elif literal.positive:
-                if always is None:
-                    continue
-                safe = True
-                for atom in _instances(literal, schema, pools):
-                    if not budget.spend(1):
-                        return proven
-                    if atom not in always:
-                        safe = False
-                        break
             else:
-                if union is None:
+                # A positive literal's atoms hold in every reachable state; a negative
+                # literal's in none.
+                held = always if literal.positive else union
+                if held is None:
                     continue
                 safe = True
                 for atom in _instances(literal, schema, pools):
                     if not budget.spend(1):
                         return proven
-                    if atom in union:
+                    if (atom in held) != literal.positive:
                         safe = False
                         break
             if safe:
