@@ -89,6 +89,11 @@ def precondition_candidates(domain: Domain, schema: ActionSchema) -> tuple[Liter
 
 
 @functools.lru_cache(maxsize=262144)
+def as_literal(value: Literal | str) -> Literal:
+    """A literal, or its text as older run states saved it, as a literal."""
+    return parse_literal(value) if isinstance(value, str) else value
+
+
 def literal_text(literal: Literal) -> str:
     """``str(literal)``, cached: the run state is pickled every iteration, literals as text."""
     return str(literal)

@@ -12,7 +12,7 @@ from collections.abc import Mapping
 
 import attrs
 
-from psalm_core.candidates import literal_text, parse_literal
+from psalm_core.candidates import as_literal, literal_text, parse_literal
 from psalm_core.components import LearnerView
 from psalm_core.types import (
     ActionSchema,
@@ -39,17 +39,14 @@ def view_statuses(view: LearnerView) -> Mapping[str, ActionStatuses]:
 
 def with_literal_keys(statuses: Mapping[str, ActionStatuses]) -> dict[str, ActionStatuses]:
     """Statuses saved by an older psalm, which wrote literals as text, with Literal values."""
-    def literal(x):
-        return parse_literal(x) if isinstance(x, str) else x
-
     def keyed(items):
-        return None if items is None else {literal(k): v for k, v in items.items()}
+        return None if items is None else {as_literal(k): v for k, v in items.items()}
 
     return {name: ActionStatuses(
         keyed(s.preconditions), keyed(s.effects),
-        frozenset(map(literal, s.predicted_preconditions)),
-        frozenset(map(literal, s.predicted_effects)),
-        [frozenset(map(literal, options)) for options in s.ambiguous_preconditions])
+        frozenset(map(as_literal, s.predicted_preconditions)),
+        frozenset(map(as_literal, s.predicted_effects)),
+        [frozenset(map(as_literal, options)) for options in s.ambiguous_preconditions])
         for name, s in statuses.items()}
 
 
@@ -148,9 +145,8 @@ class LiteralBook:
         for name, value in state.items():
             name = _RENAMED.get(name, name)
             if name in _LITERAL_SETS:
-                value = {parse_literal(t) if isinstance(t, str) else t for t in value}
+                value = set(map(as_literal, value))
             elif name in _PENDING:
-                value = [frozenset(parse_literal(t) if isinstance(t, str) else t
-                                   for t in options) for options in value]
+                value = [frozenset(map(as_literal, options)) for options in value]
             converted[name] = value
         restore_state(self, converted)

@@ -65,7 +65,7 @@ from collections.abc import Callable, Iterable, Mapping
 import attrs
 import structlog
 
-from psalm_core.candidates import candidate_atoms, equality_atoms, parse_literal
+from psalm_core.candidates import as_literal, candidate_atoms, equality_atoms
 from psalm_core.components import LearnerView, OffersSatisficing
 from psalm_core.grounding import (
     ActionGroundings,
@@ -970,7 +970,7 @@ class ExploreSampler:
         restore_state(self, state)
         # Older run states kept these literals as text.
         if self._implied is not None:
-            self._implied = {name: [parse_literal(x) if isinstance(x, str) else x for x in found]
+            self._implied = {name: list(map(as_literal, found))
                              for name, found in self._implied.items()}
         if self._tried_under is not None:
             self._tried_under = with_literal_keys(self._tried_under)

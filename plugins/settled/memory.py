@@ -36,9 +36,9 @@ from collections.abc import Iterable, Sequence
 import attrs
 
 from psalm_core.candidates import (
+    as_literal,
     candidate_literals,
     literal_text,
-    parse_literal,
     precondition_candidates,
 )
 from psalm_core.components import BuildContext
@@ -89,8 +89,7 @@ class SettledMemory:
     def __setstate__(self, state: dict) -> None:
         restore_state(self, state)
         # Older run states kept the guesses as text.
-        self.hints = {name: tuple(frozenset(parse_literal(x) if isinstance(x, str) else x
-                                            for x in part) for part in parts)
+        self.hints = {name: tuple(frozenset(map(as_literal, part)) for part in parts)
                       for name, parts in self.hints.items()}
 
     def __attrs_post_init__(self) -> None:
