@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import os
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -58,11 +58,22 @@ def _components(values: Any) -> tuple:
     return tuple(as_component(v) for v in values)
 
 
-def _stop_rule(value: str) -> None:
+def _one_of(choices: Callable[[], Iterable[str]]) -> Callable[[Any, attrs.Attribute, Any], None]:
+    """A validator: the value is one of ``choices()`` (read when checked), else one line."""
+
+    def check(instance: Any, attribute: attrs.Attribute, value: Any) -> None:
+        allowed = tuple(choices())
+        if value not in allowed:
+            raise ConfigError(f"{attribute.name} must be one of {', '.join(allowed)}; "
+                              f"got {value!r}")
+
+    return check
+
+
+def _stop_rules() -> Iterable[str]:
     from psalm_core.stopping import STOP_RULES
 
-    if value not in STOP_RULES:
-        raise ConfigError(f"stop_when must be one of {', '.join(STOP_RULES)}; got {value!r}")
+    return STOP_RULES
 
 
 # What the environment says of a failing action (``Feedback.reasons``): every unsatisfied
@@ -74,16 +85,6 @@ ERROR_MODES = tuple(reversed(REASONS))  # ("all", "first", "none")
 # Whether the environment returns to the initial state after a failure and at the end of a
 # trajectory (the paper), or goes on from where it is (a robot, a game: online learning).
 RESET_MODES = ("always", "never")
-
-
-def _reset_mode(instance: Any, attribute: attrs.Attribute, value: Any) -> None:
-    if value not in RESET_MODES:
-        raise ConfigError(f"resets must be one of {', '.join(RESET_MODES)}; got {value!r}")
-
-
-def _error_mode(instance: Any, attribute: attrs.Attribute, value: Any) -> None:
-    if value not in ERROR_MODES:
-        raise ConfigError(f"errors must be one of {', '.join(ERROR_MODES)}; got {value!r}")
 
 
 def _positive(instance: Any, attribute: attrs.Attribute, value: Any) -> None:
@@ -116,12 +117,12 @@ class LearnConfig:
     # "goal": stop at the first execution that reaches the goal, the sampler's or the
     # planner's (the paper). "settled": go on exploring while the sampler proposes anything,
     # and only then let a plan end the run.
-    stop_when: str = field(default="goal", validator=lambda inst, attr, value: _stop_rule(value))
+    stop_when: str = field(default="goal", validator=_one_of(_stop_rules))
     # How much a failure says (ERROR_MODES): the loop passes on no more of the environment's
     # reasons than this.
-    errors: str = field(default="all", validator=_error_mode)
+    errors: str = field(default="all", validator=_one_of(lambda: ERROR_MODES))
     # Whether the environment resets (RESET_MODES); "never" needs one that keeps its state.
-    resets: str = field(default="always", validator=_reset_mode)
+    resets: str = field(default="always", validator=_one_of(lambda: RESET_MODES))
 
     def evolve(self, **changes: Any) -> LearnConfig:
         return attrs.evolve(self, **changes)
