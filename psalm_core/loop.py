@@ -330,11 +330,15 @@ class Learner:
         else:
             caller(**kwargs)
 
+    @property
+    def _online(self) -> bool:
+        """The environment never resets: each plan goes on from where the last one ended."""
+        return self.state.config.resets == "never"
+
     def _start(self) -> frozenset | None:
         """Where the next plan starts: None for the task's initial state (the environment
         resets), else the state the environment is in."""
-        s = self.state
-        return None if s.config.resets == "always" else s.components.environment.state()
+        return self.state.components.environment.state() if self._online else None
 
     def _task_now(self) -> Task:
         """The task as the next plan sees it: from the state the environment is in."""
@@ -374,7 +378,7 @@ class Learner:
         feedback = s.components.environment.execute(trajectory.actions).with_reasons(
             s.config.errors)
         s.executed_steps += feedback.executed_steps
-        online = s.config.resets == "never"
+        online = self._online
         if not feedback.goal_reached and not online:
             s.resets += 1
         seen_after = goal_seen_after(feedback, s.task)
@@ -459,7 +463,7 @@ class Learner:
                                                      s.config.trajectories_per_iteration)
             reached = False
             # Online, only the first proposal: the others were made for the state it leaves.
-            tried = 1 if s.config.resets == "never" else s.config.trajectories_per_iteration
+            tried = 1 if self._online else s.config.trajectories_per_iteration
             for proposal in proposals[:tried]:
                 trajectory = prospect(proposal, self.index, view.hypothesis,
                                       s.config.prospection_steps, rng, start=self._start())
@@ -511,7 +515,7 @@ class Learner:
         except BackendError as exc:
             planner_info = {"status": "backend_error", "error": str(exc)}
             self._backend_failed(exc, number)
-        if s.config.resets == "never":
+        if self._online:
             s.candidates = ()  # prefixes planned from a state the environment has left
         s.iteration = number
         seconds = time.perf_counter() - started

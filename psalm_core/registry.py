@@ -77,8 +77,7 @@ class Registry:
             owners = _implementations(pm, hook)
             made: list[tuple[str, str, Any]] = []
             hook(register=_collector(made, owners))
-            order = {owner: n for n, owner in enumerate(
-                pm.get_name(impl.plugin) or repr(impl.plugin) for impl in hook.get_hookimpls())}
+            order = {_owner(pm, impl.plugin): n for n, impl in enumerate(hook.get_hookimpls())}
             for owner, name, factory in sorted(made, key=lambda m: order.get(m[0], len(order))):
                 registry.add(kind, name, factory, owner)
         return registry
@@ -128,6 +127,10 @@ def _collector(made: list[tuple[str, str, Any]], owners: dict) -> Register:
     return register
 
 
+def _owner(pm: pluggy.PluginManager, plugin: object) -> str:
+    return pm.get_name(plugin) or repr(plugin)
+
+
 def _implementations(pm: pluggy.PluginManager, hook: Any) -> dict[Any, list[tuple[Any, str]]]:
     """code object -> [(plugin, name)] of each implementation of ``hook`` (one without code,
     a builtin, is found by no caller: its registrations are owned by nobody)."""
@@ -135,8 +138,7 @@ def _implementations(pm: pluggy.PluginManager, hook: Any) -> dict[Any, list[tupl
     for impl in hook.get_hookimpls():
         code = getattr(getattr(impl.function, "__func__", impl.function), "__code__", None)
         if code is not None:
-            found.setdefault(code, []).append(
-                (impl.plugin, pm.get_name(impl.plugin) or repr(impl.plugin)))
+            found.setdefault(code, []).append((impl.plugin, _owner(pm, impl.plugin)))
     return found
 
 
