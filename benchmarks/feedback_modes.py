@@ -5,7 +5,12 @@
 
 A mode is ``ERRORS:RESETS`` (see docs/feedback.md). Each run learns seed 0 on the domain's
 training task (or ``--task``) in a process of its own, and prints NES, NR, iterations, the stop
-reason, recall, precision, the literals left open without a proof, and seconds.
+reason, recall, precision, the literals left open without a proof, and seconds. Without
+reasons it also prints the lower bound of ``benchmarks/lower_bound.py`` (``reasonless_bound``)
+for the mode and the literals the run got wrong among those decidable there
+(``wrong_decidable``; "n/a" where the task has too many states). ``--evaluate SECONDS`` plans
+every task of the domain with the learned and the true domain (Fast Downward, VAL) and adds
+the tasks each solves.
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ import json
 import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
 
 _RUN = """
 import json, logging, sys, tempfile, time
@@ -24,30 +30,46 @@ from psalm_core.config import named_config
 from psalm_core.loop import Learner
 from psalm_core.metrics import PROVEN_UNDECIDABLE, IMPLIED
 from psalm_core.problems import open_domain
-path, config, errors, resets, task, iterations = sys.argv[1:7]
+path, config, errors, resets, task, iterations, evaluate, bench_dir, states = sys.argv[1:10]
 folder = open_domain(path)
 chosen = folder.task(int(task) if task else folder.training_task)
 config = named_config(config).evolve(seed=0, errors=errors, resets=resets,
                                      max_iterations=int(iterations))
 started = time.perf_counter()
+run_dir = tempfile.mkdtemp(prefix="psalm-modes-")
 learner = Learner.create(config, folder.domain.skeleton(), chosen, true_domain=folder.domain,
-                         run_dir=tempfile.mkdtemp(prefix="psalm-modes-"),
-                         domain_label=folder.name)
+                         run_dir=run_dir, domain_label=folder.name)
 s = learner.run()
 open_unproven = sum(1 for items in s.undecided.values() for reason in items.values()
                     if reason not in PROVEN_UNDECIDABLE | {IMPLIED})
-print(json.dumps({"domain": folder.name, "task": chosen.name, "errors": errors,
-                  "resets": resets, "nes": s.executed_steps, "nr": s.resets,
-                  "iterations": s.iterations, "stop": s.stop_reason, "recall": s.recall,
-                  "precision": s.precision, "open_unproven": open_unproven,
-                  "seconds": round(time.perf_counter() - started, 1)}))
+row = {"domain": folder.name, "task": chosen.name, "errors": errors, "resets": resets,
+       "nes": s.executed_steps, "nr": s.resets, "iterations": s.iterations,
+       "stop": s.stop_reason, "recall": s.recall, "precision": s.precision,
+       "open_unproven": open_unproven, "seconds": round(time.perf_counter() - started, 1),
+       "run_dir": run_dir}
+if errors == "none":
+    sys.path.insert(0, bench_dir)
+    from lower_bound import decidable_mismatches, reasonless_bound
+    found = reasonless_bound(folder.domain, chosen, int(states))
+    if found is None:
+        row["lower_bound"] = row["wrong_decidable"] = "n/a"
+    else:
+        row["lower_bound"] = found["online" if resets == "never" else "resets"]
+        row["wrong_decidable"] = decidable_mismatches(
+            found, learner.state.components.memory.final(), folder.domain.semantics)
+if float(evaluate) > 0:
+    from psalm_core.evaluation import evaluate as plan_all
+    report = plan_all(folder, learner.learned_domain(), time_limit=float(evaluate))
+    row["solved"] = f"{report.tasks_solved_learned}/{report.tasks_solved_true}"
+print(json.dumps(row))
 """
 
 
 def run(folder: str, config: str, errors: str, resets: str, task: str, iterations: int,
-        timeout: float) -> str:
+        timeout: float, evaluate: float, states: int) -> str:
     command = [sys.executable, "-c", _RUN, folder, config, errors, resets, task,
-               str(iterations)]
+               str(iterations), str(evaluate), str(Path(__file__).resolve().parent),
+               str(states)]
     try:
         done = subprocess.run(command, capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
@@ -69,6 +91,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--task", default="", help="task number (default: the training task)")
     parser.add_argument("--iterations", type=int, default=300)
     parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--evaluate", type=float, default=0.0, metavar="SECONDS",
+                        help="plan every task with the learned domain, SECONDS per task")
+    parser.add_argument("--bound-states", type=int, default=30_000,
+                        help="reachable states up to which the lower bound is computed")
     parser.add_argument("--timeout", type=float, default=1800.0,
                         help="seconds one run may take (a safety net; the row says so)")
     args = parser.parse_args(argv)
@@ -76,7 +102,8 @@ def main(argv: list[str] | None = None) -> int:
     cells = [(folder, errors, resets) for folder in args.folders for errors, resets in modes]
     with ThreadPoolExecutor(max(1, args.jobs)) as pool:
         rows = pool.map(lambda cell: run(cell[0], args.config, cell[1], cell[2], args.task,
-                                         args.iterations, args.timeout), cells)
+                                         args.iterations, args.timeout, args.evaluate,
+                                         args.bound_states), cells)
         for row in rows:
             print(row, flush=True)
     return 0

@@ -93,6 +93,100 @@ def bound(folder, max_states: int) -> dict | None:
             "states": len(depth)}
 
 
+def reasonless_bound(domain, task, max_states: int) -> dict | None:
+    """What a learner told only that an action failed can find out on ``task``, and the fewest
+    steps it takes; None when the task has more than ``max_states`` reachable states.
+
+    A candidate that is no precondition of ``a`` is *decidable* where some reachable state has
+    it false in a grounding where ``a`` applies: the success rules it out. A failure without
+    reasons says that one of the candidates false before it is a precondition; the clause
+    settles on a true precondition ``p`` only once every other candidate in it is ruled out.
+    So ``p`` is decidable where some reachable state has a grounding of ``a`` with ``p`` the
+    only true precondition false and every other candidate false there decidable; it costs a
+    failure of its own, at least ``depth(a, p)`` steps from the initial state. Effects are
+    decidable for the actions that apply somewhere.
+
+    - online (no resets): every decidable precondition costs one failing step, the goal a
+      shortest plan's steps, and each action that can succeed one success:
+      ``NES >= preconditions + max(shortest plan, actions that can succeed)``;
+    - with resets each failure ends an execution that starts from the initial state:
+      ``NES >= sum over decidable p of (1 + depth(a, p)) + max(0, shortest - deepest)``.
+    """
+    from psalm_core.candidates import precondition_candidates
+    from psalm_core.grounding import binding, enumerate_ground_actions, ground_effects, successor
+
+    skeleton = domain.skeleton()
+    actions = []
+    for action in enumerate_ground_actions(domain, task):
+        schema = domain.action(action.name)
+        bind = binding(schema, action)
+        true_pre = sorted(schema.semantics.preconditions, key=str)
+        others = [c for c in precondition_candidates(skeleton, skeleton.action(action.name))
+                  if c not in schema.semantics.preconditions]
+        actions.append((action, [(p, p.substitute(bind)) for p in true_pre],
+                        [(c, c.substitute(bind)) for c in others],
+                        ground_effects(schema.semantics, schema, action)))
+    start = frozenset(task.init)
+    depth = {start: 0}
+    frontier = collections.deque([start])
+    shortest = None
+    ruled_out: set[tuple[str, object]] = set()
+    succeeds: set[str] = set()
+    # (action, true precondition) -> [(depth, other candidates false with it)], distinct sets
+    isolating: dict[tuple[str, object], dict[frozenset, int]] = collections.defaultdict(dict)
+    while frontier:
+        state = frontier.popleft()
+        d = depth[state]
+        if shortest is None and task.goal_reached(state):
+            shortest = d
+        for action, needs, others, (added, deleted) in actions:
+            false = [p for p, ground in needs if not ground.holds_in(state)]
+            false_others = frozenset(c for c, ground in others if not ground.holds_in(state))
+            if len(false) == 1:
+                isolating[(action.name, false[0])].setdefault(false_others, d)
+            if false:
+                continue
+            succeeds.add(action.name)
+            ruled_out.update((action.name, c) for c in false_others)
+            nxt = successor(state, added, deleted)
+            if nxt not in depth:
+                if len(depth) >= max_states:
+                    return None
+                depth[nxt] = d + 1
+                frontier.append(nxt)
+    decidable = {}
+    for (name, p), found in isolating.items():
+        depths = [d for companions, d in found.items()
+                  if all((name, c) in ruled_out for c in companions)]
+        if depths:
+            decidable[(name, p)] = min(depths)
+    deepest = max(decidable.values(), default=0)
+    return {
+        "states": len(depth), "shortest_plan": shortest,
+        "decidable_preconditions": {(a, str(p)) for a, p in decidable},
+        "decidable_non_preconditions": {(a, str(c)) for a, c in ruled_out},
+        "executable_actions": succeeds,
+        "online": len(decidable) + max(shortest or 0, len(succeeds)),
+        "resets": sum(1 + d for d in decidable.values()) + max(0, (shortest or 0) - deepest),
+    }
+
+
+def decidable_mismatches(found: dict, learned, true) -> list[str]:
+    """The literals a learned semantics gets wrong among those :func:`reasonless_bound` found
+    decidable (``learned`` and ``true`` are :class:`~psalm_core.types.Semantics`)."""
+    wrong = []
+    for name, text in sorted(found["decidable_preconditions"]):
+        if text not in {str(p) for p in learned[name].preconditions}:
+            wrong.append(f"{name}: missed pre {text}")
+    for name, text in sorted(found["decidable_non_preconditions"]):
+        if text in {str(p) for p in learned[name].preconditions}:
+            wrong.append(f"{name}: extra pre {text}")
+    for name in sorted(found["executable_actions"]):
+        if learned[name].effects != true[name].effects:
+            wrong.append(f"{name}: effects differ")
+    return wrong
+
+
 def schedule_bound(folder, max_states: int, longest: int) -> dict | None:
     """The fewest executed steps of executions chosen by someone who knows the true domain,
     whose feedback settles every literal that some execution can settle, one of which passes

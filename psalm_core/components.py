@@ -46,6 +46,8 @@ class BuildContext:
     # Whether the run's environment resets (LearnConfig.resets): an environment built for a
     # run with "never" goes on from the state it is in.
     resets: str = "always"
+    # What a failure says in this run (LearnConfig.errors): "all", "first" or "none".
+    errors: str = "all"
     # The registry the component is built from, so that it can build others by name.
     registry: Registry | None = field(default=None, eq=False, repr=False)
 

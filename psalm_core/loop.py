@@ -256,7 +256,7 @@ class Learner:
                                   "it, or choose another --out")
         context = BuildContext(skeleton=skeleton, task=task, true_domain=true_domain,
                                seed=config.seed, run_dir=path, registry=registry,
-                               resets=config.resets)
+                               resets=config.resets, errors=config.errors)
         components = build_components(config, context, registry)
         _check_error_modes(config, components)
         _check_resets(config, components.environment)
@@ -302,7 +302,8 @@ class Learner:
         pm, registry = _plugins(pm, registry)
         context = BuildContext(skeleton=state.skeleton, task=state.task,
                                true_domain=state.true_domain, seed=state.config.seed,
-                               run_dir=path, registry=registry, resets=state.config.resets)
+                               run_dir=path, registry=registry, resets=state.config.resets,
+                               errors=state.config.errors)
         learner = cls(state=state, run_dir=path, pm=pm)
         learner.observers = [registry.build("observer", o, context)
                              for o in state.config.observers]

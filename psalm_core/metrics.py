@@ -68,14 +68,19 @@ NEVER_FALSIFIABLE = "never falsifiable from reachable states"
 # Decided only by an execution that fails on a confirmed precondition anyway, which the lean
 # exploration does not spend (a proof, but not of undecidability).
 IMPLIED = "implied by the confirmed preconditions in every reachable state"
+# The same where failures give no reasons: then no execution can decide it.
+IMPLIED_WITHOUT_REASONS = ("implied by the confirmed preconditions in every reachable state, "
+                           "and failures give no reasons")
 INDISTINGUISHABLE = ("never told apart: no execution in this task can show it differ from "
                      "another candidate")
 NEVER_EXECUTABLE = ("never executable: its confirmed preconditions hold in no state the task "
                     "can reach")
-PROVEN_UNDECIDABLE = frozenset({NEVER_FALSIFIABLE, INDISTINGUISHABLE, NEVER_EXECUTABLE})
+PROVEN_UNDECIDABLE = frozenset({NEVER_FALSIFIABLE, INDISTINGUISHABLE, NEVER_EXECUTABLE,
+                                IMPLIED_WITHOUT_REASONS})
 # Open for lack of trying, or of luck: a run that stops with one of these stopped short.
 NOT_TRIED = "not yet tried"
 REPORTED_TOGETHER = "one of the liftings of a reported fact, which no execution told apart"
+FAILED_TOGETHER = "false with others before a failure without reasons, not yet told apart"
 NEVER_SUCCEEDED = "never executed successfully"
 AMBIGUOUS_LIFTING = "ambiguous lifting"
 

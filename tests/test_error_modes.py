@@ -14,6 +14,7 @@ from psalm_core.config import LearnConfig, named_config
 from psalm_core.errors import ConfigError
 from psalm_core.grounding import GroundingIndex
 from psalm_core.loop import Learner
+from psalm_core.metrics import FAILED_TOGETHER, NEVER_SUCCEEDED, NOT_TRIED, PROVEN_UNDECIDABLE
 from psalm_core.pddl_io import parse_domain, parse_task
 from psalm_core.types import (
     ActionFailure,
@@ -48,15 +49,21 @@ def _setting(fact: str) -> Transition:
 
 
 def _run(*feedbacks: Feedback):
+    generator, memory = _generate(*feedbacks)
+    return generator.books["go"], memory
+
+
+def _generate(*feedbacks: Feedback, errors: str = "all"):
     domain = parse_domain(DOMAIN)
     task = parse_task(TASK, domain)
     skeleton = domain.skeleton()
     view = LearnerView(skeleton=skeleton, task=task, index=GroundingIndex.build(skeleton, task),
                        hypothesis=skeleton.semantics, beliefs={})
-    generator, memory = SettlingGenerator(skeleton, task), SettledMemory(skeleton)
+    generator = SettlingGenerator(skeleton, task)
+    memory = SettledMemory(skeleton, errors=errors)
     for feedback in feedbacks:
         memory.update(generator.generate(feedback, view))
-    return generator.books["go"], memory
+    return generator, memory
 
 
 def _failing(*before: str, reported=(), reasons="none") -> Feedback:
@@ -98,6 +105,31 @@ def test_a_clause_of_one_candidate_confirms_it_at_once():
     book, _ = _run(_succeeding("p", "q"), _failing("q"))
     assert book.pre_ruled_out == {lit("(done ?x)")}
     assert book.pre_confirmed == {lit("(p ?x)")} and book.pre_pending == []
+
+
+def test_an_open_clause_is_said_to_be_one_and_not_a_reported_fact():
+    generator, _ = _generate(_failing("q"))
+    assert generator.undecided()["go"] == {"pre (done ?x)": FAILED_TOGETHER,
+                                           "pre (p ?x)": FAILED_TOGETHER,
+                                           "pre (q ?x)": NOT_TRIED, "pre (here ?x)": NOT_TRIED,
+                                           "eff *": NEVER_SUCCEEDED}
+    assert FAILED_TOGETHER not in PROVEN_UNDECIDABLE
+
+
+def test_without_every_reason_the_learned_domain_keeps_what_held_before_every_success():
+    # (p o), (q o) and (here o) held before the one success; (done ?x) did not.
+    kept = set(map(lit, ("(p ?x)", "(q ?x)", "(here ?x)")))
+    _, memory = _generate(_succeeding("p", "q"), errors="none")
+    assert memory.final()["go"].preconditions == kept
+    assert memory.final()["set-p"].preconditions == {lit("(here ?x)")}
+    # An action that never succeeded keeps its confirmed preconditions, and one candidate
+    # of each clause (here (p ?x) or (done ?x)).
+    _, memory = _generate(_failing("q"), errors="none")
+    chosen = memory.final()["go"].preconditions
+    assert len(chosen) == 1 and chosen <= {lit("(p ?x)"), lit("(done ?x)")}
+    # With every reason, open candidates are not kept.
+    _, memory = _generate(_succeeding("p", "q"))
+    assert memory.final()["go"].preconditions == set()
 
 
 def test_a_failure_where_a_confirmed_precondition_was_false_adds_no_clause():

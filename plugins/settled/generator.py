@@ -37,7 +37,9 @@ from psalm_core.errors import ConfigError
 from psalm_core.grounding import lift_atom
 from psalm_core.metrics import (
     AMBIGUOUS_LIFTING,
+    FAILED_TOGETHER,
     IMPLIED,
+    IMPLIED_WITHOUT_REASONS,
     INDISTINGUISHABLE,
     NEVER_EXECUTABLE,
     NEVER_FALSIFIABLE,
@@ -92,6 +94,8 @@ class ActionBook(LiteralBook):
     constants: tuple[str, ...] = ()
     complete_failures: bool = True
     executions: list[Execution] = attrs.field(factory=list)
+    # The sets of pre_pending that failures without reasons left (the others are liftings).
+    clauses: set[frozenset[Literal]] = attrs.field(factory=set)
 
     def __setstate__(self, state: dict) -> None:
         super().__setstate__(state)
@@ -193,6 +197,14 @@ class ActionBook(LiteralBook):
             log.warning("unexplained_failure", action=str(ex.action))
             return
         self.pre_pending.append(false)
+        self.clauses.add(false)
+
+    @property
+    def without_reasons(self) -> bool:
+        """Some failure of this action came without reasons: a precondition that holds
+        wherever the confirmed ones do can then never be shown (a failure where a confirmed
+        one is false says nothing)."""
+        return any(not ex.succeeded and ex.reasons == "none" for ex in self.executions)
 
     def _resolve(self) -> None:
         for kind in ("pre", "eff"):
@@ -296,7 +308,11 @@ class SettlingGenerator:
                                             book.pre_ruled_out, static):
                     items[f"pre {literal}"] = INDISTINGUISHABLE
                 elif literal in implied.get(name, ()):
-                    items[f"pre {literal}"] = IMPLIED
+                    items[f"pre {literal}"] = (IMPLIED_WITHOUT_REASONS if book.without_reasons
+                                               else IMPLIED)
+                elif any(literal in options for options in book.clauses
+                         if options in book.pre_pending):
+                    items[f"pre {literal}"] = FAILED_TOGETHER
                 elif any(literal in options for options in book.pre_pending):
                     # (connected ?from ?to) or (connected ?to ?from), where every connection
                     # goes both ways.

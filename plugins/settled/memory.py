@@ -15,7 +15,13 @@ confirmed, a non-precondition or non-effect ruled out, and every other candidate
 - ``final`` gives what is settled, confirmed preconditions and confirmed effects, and of
   each reported fact or observed change whose lifting the task never told apart, one
   lifting (:mod:`.choice`): one of them is a precondition or an effect for sure, and a
-  domain without any of them plans with actions that do nothing.
+  domain without any of them plans with actions that do nothing. Where failures do not give
+  every reason (``errors`` "first" or "none"), a precondition can stay open without any
+  proof that it is none (one that holds wherever the confirmed ones do is never shown by a
+  failure that says nothing), so ``final`` keeps every open positive candidate of an action
+  that has succeeded: each held before every success, and a plan on such a domain cannot
+  fail on a precondition where the effects are right (the safe model of Juba, Le and Stern's
+  SAM learning, KR 2021); an action that never succeeded keeps its confirmed ones.
 - ``statuses`` gives the same knowledge typed (``LiteralStatus`` per candidate literal); the
   loop passes it to the sampler as ``LearnerView.statuses``, which ``explore`` reads.
 - ``beliefs`` gives 1.0 for confirmed literals and 0.5 for open ones (ruled-out ones are left
@@ -77,6 +83,8 @@ class SettledMemory:
 
     skeleton: Domain
     sources: frozenset[str] = EXACT_SOURCES
+    # What a failure says in this run (BuildContext.errors).
+    errors: str = "all"
     hint_sources: frozenset[str] = frozenset({"llm", "llm-prior"})
     table: dict[str, LiteralBook] = attrs.field(factory=dict)
     hints: dict[str, tuple[frozenset[Literal], frozenset[Literal]]] = attrs.field(factory=dict)
@@ -151,11 +159,16 @@ class SettledMemory:
     def final(self) -> Semantics:
         """The confirmed literals, and one literal of each ambiguous set: of a reported fact,
         one of its liftings is a precondition, and of an observed change, one of its liftings
-        an effect; the task could not tell which (see :func:`.choice.one_of_each`)."""
+        an effect; the task could not tell which (see :func:`.choice.one_of_each`). Where
+        failures do not give every reason, the open positive candidates of each action that
+        has succeeded as well (see the module docstring)."""
         found = {}
         for name, status in sorted(self.table.items()):
             schema = self.skeleton.action(name)
-            pre, eff = one_of_each(schema, status.pre_confirmed, status.pre_pending,
+            confirmed = status.pre_confirmed
+            if self.errors != "all" and status.succeeded:
+                confirmed = confirmed | {lit for lit in status.pre_open() if lit.positive}
+            pre, eff = one_of_each(schema, confirmed, status.pre_pending,
                                    status.eff_confirmed, status.eff_pending)
             found[name] = ActionSemantics(pre, eff)
         return Semantics(found)
@@ -206,4 +219,4 @@ def build_settled(context: BuildContext, **params: object) -> SettledMemory:
     for key in ("sources", "hint_sources"):
         if key in params:
             params[key] = frozenset(params[key])
-    return SettledMemory(context.skeleton, **params)
+    return SettledMemory(context.skeleton, errors=context.errors, **params)

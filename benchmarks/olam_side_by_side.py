@@ -1,0 +1,158 @@
+"""psalm beside OLAM in OLAM's setting: online, failures without reasons, no language model.
+
+    python benchmarks/olam_side_by_side.py [--task 1] [--evaluate 20] [--olam-python PATH]
+        [--olam-steps 10000] [--olam-seconds 600] [DOMAIN_FOLDER...]
+
+For each domain (default: the seven reference domains) psalm learns task ``--task`` with
+``explore``, ``errors="none"`` and ``resets="never"`` (benchmarks/feedback_modes.py runs it), and
+the row gives the actions it executed, the lower bound beside them, psalm's precision and recall
+over literals, and the tasks its learned domain solves beside those the true domain solves
+(Fast Downward and VAL, ``--evaluate`` seconds per task).
+
+OLAM (Lamanna et al., IJCAI 2021) comes with AMLGym, whose dependencies (torch, and
+up-fast-downward 0.5.2 where psalm pins 1.0.0) cannot share psalm's environment: give the
+Python of an environment where ``amlgym`` is installed with ``--olam-python``. OLAM then learns
+the same task there through unified-planning's SequentialSimulator, and both learned domains
+are scored by AMLGym's syntactic precision and recall as well. Without it, the OLAM columns
+are those measured with AMLGym 1.0.13 on task p01 (600 s cap), printed from the table below.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))
+sys.path.insert(0, str(HERE))
+
+DOMAINS = ("barman", "blocksworld", "floortile", "grippers", "storage", "termes", "tyreworld")
+
+# OLAM through AMLGym 1.0.13 on task p01, online without reasons, 600 s cap: actions executed,
+# syntactic precision and recall, tasks solved by its learned domain and by the true one.
+MEASURED_OLAM = {
+    "barman": ("1101 (cap)", "0.72", "0.86", "0/12"),
+    "blocksworld": ("22", "1.00", "1.00", "20/20"),
+    "floortile": ("74", "0.83", "1.00", "3/3"),
+    "grippers": ("1194 (cap)", "1.00", "1.00", "20/20"),
+    "storage": ("31", "0.50", "0.69", "0/20"),
+    "termes": ("246", "0.90", "0.93", "0/15"),
+    "tyreworld": ("47", "0.48", "0.57", "0/12"),
+}
+
+# Run in the amlgym environment: OLAM on one task, then the syntactic scores of OLAM's and
+# psalm's learned domains against the true one.
+_OLAM = """
+import json, sys, tempfile
+from pathlib import Path
+import unified_planning.shortcuts as up
+from unified_planning.io import PDDLReader
+from amlgym.algorithms import get_algorithm
+from amlgym.metrics import syntactic_precision, syntactic_recall
+from amlgym.util.util import empty_domain
+domain_path, problem_path, psalm_domain, steps = sys.argv[1:5]
+up.get_environment().credits_stream = None
+row = {}
+if psalm_domain:
+    row["psalm_syntactic"] = [float(syntactic_precision(psalm_domain, domain_path)["mean"]),
+                              float(syntactic_recall(psalm_domain, domain_path)["mean"])]
+problem = PDDLReader().parse_problem(domain_path, problem_path)
+olam = get_algorithm("OLAM", input_domain_path=empty_domain(domain_path))
+learned, trajectory = olam.learn(up.SequentialSimulator(problem=problem), max_steps=int(steps))
+out = Path(tempfile.mkdtemp(prefix="olam-")) / "domain.pddl"
+out.write_text(learned)
+row.update({"olam_actions": len(trajectory.actions), "olam_domain": str(out),
+            "olam_syntactic": [float(syntactic_precision(str(out), domain_path)["mean"]),
+                               float(syntactic_recall(str(out), domain_path)["mean"])]})
+print(json.dumps(row))
+"""
+
+
+def olam_row(python: str, folder, task_file: Path, psalm_domain: str, steps: int,
+             seconds: float) -> dict:
+    command = [python, "-c", _OLAM, str(folder.path / "domain.pddl"), str(task_file),
+               psalm_domain, str(steps)]
+    try:
+        done = subprocess.run(command, capture_output=True, text=True, timeout=seconds)
+    except subprocess.TimeoutExpired:
+        return {"olam_actions": f"not finished in {seconds:.0f} s"}
+    if done.returncode != 0 or not done.stdout.strip():
+        tail = (done.stderr.strip().splitlines() or ["no output"])[-1]
+        return {"olam_actions": f"error: {tail}"}
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def solved_by(folder, domain_file: str, seconds: float) -> str:
+    from psalm_core.errors import PsalmError
+    from psalm_core.evaluation import evaluate
+    from psalm_core.pddl_io import parse_domain, read_text
+
+    try:
+        learned = parse_domain(read_text(domain_file), file=domain_file)
+        report = evaluate(folder, learned, time_limit=seconds)
+    except PsalmError as error:
+        return f"unreadable ({str(error).splitlines()[0][:60]})"
+    return f"{report.tasks_solved_learned}/{report.tasks_solved_true}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("folders", nargs="*", metavar="DOMAIN_FOLDER")
+    parser.add_argument("--task", type=int, default=1)
+    parser.add_argument("--evaluate", type=float, default=20.0, metavar="SECONDS")
+    parser.add_argument("--olam-python", help="python of an environment with amlgym")
+    parser.add_argument("--olam-steps", type=int, default=10_000)
+    parser.add_argument("--olam-seconds", type=float, default=600.0)
+    parser.add_argument("--timeout", type=float, default=1800.0,
+                        help="seconds one psalm run may take (a safety net; the row says so)")
+    args = parser.parse_args(argv)
+    from feedback_modes import run
+
+    from psalm_core.problems import find_reference_set, open_domain
+
+    folders = args.folders
+    if not folders:
+        root = find_reference_set(__file__)
+        if root is None:
+            raise SystemExit("the reference set ../shared/benchmarks/llmp was not found; "
+                             "name the domain folders")
+        folders = [str(root / name) for name in DOMAINS]
+    print("| domain | psalm actions (lower bound) | psalm precision / recall | "
+          "solved by psalm's domain / true | OLAM actions | OLAM syntactic precision / "
+          "recall | solved by OLAM's domain / true |")
+    print("|---|---:|---|---|---:|---|---|")
+    for path in folders:
+        folder = open_domain(path)
+        row = json.loads(run(path, "explore", "none", "never", str(args.task), 300,
+                             args.timeout, args.evaluate, 30_000))
+        if "nes" not in row:
+            print(f"| {folder.name} | {row['stop']} | | | | | |", flush=True)
+            continue
+        psalm = (f"{row['nes']} ({row.get('lower_bound', '-')})",
+                 f"{row['precision']:.2f} / {row['recall']:.2f}", row.get("solved", "-"))
+        if args.olam_python:
+            learned = str(Path(row["run_dir"]) / "learned-domain.pddl")
+            found = olam_row(args.olam_python, folder, folder.task_path(args.task), learned,
+                             args.olam_steps, args.olam_seconds)
+            if "psalm_syntactic" in found:
+                p, r = found["psalm_syntactic"]
+                psalm = (psalm[0], f"{psalm[1]} (syntactic {p:.2f} / {r:.2f})", psalm[2])
+            if "olam_domain" in found:
+                p, r = found["olam_syntactic"]
+                olam = (str(found["olam_actions"]), f"{p:.2f} / {r:.2f}",
+                        solved_by(folder, found["olam_domain"], args.evaluate))
+            else:
+                olam = (str(found["olam_actions"]), "-", "-")
+        else:
+            measured = MEASURED_OLAM.get(folder.name)
+            olam = ((f"{measured[0]} (measured)", f"{measured[1]} / {measured[2]}",
+                     measured[3]) if measured else ("-", "-", "-"))
+        print(f"| {folder.name} | {' | '.join(psalm)} | {' | '.join(olam)} |", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
