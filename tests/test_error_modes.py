@@ -107,6 +107,15 @@ def test_a_clause_of_one_candidate_confirms_it_at_once():
     assert book.pre_confirmed == {lit("(p ?x)")} and book.pre_pending == []
 
 
+def test_a_clause_that_holds_a_smaller_one_is_dropped():
+    # {p, done} says more than {p, q, done}: the larger goes, whichever came first.
+    smaller = frozenset(map(lit, ("(p ?x)", "(done ?x)")))
+    for order in ((_failing(), _failing("q")), (_failing("q"), _failing())):
+        book, memory = _run(*order)
+        assert book.pre_pending == [smaller]
+        assert memory.statuses()["go"].ambiguous_preconditions == (smaller,)
+
+
 def test_an_open_clause_is_said_to_be_one_and_not_a_reported_fact():
     generator, _ = _generate(_failing("q"))
     assert generator.undecided()["go"] == {"pre (done ?x)": FAILED_TOGETHER,

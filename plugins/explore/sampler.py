@@ -891,6 +891,9 @@ class ExploreSampler:
     :param probe_samples: groundings per action drawn as probes that may fail, per state.
     :param max_length: steps per trajectory at most.
     :param effect_bonus: score of learning an action's effects (a probe that may succeed).
+    :param clause_weight: where a failure gives no reasons, what it is worth when it makes
+        ``k`` open candidates false: ``clause_weight ** (k - 1)``. It leaves a clause (one of
+        them is a precondition), which later successes narrow to one; 1 for ``k = 1``.
     :param terminal_weight: factor on the score of a probe that ends the trajectory.
     :param speculate: probes per trajectory that may succeed although their effects are not
         known yet; after one, the atoms it could change are unknown, and the trajectory goes
@@ -928,6 +931,7 @@ class ExploreSampler:
     probe_samples: int = 300
     max_length: int = 60
     effect_bonus: float = 4.0
+    clause_weight: float = 0.5
     terminal_weight: float = 1.0
     speculate: int = 3
     deep_states: int = 20_000
@@ -1440,7 +1444,10 @@ class ExploreSampler:
                     # the only one false ("none"); a success rules out every one.
                     decided = falsified.bit_count() + (negatives & truth).bit_count()
                     succeeds = _OPEN_ODDS ** decided
-                    one = 1.0 if reasons == "first" or decided == 1 else 0.0
+                    if reasons == "first" or decided == 1:
+                        one = 1.0
+                    else:
+                        one = self.clause_weight ** (decided - 1) if decided else 0.0
                     info = info * succeeds + (1.0 - succeeds) * one
                 score = float(info)
                 if not s.known and may_succeed and s.name not in tried:

@@ -196,6 +196,14 @@ class ActionBook(LiteralBook):
         if not false:
             log.warning("unexplained_failure", action=str(ex.action))
             return
+        # A clause that holds all of a smaller one says nothing new; one that holds part of
+        # another makes the other say nothing new.
+        known = [options for options in self.pre_pending if options in self.clauses]
+        if any(options - self.pre_ruled_out <= false for options in known):
+            return
+        self.pre_pending[:] = [options for options in self.pre_pending
+                               if options not in self.clauses
+                               or not false < options - self.pre_ruled_out]
         self.pre_pending.append(false)
         self.clauses.add(false)
 
