@@ -112,6 +112,9 @@ class UnifiedPlanningEnvironment:
             unsatisfied, reasons = self._unsatisfied(engine, current, instance)
             after = None if unsatisfied is not None else self._apply(engine, current, instance)
             if after is None:
+                # Refused with no condition unsatisfied (conflicting effects, say): the
+                # failure names no reason.
+                reasons = reasons if unsatisfied else "none"
                 failure = ActionFailure(step, action, unsatisfied or ())
                 break
             transition = self._transition(action, instance, after)
