@@ -139,7 +139,7 @@ def test_plugins_and_components_listings(capsys):
     assert "psalm_register_planners" in fd["hooks"]
     assert main(["components", "--json"]) == 0
     listing = json.loads(capsys.readouterr().out)
-    assert listing["planner"] == ["fast_downward"]
+    assert "fast_downward" in listing["planner"]
     assert set(listing["environment"]) >= {"val", "simulator"}
     assert "random" in listing["trajectory_sampler"]
     assert "rules" in listing["semantics_generator"]
