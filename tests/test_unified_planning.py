@@ -272,6 +272,12 @@ def test_the_registered_environment_reads_pddl_files_and_checks_the_task(transla
             **files, "problem_file": str(tmp_path / "missing.pddl")}))
     with pytest.raises(ConfigError, match="needs the true domain"):
         context.build("environment", "unified_planning")
+    with pytest.raises(ConfigError, match="no installed UP simulator 'tamer'; installed: "
+                                          "sequential_simulator"):
+        context.build("environment", ComponentSpec("unified_planning",
+                                                   {**files, "simulator": "tamer"}))
+    with pytest.raises(ConfigError, match="resets must be one of always, never; got 'daily'"):
+        up_adapter.UnifiedPlanningEnvironment(translation, resets="daily")
 
 
 # --------------------------------------------------------------------------- learning
@@ -391,3 +397,5 @@ def test_bad_planner_parameters_are_one_line():
         _planner(alias="lama-first")
     with pytest.raises(ConfigError, match="time_limit must be positive"):
         _planner(time_limit=0)
+    with pytest.raises(ConfigError, match="engine_params must be a mapping"):
+        _planner(engine_params="fast")

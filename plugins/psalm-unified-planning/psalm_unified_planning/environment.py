@@ -15,12 +15,14 @@ from collections.abc import Sequence
 import attrs
 import structlog
 from unified_planning.engines.compilers.grounder import GrounderHelper
+from unified_planning.engines.mixins.sequential_simulator import SequentialSimulatorMixin
 from unified_planning.exceptions import UPException, UPInvalidActionError
 from unified_planning.model import FNode, Problem, UPState
 from unified_planning.model.walkers import StateEvaluator
 from unified_planning.plans import ActionInstance
 
-from psalm_core.errors import BackendError, BackendUnavailableError
+from psalm_core.config import RESET_MODES
+from psalm_core.errors import BackendError, BackendUnavailableError, ConfigError
 from psalm_core.plan_checking import PlanChecker
 from psalm_core.types import (
     ActionFailure,
@@ -63,6 +65,17 @@ class UnifiedPlanningEnvironment:
     _up_state: UPState | None = attrs.field(init=False, default=None, repr=False)
 
     def __attrs_post_init__(self) -> None:
+        if self.resets not in RESET_MODES:
+            raise ConfigError(f"the unified_planning environment: resets must be one of "
+                              f"{', '.join(RESET_MODES)}; got {self.resets!r}")
+        if self.simulator is not None:
+            factory = self.problem.environment.factory
+            known = [n for n in factory.engines
+                     if issubclass(factory.engine(n), SequentialSimulatorMixin)]
+            if self.simulator not in known:
+                raise ConfigError(f"the unified_planning environment: no installed UP "
+                                  f"simulator {self.simulator!r}; installed: "
+                                  f"{', '.join(known) or 'none'}")
         self._state = self.translation.task.init
 
     @property

@@ -81,7 +81,7 @@ class UnifiedPlanningPlanner:
     """
 
     engine: str | None = None
-    engine_params: Mapping[str, Any] = attrs.field(factory=dict, converter=dict)
+    engine_params: Mapping[str, Any] = attrs.field(factory=dict)
     time_limit: float = 30.0
     candidates: int = 3
     max_calls: int = 8
@@ -95,6 +95,10 @@ class UnifiedPlanningPlanner:
             if self.engine not in known:
                 raise ConfigError(f"planner unified_planning: no installed UP one-shot planner "
                                   f"{self.engine!r}; installed: {', '.join(known) or 'none'}")
+        if not isinstance(self.engine_params, Mapping):
+            raise ConfigError(f"planner unified_planning: engine_params must be a mapping of "
+                              f"the engine's options, got {self.engine_params!r}")
+        self.engine_params = dict(self.engine_params)
         if not isinstance(self.time_limit, (int, float)) or not self.time_limit > 0:
             raise ConfigError(f"planner unified_planning: time_limit must be positive, "
                               f"got {self.time_limit!r}")
