@@ -328,13 +328,25 @@ def _planner(**params):
 
 @pytest.mark.parametrize("engine,chosen", [("fast-downward", "Fast Downward"),
                                            ("pyperplan", "Pyperplan"), (None, "Fast Downward")])
-def test_the_planner_solves_with_the_engine_named(translation, engine, chosen):
+def test_the_planner_solves_with_the_engine_named_within_the_time_limit(
+        translation, monkeypatch, engine, chosen):
+    limits = []
+    solve = PDDLPlanner._solve
+
+    def watched(self, problem, heuristic=None, timeout=None, output_stream=None):
+        limits.append(timeout)
+        return solve(self, problem, heuristic, timeout, output_stream)
+
+    monkeypatch.setattr(PDDLPlanner, "_solve", watched)
     planner = _planner(engine=engine)
-    result = planner.plan(translation.domain, translation.task, 20)
+    result = planner.plan(translation.domain, translation.task, 7.5)
     assert result.status == "solved" and result.message.startswith(f"UP planner {chosen}:")
     states, failed_at = simulate(translation.domain, translation.domain.semantics,
                                  translation.task, result.plan)
     assert failed_at is None and translation.task.goal_reached(states[-1])
+    # Fast Downward runs through UP's PDDLPlanner, pyperplan in process.
+    assert limits == ([] if engine == "pyperplan" else [7.5])
+    assert isinstance(planner, ReportsTimeLimits) and planner.time_limits_hit() == {}
 
 
 def test_no_plan_is_unsolvable_with_candidates_for_part_of_the_goal(translation):
@@ -346,25 +358,11 @@ def test_no_plan_is_unsolvable_with_candidates_for_part_of_the_goal(translation)
         "stack": ActionSemantics(stack.semantics.preconditions, {
             lit for lit in stack.semantics.effects if lit.atom.predicate != "on"})}))
     task = attrs.evolve(translation.task,
-                        goal=(Literal.of("on", "b", "c"), Literal.of("holding", "a")))
+                        goal=(Literal.of("holding", "a"), Literal.of("on", "b", "c")))
     result = _planner(engine="fast-downward").plan(hypothesis, task, 20)
     assert result.status == "unsolvable" and result.plan is None
     assert "found no plan" in result.message
     assert [c.actions for c in result.candidates] == [(GroundAction("unstack", ("a", "c")),)]
-
-
-def test_the_time_limit_is_passed_on(translation, monkeypatch):
-    seen = []
-    solve = PDDLPlanner._solve
-
-    def watched(self, problem, heuristic=None, timeout=None, output_stream=None):
-        seen.append(timeout)
-        return solve(self, problem, heuristic, timeout, output_stream)
-
-    monkeypatch.setattr(PDDLPlanner, "_solve", watched)
-    planner = _planner(engine="fast-downward")
-    assert planner.plan(translation.domain, translation.task, 7.5).status == "solved"
-    assert seen == [7.5] and isinstance(planner, ReportsTimeLimits)
 
 
 def test_engine_failures_name_the_engine_and_its_output(translation, monkeypatch):
