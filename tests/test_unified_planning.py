@@ -347,6 +347,8 @@ def test_the_planner_solves_with_the_engine_named_within_the_time_limit(
     # Fast Downward runs through UP's PDDLPlanner, pyperplan in process.
     assert limits == ([] if engine == "pyperplan" else [7.5])
     assert isinstance(planner, ReportsTimeLimits) and planner.time_limits_hit() == {}
+    restored = pickle.loads(pickle.dumps(planner))
+    assert (restored.engine, restored.calls, planner.calls) == (engine, 1, 1)
 
 
 def test_no_plan_is_unsolvable_with_candidates_for_part_of_the_goal(translation):

@@ -31,7 +31,17 @@ from unified_planning.exceptions import (
 
 from psalm_core.errors import BackendError, BackendUnavailableError, ConfigError
 from psalm_core.grounding import simulate
-from psalm_core.types import Atom, Domain, GroundAction, Literal, PlanResult, Task, Trajectory
+from psalm_core.types import (
+    Atom,
+    Domain,
+    GroundAction,
+    Literal,
+    PlanResult,
+    Task,
+    Trajectory,
+    restore_state,
+    saved_state,
+)
 from psalm_unified_planning.translation import up_environment, up_problem
 
 log = structlog.get_logger(__name__)
@@ -108,15 +118,13 @@ class UnifiedPlanningPlanner:
                 raise ConfigError(f"planner unified_planning: {name} must be an integer "
                                   f">= {low}, got {value!r}")
 
+    # NOTE: the run state is pickled after every iteration; the UP environment holds engines
+    # and problems, and a restored planner makes its own.
     def __getstate__(self) -> dict:
-        # The UP environment holds engines and problems; a restored planner makes its own.
-        return {a.name: getattr(self, a.name) for a in attrs.fields(type(self))
-                if a.name != "_environment"}
+        return saved_state(self, leave_out=("_environment",))
 
     def __setstate__(self, state: dict) -> None:
-        for name, value in state.items():
-            object.__setattr__(self, name, value)
-        object.__setattr__(self, "_environment", None)
+        restore_state(self, state)
 
     @property
     def engine_label(self) -> str:

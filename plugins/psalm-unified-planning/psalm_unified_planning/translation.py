@@ -45,13 +45,13 @@ STRIPS_FEATURES = frozenset({"ACTION_BASED", "FLAT_TYPING", "HIERARCHICAL_TYPING
 _PDDL_NAME = re.compile(r"^\?[a-z][a-z0-9_-]*$")
 
 
-def check_strips(problem: Problem, what: str = "the UP problem") -> None:
+def check_strips(problem: Problem) -> None:
     """Refuse a problem that is not typed STRIPS, naming the features psalm cannot learn."""
     if not isinstance(problem, Problem):
         raise ConfigError(f"expected a unified_planning Problem, got {type(problem).__name__}")
     beyond = sorted(set(problem.kind.features) - STRIPS_FEATURES)
     if beyond:
-        raise ConfigError(f"psalm learns typed STRIPS domains; {what} {problem.name!r} has "
+        raise ConfigError(f"psalm learns typed STRIPS domains; the UP problem {problem.name!r} has "
                           f"{', '.join(beyond)}")
 
 
@@ -60,8 +60,9 @@ class Translation:
     """One UP problem as psalm sees it, and the names between them.
 
     ``domain`` is the true domain (for scoring; the learner gets ``skeleton``), ``task`` the
-    task; ``domain_text`` and ``problem_text`` are what UP's ``PDDLWriter`` wrote. The mappings
-    go from psalm's names to the problem's actions, fluents and objects.
+    task; ``domain_text`` and ``problem_text`` are the problem's PDDL, as UP's ``PDDLWriter``
+    wrote it (:func:`translate`) or psalm (:func:`psalm_translation`). The mappings go from
+    psalm's names to the problem's actions, fluents and objects.
     """
 
     problem: Problem
