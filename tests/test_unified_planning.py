@@ -239,6 +239,17 @@ def test_a_failure_lists_every_unsatisfied_precondition(translation):
     assert feedback.failure.unsatisfied == (Literal.of("clear", "b"),)
 
 
+def test_a_simulator_that_cannot_list_conditions_gives_no_reasons(translation, monkeypatch):
+    monkeypatch.setattr(up_adapter.UnifiedPlanningEnvironment, "_lists_conditions",
+                        lambda self: False)
+    environment = up_adapter.UnifiedPlanningEnvironment(translation)
+    feedback = environment.execute([GroundAction("unstack", ("a", "c")),
+                                    GroundAction("stack", ("a", "b"))])
+    assert environment.reasons == feedback.reasons == "none"
+    assert len(feedback.transitions) == 1 and feedback.failure.step == 1
+    assert feedback.failure.unsatisfied == ()
+
+
 def test_an_inequality_that_fails_is_reported_as_psalm_reports_it():
     environment = up_adapter.UnifiedPlanningEnvironment(up_adapter.translate(moves_problem()))
     feedback = environment.execute([GroundAction("move", ("right", "right"))])
