@@ -21,6 +21,7 @@ except ImportError:
 
 import psalm_pddlgym
 
+from psalm_core.cli import main
 from psalm_core.components import BuildContext
 from psalm_core.config import ComponentSpec, named_config
 from psalm_core.errors import ConfigError
@@ -192,3 +193,10 @@ def test_online_without_reasons_learns_visit_all_exactly(tmp_path):
         "eff (not (at-robot ?nextpos))", "eff (visited ?curpos)",
         "pre (connected ?curpos ?nextpos)", "pre (connected ?nextpos ?curpos)",
         "pre (visited ?curpos)"]
+
+
+def test_the_command_line_says_bad_input_in_one_line(capsys):
+    assert main(["pddlgym", "learn", "PDDLEnvBlockz-v0"]) == 1
+    assert capsys.readouterr().err.splitlines()[-1] == (
+        "psalm: error: unknown PDDLGym environment 'PDDLEnvBlockz-v0'; did you mean "
+        "PDDLEnvBlocks-v0, PDDLEnvBlocksTest-v0, PDDLEnvGlibblocks-v0?")

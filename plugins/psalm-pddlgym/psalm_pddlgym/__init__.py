@@ -63,3 +63,10 @@ def build_pddlgym(context: BuildContext, **params: Any) -> PddlGymEnvironment:
 @hookimpl
 def psalm_register_environments(register: Register) -> None:
     register("pddlgym", build_pddlgym)
+
+
+@hookimpl
+def psalm_cli_commands(subparsers: Any) -> None:
+    from psalm_pddlgym.cli import add_pddlgym_parser
+
+    add_pddlgym_parser(subparsers)
