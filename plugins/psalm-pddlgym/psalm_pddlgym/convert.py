@@ -130,7 +130,7 @@ class ActionLink:
     # How many leading variables are the action predicate's arguments.
     arity: int
     # The operator's precondition literals other than the action predicate, as PDDLGym has
-    # them (unpickled objects are not kept: an environment makes these again).
+    # them (never saved: an environment leaves its links out of its state and makes them again).
     preconditions: tuple[Any, ...] = attrs.field(converter=tuple, eq=False, repr=False)
     predicate: Any = attrs.field(eq=False, repr=False)
 
