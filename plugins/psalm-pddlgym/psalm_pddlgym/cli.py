@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import collections
 import time
 from pathlib import Path
 from typing import Any
@@ -61,14 +62,23 @@ def cmd_learn(args: argparse.Namespace) -> int:
     learner = Learner.create(config, skeleton, task, true_domain=true_domain(args.env_id),
                              run_dir=out, domain_label=args.env_id)
     summary = learner.run()
-    print(f"{args.env_id} problem {args.problem} ({task.name}): {summary.stop_reason} after "
+    if summary.stop_reason == "goal_reached":
+        outcome = "reached the goal"
+    elif summary.success:
+        outcome = f"reached the goal, then stopped short ({summary.stop_reason})"
+    else:
+        outcome = f"stopped without the goal ({summary.stop_reason})"
+    print(f"{args.env_id} problem {args.problem} ({task.name}): {outcome} after "
           f"{summary.iterations} iterations, {summary.resets} resets, "
           f"{summary.executed_steps} executed steps, {summary.wall_seconds:.1f} s")
     print(f"literals: recall {summary.recall:.3f}  precision {summary.precision:.3f}  "
           f"({summary.learned_literals} learned, {summary.true_literals} true)")
-    open_literals = sum(len(items) for items in summary.undecided.values())
-    if open_literals:
-        print(f"undecided: {open_literals} literals; see {out / 'summary.json'}")
+    reasons = collections.Counter(reason for items in summary.undecided.values()
+                                  for reason in items.values())
+    if reasons:
+        print(f"undecided: {sum(reasons.values())} literals ("
+              + "; ".join(f"{n} {reason}" for reason, n in reasons.most_common())
+              + f"); see {out / 'summary.json'}")
     print(f"learned domain: {out / 'learned-domain.pddl'}")
     return summary.exit_code
 
