@@ -59,6 +59,18 @@ def reference_root() -> Path | None:
 
 
 @pytest.fixture(scope="session")
+def lower_bound():
+    """benchmarks/lower_bound.py as a module: the bounds and the decidable literals."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "lower_bound.py"
+    spec = importlib.util.spec_from_file_location("lower_bound", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="session")
 def llmp() -> Path:
     root = reference_root()
     if root is None:

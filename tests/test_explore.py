@@ -217,20 +217,9 @@ def test_the_sampler_reads_typed_statuses_and_plain_beliefs_alike(reference):
     assert proposals[0] and proposals[0] == proposals[1]
 
 
-def _lower_bound_module():
-    import importlib.util
-    from pathlib import Path
-
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "lower_bound.py"
-    spec = importlib.util.spec_from_file_location("lower_bound", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.mark.parametrize(("domain", "expected"), [("blocksworld", 11), ("storage", 8)])
-def test_lower_bound_on_executed_steps(reference, explore_run, domain, expected):
-    found = _lower_bound_module().bound(reference(domain), max_states=10_000)
+def test_lower_bound_on_executed_steps(reference, explore_run, lower_bound, domain, expected):
+    found = lower_bound.bound(reference(domain), max_states=10_000)
     # blocksworld: a 6-step plan; pickup and unstack can only miss (arm-empty) after a step.
     # storage: a 3-step plan; lift misses (available ?h) only while the hoist lifts a crate.
     assert found["bound"] == expected
@@ -264,7 +253,7 @@ class _SchedulePlugin:
 
 
 @pytest.mark.parametrize("domain", ["blocksworld", "storage"])
-def test_the_oracle_schedule_settles_everything_in_its_steps(reference, domain):
+def test_the_oracle_schedule_settles_everything_in_its_steps(reference, lower_bound, domain):
     """The oracle schedule of ``benchmarks/lower_bound.py`` (a mixed integer program over the
     true domain's state graph) is a lower bound only if its model of what a step settles is
     the learner's: replayed through the real simulator and settling generator, it leaves
@@ -272,7 +261,7 @@ def test_the_oracle_schedule_settles_everything_in_its_steps(reference, domain):
     folder = reference(domain)
     # Executions of at most 10 steps: the longest one needed has 8, and the program grows
     # fast with the bound (storage takes seconds at 14).
-    schedule = _lower_bound_module().schedule_bound(folder, max_states=2_000, longest=10)
+    schedule = lower_bound.schedule_bound(folder, max_states=2_000, longest=10)
     # blocksworld: a 6-step plan, one step more, then unstack again (the arm is full), beside
     # three failures from the initial state or one step from it. storage: four failures in
     # the initial state, and one execution that drops the crate in the depot (the goal), has

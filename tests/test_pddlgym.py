@@ -173,26 +173,33 @@ def test_bad_input_is_one_clear_error():
                                                                "problem_index": 1}))
 
 
-def test_online_without_reasons_learns_visit_all_exactly(tmp_path):
+def test_online_without_reasons_learns_visit_all_exactly(tmp_path, lower_bound):
     env_id = "PDDLEnvVisit_all-v0"
     skeleton, task = psalm_pddlgym.skeleton_and_task(env_id, 0)
     config = named_config("explore").evolve(
         environment=ComponentSpec("pddlgym", {"env_id": env_id, "problem_index": 0}),
         errors="none", resets="never")
-    summary = Learner.create(config, skeleton, task, true_domain=psalm_pddlgym.true_domain(
-        env_id), run_dir=tmp_path / "run").run()
-    assert summary.success and (summary.recall, summary.precision) == (1.0, 1.0)
-    assert (summary.resets, summary.llm_calls, summary.executed_steps) == (0, 0, 22)
+    learner = Learner.create(config, skeleton, task, true_domain=psalm_pddlgym.true_domain(
+        env_id), run_dir=tmp_path / "run")
+    summary = learner.run()
+    # Exact over every literal an execution can decide (benchmarks/lower_bound.py); the
+    # learned domain keeps the two preconditions no reasonless failure can show: the mirror
+    # of (connected ...), which holds with it everywhere, and (visited ?curpos), which holds
+    # wherever the robot is.
+    true_domain = psalm_pddlgym.true_domain(env_id)
+    found = lower_bound.reasonless_bound(true_domain, task, 10_000)
+    assert found is not None and found["online"] == 7
+    learned = learner.state.components.memory.final()
+    assert lower_bound.decidable_mismatches(found, learned, true_domain.semantics) == []
+    assert sorted(map(str, learned["move"].preconditions)) == [
+        "(at-robot ?curpos)", "(connected ?curpos ?nextpos)", "(connected ?nextpos ?curpos)",
+        "(visited ?curpos)"]
+    assert summary.success and (summary.recall, summary.precision) == (1.0, 0.7143)
+    assert (summary.resets, summary.llm_calls, summary.executed_steps) == (0, 0, 26)
     assert summary.errors == "none" and summary.reset_mode == "never"
-    # Left open: no-op effects, which a difference of observed states cannot show, an implied
-    # precondition, and the lifting of (connected ...) that no execution told apart; none of
-    # them is a proof, so the run ends with undecided_left.
+    # Left open without a proof: no-op effects, which a difference of observed states cannot
+    # show; so the run ends with undecided_left.
     assert summary.stop_reason == "undecided_left"
-    assert sorted(summary.undecided["move"]) == [
-        "eff (connected ?curpos ?nextpos)", "eff (connected ?nextpos ?curpos)",
-        "eff (not (at-robot ?nextpos))", "eff (visited ?curpos)",
-        "pre (connected ?curpos ?nextpos)", "pre (connected ?nextpos ?curpos)",
-        "pre (visited ?curpos)"]
 
 
 def test_the_command_line_says_bad_input_in_one_line(capsys):
