@@ -109,8 +109,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--timeout", type=float, default=1800.0,
                         help="seconds one psalm run may take (a safety net; the row says so)")
     args = parser.parse_args(argv)
+    import logging
+
+    import structlog
     from feedback_modes import run
 
+    structlog.configure(wrapper_class=structlog.make_filtering_bound_logger(logging.ERROR))
     from psalm_core.problems import find_reference_set, open_domain
 
     folders = args.folders

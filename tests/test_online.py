@@ -86,3 +86,22 @@ def test_an_environment_that_cannot_say_its_state_cannot_run_online(reference):
     with pytest.raises(ConfigError, match="resets='never' needs an environment that goes on"):
         Learner.create(config, folder.domain.skeleton(), folder.task(1),
                        true_domain=folder.domain)
+
+
+def test_online_without_reasons_learns_storage_exactly_over_what_can_be_decided(
+        reference, tmp_path, lower_bound):
+    folder = reference("storage")
+    task = folder.task(folder.training_task)
+    config = named_config("explore").evolve(errors="none", resets="never")
+    learner = Learner.create(config, folder.domain.skeleton(), task, true_domain=folder.domain,
+                             run_dir=tmp_path / "run")
+    summary = learner.run()
+    found = lower_bound.reasonless_bound(folder.domain, task, 10_000)
+    learned = learner.state.components.memory.final()
+    assert lower_bound.decidable_mismatches(found, learned, folder.domain.semantics) == []
+    assert (summary.executed_steps, found["online"]) == (43, 16)
+    # Every literal left open is proven undecidable without reasons; the learned domain keeps
+    # the ones that held before every success, (available ?h) for lift among them.
+    assert summary.stop_reason == "goal_reached" and summary.recall == 1.0
+    assert {"(available ?h)", "(in ?a1 ?p)", "(on ?c ?a1)"} <= set(
+        map(str, learned["lift"].preconditions))

@@ -207,3 +207,17 @@ def test_the_command_line_says_bad_input_in_one_line(capsys):
     assert capsys.readouterr().err.splitlines()[-1] == (
         "psalm: error: unknown PDDLGym environment 'PDDLEnvBlockz-v0'; did you mean "
         "PDDLEnvBlocks-v0, PDDLEnvBlocksTest-v0, PDDLEnvGlibblocks-v0?")
+
+
+def test_online_without_reasons_learns_blocks_exactly(tmp_path):
+    env_id = "PDDLEnvBlocks-v0"
+    skeleton, task = psalm_pddlgym.skeleton_and_task(env_id, 0)
+    config = named_config("explore").evolve(
+        environment=ComponentSpec("pddlgym", {"env_id": env_id, "problem_index": 0}),
+        errors="none", resets="never")
+    summary = Learner.create(config, skeleton, task, true_domain=psalm_pddlgym.true_domain(
+        env_id), run_dir=tmp_path / "run").run()
+    # The learned domain is the environment's: the preconditions never isolated, such as
+    # (handempty ?robot) for unstack, are among those that held before every success.
+    assert summary.success and (summary.recall, summary.precision) == (1.0, 1.0)
+    assert (summary.resets, summary.llm_calls, summary.executed_steps) == (0, 0, 145)

@@ -868,6 +868,8 @@ _SCHEDULE_ATTEMPTS = 3
 # run summary's time_limits_hit when they fire.
 _SCHEDULE_NODES = 10_000
 _SCHEDULE_SECONDS = 120.0
+# What a probe can score for the candidates it decides where failures give fewer reasons.
+_REASONLESS_CAP = 1.5
 # Plans asked for per proposal where a planned probe turns out to be tried already.
 _PLANNED_ROUNDS = 8
 
@@ -1283,12 +1285,18 @@ class ExploreSampler:
             return None
         return best_path, best
 
+    def _info_cap(self, decided: int) -> float:
+        """What a probe that makes ``decided`` open candidates false can score for them at
+        most. With every reason, one each; with fewer, a success (odds ``1/2^k``) scores at
+        most ``k/2^k <= 1/2`` and a failure at most 1 (see :meth:`_best_probe`)."""
+        return decided if self._errors == "all" else min(decided, _REASONLESS_CAP)
+
     def _ceiling(self, model: _Model, masks, tried: set[str]) -> float:
         """No probe can score more than this."""
         top = 0.0
         for s in model.order:
             op, on = masks[s.name]
-            score = (op.bit_count() + on.bit_count())
+            score = self._info_cap(op.bit_count() + on.bit_count())
             if not s.known and s.name not in tried:
                 score += self.effect_bonus
             top = max(top, score)
@@ -1391,7 +1399,8 @@ class ExploreSampler:
             op, on = masks[s.name]
             if not (op or on) and s.known:
                 continue
-            bound = (op | on).bit_count() + (0.0 if s.known else self.effect_bonus)
+            bound = (self._info_cap((op | on).bit_count())
+                     + (0.0 if s.known else self.effect_bonus))
             if beaten(bound) and not s.numbered:
                 continue  # none of its groundings can beat the best probe
             pool = self._probe_pool(s, op, on, state, unknown, rng)
@@ -1411,8 +1420,9 @@ class ExploreSampler:
                 truth = true_of(g)
                 # What it can score at most, whether it may succeed or not: where even that
                 # cannot beat the best, nothing below could (as hopeless() says, inlined).
-                top = ((open_positives & ~truth).bit_count()
-                       + (open_negatives & truth).bit_count() + bonus) * weight + 0.25
+                top = (self._info_cap((open_positives & ~truth).bit_count()
+                                      + (open_negatives & truth).bit_count())
+                       + bonus) * weight + 0.25
                 if (best is not None and top < best_key[0]) or top / share <= beat:
                     continue
                 unsure = unsure_of(g) if unknown else 0
@@ -1420,10 +1430,15 @@ class ExploreSampler:
                                    or s.fails_either(truth, unsure))
                 if unsure & (op | on | s.cp | s.cn) and may_succeed and s.effects is not None:
                     continue  # its outcome, and the state after it, are not known
+                if reasons != "all" and not may_succeed:
+                    # It fails on a confirmed precondition: with no reasons that teaches
+                    # nothing, and the first reason given is most often that one.
+                    continue
                 # A probe that must fail decides the candidates false in its state; lean
                 # counts only the positive ones for it (see the class docstring).
                 negatives = on if may_succeed or not leaning else 0
-                if hopeless((op & ~truth).bit_count() + (negatives & truth).bit_count()
+                if hopeless(self._info_cap((op & ~truth).bit_count()
+                                           + (negatives & truth).bit_count())
                             + (self.effect_bonus if not s.known else 0.0)):
                     continue  # it cannot beat the best one, whatever it shares
                 unique = s.unique(g) & ~unsure
@@ -1436,10 +1451,6 @@ class ExploreSampler:
                         + 0.25 * ((falsified & ~unique & ~unsure).bit_count()
                                   + (negatives & truth & ~unique & ~unsure).bit_count()))
                 if reasons != "all":
-                    if not may_succeed:
-                        # It fails on a confirmed precondition: with no reasons that teaches
-                        # nothing, and the first reason given is most often that one.
-                        continue
                     # A failure settles one candidate only: the one it reports ("first"), or
                     # the only one false ("none"); a success rules out every one.
                     decided = falsified.bit_count() + (negatives & truth).bit_count()

@@ -207,13 +207,6 @@ class ActionBook(LiteralBook):
         self.pre_pending.append(false)
         self.clauses.add(false)
 
-    @property
-    def without_reasons(self) -> bool:
-        """Some failure of this action came without reasons: a precondition that holds
-        wherever the confirmed ones do can then never be shown (a failure where a confirmed
-        one is false says nothing)."""
-        return any(not ex.succeeded and ex.reasons == "none" for ex in self.executions)
-
     def _resolve(self) -> None:
         for kind in ("pre", "eff"):
             pending = self.pre_pending if kind == "pre" else self.eff_pending
@@ -256,6 +249,8 @@ class SettlingGenerator:
     skeleton: Domain
     task: Task | None = None
     complete_failures: bool = True
+    # What a failure says in this run (BuildContext.errors).
+    errors: str = "all"
     books: dict[str, ActionBook] = attrs.field(factory=dict)
 
     def __attrs_post_init__(self) -> None:
@@ -316,7 +311,9 @@ class SettlingGenerator:
                                             book.pre_ruled_out, static):
                     items[f"pre {literal}"] = INDISTINGUISHABLE
                 elif literal in implied.get(name, ()):
-                    items[f"pre {literal}"] = (IMPLIED_WITHOUT_REASONS if book.without_reasons
+                    # Without reasons no failure shows it: where it is false, a confirmed
+                    # precondition is too.
+                    items[f"pre {literal}"] = (IMPLIED_WITHOUT_REASONS if self.errors == "none"
                                                else IMPLIED)
                 elif any(literal in options for options in book.clauses
                          if options in book.pre_pending):
@@ -356,4 +353,4 @@ def build_settling(context: BuildContext, **params: object) -> SettlingGenerator
     if unknown:
         raise ConfigError(f"unknown parameters for generator 'settling': {sorted(unknown)}; "
                           "allowed: ['complete_failures']")
-    return SettlingGenerator(context.skeleton, context.task, **params)
+    return SettlingGenerator(context.skeleton, context.task, errors=context.errors, **params)
