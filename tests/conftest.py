@@ -23,14 +23,18 @@ os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 # preexec_fn, so the test process is forked, not vforked, and a fork copies the page tables of
 # all the memory the process holds: VAL takes 20 ms to run from a test process of 80 MB and
 # 85 ms from one of 600 MB. Hence two things. Tests that drive litellm (250 MB once imported,
-# for good) are marked ``litellm`` and run after all others; and after each test the C heap
-# gives back to the system what the test freed.
+# for good) are marked ``litellm``, and those of another large library ``heavy_import``
+# (pddlgym: 130 MB), and run after all others; and after each test the C heap gives back to
+# the system what the test freed.
 def pytest_configure(config):
     config.addinivalue_line("markers", "litellm: drives litellm (run after the other tests)")
+    config.addinivalue_line("markers",
+                            "heavy_import: imports a large library (run after the other tests)")
 
 
 def pytest_collection_modifyitems(config, items):
-    items.sort(key=lambda item: item.get_closest_marker("litellm") is not None)
+    items.sort(key=lambda item: item.get_closest_marker("litellm") is not None
+               or item.get_closest_marker("heavy_import") is not None)
 
 
 def _load_malloc_trim():

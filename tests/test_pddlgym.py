@@ -4,6 +4,7 @@ reasons."""
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import pickle
 import random
@@ -11,11 +12,11 @@ import random
 import pytest
 
 # CI sets PSALM_REQUIRE_ADAPTERS where it installs the adapters, so that these never skip there.
-try:
-    import pddlgym  # noqa: F401
-except ImportError:
+# pddlgym is only looked for here, not imported: once imported (130 MB, with gym and
+# scikit-image) it would slow every backend the test process forks; these tests run last.
+if importlib.util.find_spec("pddlgym") is None:
     if os.environ.get("PSALM_REQUIRE_ADAPTERS") == "1":
-        raise
+        raise ImportError("pddlgym is not installed, and PSALM_REQUIRE_ADAPTERS=1")
     pytest.skip("pddlgym is not installed (pip install -e plugins/psalm-pddlgym)",
                 allow_module_level=True)
 
@@ -29,6 +30,8 @@ from psalm_core.grounding import GroundingIndex, binding, ground_literals
 from psalm_core.loop import Learner
 from psalm_core.registry import default_registry
 from psalm_core.types import Atom, GroundAction, Literal, TypedName
+
+pytestmark = pytest.mark.heavy_import
 
 BLOCKS = "PDDLEnvBlocks-v0"
 HANOI = "PDDLEnvHanoi-v0"

@@ -14,93 +14,38 @@ and the learned domain back in UP: ``learned_problem("RUN/learned-domain.pddl", 
 
 from __future__ import annotations
 
-from typing import Any
+import importlib
 
-from psalm_core.components import BuildContext
-from psalm_core.config import check_parameters
-from psalm_core.errors import ConfigError
-from psalm_core.hookspecs import Register, hookimpl
-from psalm_core.types import Domain, Task
-from psalm_unified_planning.environment import UnifiedPlanningEnvironment
-from psalm_unified_planning.planner import UnifiedPlanningPlanner, installed_planners
-from psalm_unified_planning.translation import (
-    Translation,
-    check_strips,
-    learned_problem,
-    psalm_translation,
-    read_problem,
-    translate,
-    up_problem,
+from psalm_unified_planning.plugin import (
+    ENVIRONMENT_PARAMETERS,
+    PLANNER_PARAMETERS,
+    build_environment,
+    build_planner,
+    psalm_register_environments,
+    psalm_register_planners,
 )
 
-__all__ = ["ENVIRONMENT_PARAMETERS", "PLANNER_PARAMETERS", "Translation",
-           "UnifiedPlanningEnvironment", "UnifiedPlanningPlanner", "build_environment",
-           "build_planner", "check_strips", "installed_planners", "learned_problem",
-           "psalm_translation", "read_problem", "translate", "up_problem"]
+# Imported on first use (they import unified-planning; see .plugin).
+_LAZY = {
+    "UnifiedPlanningEnvironment": "environment",
+    "UnifiedPlanningPlanner": "planner",
+    "installed_planners": "planner",
+    "Translation": "translation",
+    "check_strips": "translation",
+    "learned_problem": "translation",
+    "psalm_translation": "translation",
+    "read_problem": "translation",
+    "translate": "translation",
+    "up_problem": "translation",
+}
 
-ENVIRONMENT_PARAMETERS = ("domain_file", "problem_file", "simulator")
-PLANNER_PARAMETERS = ("engine", "engine_params", "time_limit", "candidates", "max_calls")
-
-
-def _signature(domain: Domain, task: Task) -> dict[str, object]:
-    """What the learner and the environment must agree on: actions with their parameter
-    types, objects and constants with their types, and the initial state."""
-    return {
-        "actions": {a.name: tuple(p.type for p in a.parameters) for a in domain.actions},
-        "objects": {o.name: o.type for o in (*domain.constants, *task.objects)},
-        "initial state": task.init,
-    }
-
-
-def _check_matches(translation: Translation, context: BuildContext) -> None:
-    ours = _signature(translation.domain, translation.task)
-    theirs = _signature(context.skeleton, context.task)
-    for part, value in ours.items():
-        if value != theirs[part]:
-            only_ours = sorted(map(str, set(value) - set(theirs[part])))[:3]
-            only_theirs = sorted(map(str, set(theirs[part]) - set(value)))[:3]
-            raise ConfigError(
-                f"the unified_planning environment's problem and the task "
-                f"{context.task.name!r} differ in their {part} (only in the problem: "
-                f"{', '.join(only_ours) or '-'}; only in the task: "
-                f"{', '.join(only_theirs) or '-'}); make the skeleton and the task with "
-                f"psalm_unified_planning.translate")
+__all__ = ["ENVIRONMENT_PARAMETERS", "PLANNER_PARAMETERS", "build_environment",
+           "build_planner", "psalm_register_environments", "psalm_register_planners",
+           *sorted(_LAZY)]
 
 
-def build_environment(context: BuildContext, **params: Any) -> UnifiedPlanningEnvironment:
-    """Factory of the ``unified_planning`` environment.
-
-    With ``domain_file`` and ``problem_file`` it simulates the problem UP's ``PDDLReader``
-    reads from them; without, the run's true domain and task (as the ``simulator``
-    environment does). ``simulator`` names a UP simulator engine.
-    """
-    check_parameters("the unified_planning environment", params, ENVIRONMENT_PARAMETERS)
-    files = [params.get("domain_file"), params.get("problem_file")]
-    if any(files) and not all(files):
-        raise ConfigError("the unified_planning environment takes domain_file and "
-                          "problem_file together")
-    if all(files):
-        translation = translate(read_problem(*files))
-    else:
-        true_domain = context.require_true_domain("the unified_planning environment")
-        translation = psalm_translation(true_domain, context.task)
-    _check_matches(translation, context)
-    return UnifiedPlanningEnvironment(translation, resets=context.resets,
-                                      simulator=params.get("simulator"))
-
-
-def build_planner(context: BuildContext | None = None,
-                  **params: Any) -> UnifiedPlanningPlanner:
-    """Factory of the ``unified_planning`` planner; the build context is not needed."""
-    check_parameters("the unified_planning planner", params, PLANNER_PARAMETERS)
-    return UnifiedPlanningPlanner(**params)
-
-
-@hookimpl
-def psalm_register_environments(register: Register) -> None:
-    register("unified_planning", build_environment)
-
-
-@hookimpl
-def psalm_register_planners(register: Register) -> None:
-    register("unified_planning", build_planner)
+def __getattr__(name: str) -> object:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f"{__name__}.{module}"), name)
