@@ -1285,18 +1285,20 @@ class ExploreSampler:
             return None
         return best_path, best
 
-    def _info_cap(self, decided: int) -> float:
-        """What a probe that makes ``decided`` open candidates false can score for them at
-        most. With every reason, one each; with fewer, a success (odds ``1/2^k``) scores at
-        most ``k/2^k <= 1/2`` and a failure at most 1 (see :meth:`_best_probe`)."""
-        return decided if self._errors == "all" else min(decided, _REASONLESS_CAP)
+    @property
+    def _info_cap(self) -> float:
+        """What a probe can score for the open candidates it makes false, at most, beyond
+        one each. With every reason, nothing more; with fewer, a success (odds ``1/2^k``)
+        scores at most ``k/2^k <= 1/2`` for ``k`` of them and a failure at most 1 (see
+        :meth:`_best_probe`)."""
+        return math.inf if self._errors == "all" else _REASONLESS_CAP
 
     def _ceiling(self, model: _Model, masks, tried: set[str]) -> float:
         """No probe can score more than this."""
         top = 0.0
         for s in model.order:
             op, on = masks[s.name]
-            score = self._info_cap(op.bit_count() + on.bit_count())
+            score = min(op.bit_count() + on.bit_count(), self._info_cap)
             if not s.known and s.name not in tried:
                 score += self.effect_bonus
             top = max(top, score)
@@ -1385,6 +1387,7 @@ class ExploreSampler:
         best_key = (0.0, 0.0)
         leaning = self._leaning
         reasons = self._errors
+        cap = self._info_cap
         weight = max(1.0, self.terminal_weight)
         share = depth + 1
 
@@ -1399,8 +1402,7 @@ class ExploreSampler:
             op, on = masks[s.name]
             if not (op or on) and s.known:
                 continue
-            bound = (self._info_cap((op | on).bit_count())
-                     + (0.0 if s.known else self.effect_bonus))
+            bound = min((op | on).bit_count(), cap) + (0.0 if s.known else self.effect_bonus)
             if beaten(bound) and not s.numbered:
                 continue  # none of its groundings can beat the best probe
             pool = self._probe_pool(s, op, on, state, unknown, rng)
@@ -1420,9 +1422,9 @@ class ExploreSampler:
                 truth = true_of(g)
                 # What it can score at most, whether it may succeed or not: where even that
                 # cannot beat the best, nothing below could (as hopeless() says, inlined).
-                top = (self._info_cap((open_positives & ~truth).bit_count()
-                                      + (open_negatives & truth).bit_count())
-                       + bonus) * weight + 0.25
+                decided = ((open_positives & ~truth).bit_count()
+                           + (open_negatives & truth).bit_count())
+                top = ((decided if decided < cap else cap) + bonus) * weight + 0.25
                 if (best is not None and top < best_key[0]) or top / share <= beat:
                     continue
                 unsure = unsure_of(g) if unknown else 0
@@ -1437,8 +1439,8 @@ class ExploreSampler:
                 # A probe that must fail decides the candidates false in its state; lean
                 # counts only the positive ones for it (see the class docstring).
                 negatives = on if may_succeed or not leaning else 0
-                if hopeless(self._info_cap((op & ~truth).bit_count()
-                                           + (negatives & truth).bit_count())
+                decided = (op & ~truth).bit_count() + (negatives & truth).bit_count()
+                if hopeless((decided if decided < cap else cap)
                             + (self.effect_bonus if not s.known else 0.0)):
                     continue  # it cannot beat the best one, whatever it shares
                 unique = s.unique(g) & ~unsure
@@ -1452,8 +1454,9 @@ class ExploreSampler:
                                   + (negatives & truth & ~unique & ~unsure).bit_count()))
                 if reasons != "all":
                     # A failure settles one candidate only: the one it reports ("first"), or
-                    # the only one false ("none"); a success rules out every one.
-                    decided = falsified.bit_count() + (negatives & truth).bit_count()
+                    # the only one false ("none"); a success rules out every one. (It may
+                    # succeed, so ``falsified`` is every open positive false: ``decided``
+                    # counts them as above.)
                     succeeds = _OPEN_ODDS ** decided
                     if reasons == "first" or decided == 1:
                         one = 1.0
