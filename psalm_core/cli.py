@@ -89,13 +89,29 @@ def _default_out(domain: str, task: str, seed: int) -> Path:
     return Path("runs") / f"{domain}-{task}-s{seed}-{stamp}"
 
 
-def _summary_lines(summary: Any, out: Path | None) -> list[str]:
+def run_outcome(summary: Any) -> str:
+    """How a run ended, in the words of ``psalm learn``'s summary."""
     if summary.stop_reason == "goal_reached":
-        outcome = "reached the goal"
-    elif summary.success:
-        outcome = f"reached the goal, then stopped short ({summary.stop_reason})"
-    else:
-        outcome = f"stopped without the goal ({summary.stop_reason})"
+        return "reached the goal"
+    if summary.success:
+        return f"reached the goal, then stopped short ({summary.stop_reason})"
+    return f"stopped without the goal ({summary.stop_reason})"
+
+
+def undecided_line(summary: Any, summary_file: object = "summary.json") -> str | None:
+    """The literals a run left open, counted by reason; None where it left none."""
+    reasons: collections.Counter = collections.Counter()
+    for items in (summary.undecided or {}).values():
+        reasons.update(items.values())
+    if not reasons:
+        return None
+    return (f"undecided: {sum(reasons.values())} literals ("
+            + "; ".join(f"{n} {reason}" for reason, n in reasons.most_common())
+            + f"); see {summary_file}")
+
+
+def _summary_lines(summary: Any, out: Path | None) -> list[str]:
+    outcome = run_outcome(summary)
     lines = [f"{summary.domain} {summary.task}: {outcome} after {summary.iterations} "
              f"iterations, {summary.resets} resets, {summary.executed_steps} executed steps, "
              f"{summary.wall_seconds:.1f} s"]
@@ -107,13 +123,9 @@ def _summary_lines(summary: Any, out: Path | None) -> list[str]:
         lines.append(f"literals: recall {summary.recall:.3f}  precision {summary.precision:.3f}  "
                      f"f1 {summary.f1:.3f}  ({summary.learned_literals} learned, "
                      f"{summary.true_literals} true)")
-    reasons: collections.Counter = collections.Counter()
-    for items in (summary.undecided or {}).values():
-        reasons.update(items.values())
-    if reasons:
-        lines.append(f"undecided: {sum(reasons.values())} literals ("
-                     + "; ".join(f"{n} {reason}" for reason, n in reasons.most_common())
-                     + "); see summary.json")
+    undecided = undecided_line(summary)
+    if undecided:
+        lines.append(undecided)
     if summary.llm_calls or summary.llm_requests:
         line = (f"LLM: {summary.llm_calls} calls ({summary.cached_calls} cached), "
                 f"{summary.prompt_tokens}+{summary.completion_tokens} tokens, "

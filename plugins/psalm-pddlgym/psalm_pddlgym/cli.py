@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import argparse
-import collections
 import time
 from pathlib import Path
 from typing import Any
@@ -43,6 +42,7 @@ def add_pddlgym_parser(subparsers: Any) -> None:
 
 
 def cmd_learn(args: argparse.Namespace) -> int:
+    from psalm_core.cli import run_outcome, undecided_line
     from psalm_core.config import ComponentSpec, named_config
     from psalm_core.loop import Learner
     from psalm_pddlgym import skeleton_and_task, true_domain
@@ -62,23 +62,14 @@ def cmd_learn(args: argparse.Namespace) -> int:
     learner = Learner.create(config, skeleton, task, true_domain=true_domain(args.env_id),
                              run_dir=out, domain_label=args.env_id)
     summary = learner.run()
-    if summary.stop_reason == "goal_reached":
-        outcome = "reached the goal"
-    elif summary.success:
-        outcome = f"reached the goal, then stopped short ({summary.stop_reason})"
-    else:
-        outcome = f"stopped without the goal ({summary.stop_reason})"
-    print(f"{args.env_id} problem {args.problem} ({task.name}): {outcome} after "
+    print(f"{args.env_id} problem {args.problem} ({task.name}): {run_outcome(summary)} after "
           f"{summary.iterations} iterations, {summary.resets} resets, "
           f"{summary.executed_steps} executed steps, {summary.wall_seconds:.1f} s")
     print(f"literals: recall {summary.recall:.3f}  precision {summary.precision:.3f}  "
           f"({summary.learned_literals} learned, {summary.true_literals} true)")
-    reasons = collections.Counter(reason for items in summary.undecided.values()
-                                  for reason in items.values())
-    if reasons:
-        print(f"undecided: {sum(reasons.values())} literals ("
-              + "; ".join(f"{n} {reason}" for reason, n in reasons.most_common())
-              + f"); see {out / 'summary.json'}")
+    undecided = undecided_line(summary, out / "summary.json")
+    if undecided:
+        print(undecided)
     print(f"learned domain: {out / 'learned-domain.pddl'}")
     return summary.exit_code
 
