@@ -37,6 +37,31 @@ sys.path.insert(0, str(ROOT))
 DOMAINS = ("blocksworld", "grippers", "storage", "barman", "floortile", "termes", "tyreworld")
 
 
+def _breadth_first(task, visit, max_states: int, stop=lambda shortest: False):
+    """Visit the task's reachable states breadth first: ``visit(state, depth)`` gives the
+    states it leads to; ``stop(shortest)`` ends the search early. Returns every visited
+    state's depth and the depth of the first goal state met, or None where there are more
+    than ``max_states`` states."""
+    start = frozenset(task.init)
+    depth = {start: 0}
+    frontier = collections.deque([start])
+    shortest = None
+    while frontier:
+        state = frontier.popleft()
+        d = depth[state]
+        if shortest is None and task.goal_reached(state):
+            shortest = d
+        for nxt in visit(state, d):
+            if nxt not in depth:
+                if len(depth) >= max_states:
+                    return None
+                depth[nxt] = d + 1
+                frontier.append(nxt)
+        if stop(shortest):
+            break
+    return depth, shortest
+
+
 def bound(folder, max_states: int) -> dict | None:
     from psalm_core.grounding import (
         binding,
@@ -49,18 +74,11 @@ def bound(folder, max_states: int) -> dict | None:
     domain, task = folder.domain, folder.task(folder.training_task)
     actions = list(enumerate_ground_actions(domain, task))
     schemas = {a.name: a for a in domain.actions}
-    start = frozenset(task.init)
-    depth = {start: 0}
-    frontier = collections.deque([start])
-    shortest = None
     # (action, precondition) -> the least depth of a state where some grounding falsifies it
     first_false: dict[tuple[str, object], int] = {}
     wanted = {(s.name, p) for s in domain.actions for p in s.semantics.preconditions}
-    while frontier:
-        state = frontier.popleft()
-        d = depth[state]
-        if shortest is None and task.goal_reached(state):
-            shortest = d
+
+    def visit(state, d):
         for action in actions:
             schema = schemas[action.name]
             bind = binding(schema, action)
@@ -69,14 +87,14 @@ def bound(folder, max_states: int) -> dict | None:
                 if key not in first_false and not p.substitute(bind).holds_in(state):
                     first_false[key] = d
             if is_applicable(schema.semantics, schema, action, state):
-                nxt = successor(state, *ground_effects(schema.semantics, schema, action))
-                if nxt not in depth:
-                    if len(depth) >= max_states:
-                        return None
-                    depth[nxt] = d + 1
-                    frontier.append(nxt)
-        if shortest is not None and wanted <= set(first_false):
-            break
+                yield successor(state, *ground_effects(schema.semantics, schema, action))
+
+    found = _breadth_first(task, visit, max_states,
+                           stop=lambda shortest: shortest is not None
+                           and wanted <= set(first_false))
+    if found is None:
+        return None
+    depth, shortest = found
     per_action = {}
     for schema in domain.actions:
         if not schema.semantics.preconditions:
@@ -126,19 +144,12 @@ def reasonless_bound(domain, task, max_states: int) -> dict | None:
         actions.append((action, [(p, p.substitute(bind)) for p in true_pre],
                         [(c, c.substitute(bind)) for c in others],
                         ground_effects(schema.semantics, schema, action)))
-    start = frozenset(task.init)
-    depth = {start: 0}
-    frontier = collections.deque([start])
-    shortest = None
     ruled_out: set[tuple[str, object]] = set()
     succeeds: set[str] = set()
-    # (action, true precondition) -> [(depth, other candidates false with it)], distinct sets
+    # (action, true precondition) -> {other candidates false with it: least depth}
     isolating: dict[tuple[str, object], dict[frozenset, int]] = collections.defaultdict(dict)
-    while frontier:
-        state = frontier.popleft()
-        d = depth[state]
-        if shortest is None and task.goal_reached(state):
-            shortest = d
+
+    def visit(state, d):
         for action, needs, others, (added, deleted) in actions:
             false = [p for p, ground in needs if not ground.holds_in(state)]
             false_others = frozenset(c for c, ground in others if not ground.holds_in(state))
@@ -148,15 +159,15 @@ def reasonless_bound(domain, task, max_states: int) -> dict | None:
                 continue
             succeeds.add(action.name)
             ruled_out.update((action.name, c) for c in false_others)
-            nxt = successor(state, added, deleted)
-            if nxt not in depth:
-                if len(depth) >= max_states:
-                    return None
-                depth[nxt] = d + 1
-                frontier.append(nxt)
+            yield successor(state, added, deleted)
+
+    found = _breadth_first(task, visit, max_states)
+    if found is None:
+        return None
+    depth, shortest = found
     decidable = {}
-    for (name, p), found in isolating.items():
-        depths = [d for companions, d in found.items()
+    for (name, p), by_companions in isolating.items():
+        depths = [d for companions, d in by_companions.items()
                   if all((name, c) in ruled_out for c in companions)]
         if depths:
             decidable[(name, p)] = min(depths)
