@@ -778,9 +778,18 @@ def _problem_parser():
     return ProblemParser()
 
 
-def _call_pddl(parser, text: str, file: str | None, exact_positions: bool):
+@functools.lru_cache(maxsize=256)
+def _parsed(kind: str, text: str):
+    """The pddl package's reading of ``text``, kept: the same files are read again and again
+    (every task of a domain against it, a run's resume, an evaluation), and its parser takes
+    most of the time of reading one. Failures are not kept."""
+    parser = _domain_parser() if kind == "domain" else _problem_parser()
+    return parser(text)
+
+
+def _call_pddl(kind: str, text: str, file: str | None, exact_positions: bool):
     try:
-        return parser(_lower_case(text))
+        return _parsed(kind, _lower_case(text))
     except Exception as exc:  # lark and pddl raise many kinds; each becomes one line
         # The pddl package's transformer keeps state between files: a failure leaves it
         # refusing every later domain ("parser is in an unexpected state"). A fresh one is built.
@@ -868,7 +877,7 @@ def parse_domain(text: str, file: str | None = None, description: str = "",
     fixed = normaliser.normalise_domain(tree)
     exact = not normaliser.quirks and not normaliser.rewritten
     source = text if exact else render_sexpr(fixed)
-    parsed = _call_pddl(_domain_parser(), source, file, exact)
+    parsed = _call_pddl("domain", source, file, exact)
     renames = normaliser.type_renames
     types = {renames.get(str(k), str(k)): renames.get(str(v), str(v)) if v else "object"
              for k, v in parsed.types.items()}
@@ -973,7 +982,7 @@ def parse_task(text: str, domain: Domain, file: str | None = None) -> Task:
         log.warning("pddl_quirk_normalised", file=file, quirk=quirk)
     exact = not quirks and not goal_rewritten
     source = text if exact else render_sexpr(fixed)
-    parsed = _call_pddl(_problem_parser(), source, file, exact)
+    parsed = _call_pddl("problem", source, file, exact)
     # The objects as psalm read them (see _Normaliser.constant_types).
     objects = tuple(sorted({name: TypedName(name, types[name]) for name, _ in declared
                             if name not in constants}.values(), key=lambda t: t.name))
