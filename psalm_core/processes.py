@@ -26,10 +26,14 @@ import atexit
 import contextlib
 import ctypes
 import fcntl
+import functools
+import math
 import os
 import re
+import select
 import shutil
 import signal
+import subprocess
 import sys
 import tempfile
 import threading
@@ -52,7 +56,8 @@ _UNLOCKED_GRACE_SECONDS = 3600.0
 _PR_SET_PDEATHSIG = 1
 
 # Runs a Python script in this process after making SIGTERM kill the process group it leads:
-# the signal Linux sends when psalm dies reaches the script's own children too.
+# the signal Linux sends when psalm dies reaches the script's own children too. It asks for
+# that signal itself (argv: psalm's pid, the signal), so that psalm needs no preexec_fn.
 _GUARD = """\
 import os, runpy, signal, sys
 def stop(signum, frame):
@@ -60,8 +65,14 @@ def stop(signum, frame):
         os.killpg(0, signal.SIGKILL)
     os._exit(128 + signum)
 signal.signal(signal.SIGTERM, stop)
-script = sys.argv[1]
-sys.argv = sys.argv[1:]
+parent, death = int(sys.argv[1]), int(sys.argv[2])
+if death and sys.platform.startswith("linux"):
+    import ctypes
+    ctypes.CDLL(None).prctl(1, death, 0, 0, 0)
+    if os.getppid() != parent:
+        stop(death, None)
+script = sys.argv[3]
+sys.argv = sys.argv[3:]
 sys.path[0] = os.path.dirname(os.path.abspath(script))
 runpy.run_path(script, run_name="__main__")
 """
@@ -118,10 +129,51 @@ def child_options(death_signal: int = signal.SIGKILL) -> dict[str, Any]:
     return options
 
 
-def python_command(script: str | os.PathLike, args: list[str]) -> list[str]:
+def python_command(script: str | os.PathLike, args: list[str],
+                   death_signal: int = signal.SIGTERM) -> list[str]:
     """The command that runs the Python ``script`` with ``args`` as ``python script args``
-    does, except that SIGTERM kills the script's whole process group."""
-    return [sys.executable, "-c", _GUARD, str(script), *args]
+    does, except that SIGTERM kills the script's whole process group; on Linux the script
+    gets ``death_signal`` when this process dies (see :func:`start`)."""
+    return [sys.executable, "-c", _GUARD, str(os.getpid()), str(int(death_signal)),
+            str(script), *args]
+
+
+def start(command: list[str], death_signal: int = signal.SIGKILL, **popen: Any
+          ) -> subprocess.Popen:
+    """:class:`subprocess.Popen` of ``command`` as a child that psalm can always end: a
+    session (and so a process group) of its own and, on Linux, ``death_signal`` when psalm
+    dies. A command of :func:`python_command` asks for its signal itself (its own);
+    another runs under util-linux's ``setpriv --pdeathsig`` where that is installed.
+
+    Either way no preexec_fn is needed, and Python starts the child with vfork: a fork
+    copies the page tables of all of psalm's memory, 30 ms a child for 500 MB. Without
+    ``setpriv``, :func:`child_options` sets the signal between fork and exec.
+    ``OSError`` is raised as Popen raises it.
+    """
+    guarded = command[:3] == [sys.executable, "-c", _GUARD]
+    if guarded or _prctl is None:
+        return subprocess.Popen(command, start_new_session=True, **popen)
+    setpriv = _setpriv()
+    if setpriv is None or shutil.which(command[0]) is None:
+        # (a command that cannot run fails here as Popen fails, not as setpriv's exit 127)
+        return subprocess.Popen(command, **child_options(death_signal), **popen)
+    name = signal.Signals(death_signal).name.removeprefix("SIG")
+    return subprocess.Popen([setpriv, "--pdeathsig", name, "--", *command],
+                            start_new_session=True, **popen)
+
+
+@functools.cache
+def _setpriv() -> str | None:
+    found = shutil.which("setpriv")
+    if found is None:
+        return None
+    try:  # an old util-linux has setpriv without --pdeathsig
+        ok = subprocess.run([found, "--pdeathsig", "KILL", "--", "true"],
+                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, timeout=10).returncode == 0
+    except (OSError, subprocess.TimeoutExpired):
+        ok = False
+    return found if ok else None
 
 
 def kill_group(process: Any) -> None:
@@ -129,6 +181,35 @@ def kill_group(process: Any) -> None:
     if process.returncode is None:
         with contextlib.suppress(ProcessLookupError, PermissionError):
             os.killpg(process.pid, signal.SIGKILL)
+
+
+def wait_for(process: Any, timeout: float) -> bool:
+    """Wait up to ``timeout`` seconds for ``process`` to end; True if it has (and is reaped).
+
+    Where Linux gives a pidfd, the wait returns the moment the child exits: ``Popen.wait``
+    with a timeout polls with sleeps of up to 50 ms, a third of a short planner call.
+    """
+    if process.returncode is not None:
+        return True
+    try:
+        pidfd = os.pidfd_open(process.pid)
+    except (AttributeError, OSError):  # not Linux, or an old kernel
+        pidfd = None
+    if pidfd is None:
+        try:
+            process.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            return False
+        return True
+    try:
+        poller = select.poll()
+        poller.register(pidfd, select.POLLIN)
+        if not poller.poll(max(0, math.ceil(timeout * 1000))):
+            return process.poll() is not None
+    finally:
+        os.close(pidfd)
+    process.wait()
+    return True
 
 
 _live: dict[int, Any] = {}

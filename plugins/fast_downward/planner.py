@@ -350,10 +350,9 @@ class FastDownwardPlanner:
             # process group; it is run so that the whole group dies with psalm, and is
             # killed on a limit or any way out of this block.
             try:
-                proc = subprocess.Popen(processes.python_command(cmd[1], cmd[2:]),
-                                        cwd=work, stdin=subprocess.DEVNULL, stdout=out,
-                                        stderr=err, env=env,
-                                        **processes.child_options(signal.SIGTERM))
+                proc = processes.start(processes.python_command(cmd[1], cmd[2:]),
+                                       cwd=work, stdin=subprocess.DEVNULL, stdout=out,
+                                       stderr=err, env=env)
             except OSError as exc:
                 raise BackendUnavailableError(f"cannot start Fast Downward: {exc}",
                                               command=cmd) from exc
@@ -433,15 +432,13 @@ class FastDownwardPlanner:
         more expansions than the watch's limit; the last two kill it. (timed out, over)"""
         while True:
             left = max(0.0, deadline - time.perf_counter())
-            try:
-                proc.wait(timeout=left if watch is None else min(left, _POLL_SECONDS))
+            if processes.wait_for(proc, left if watch is None else min(left, _POLL_SECONDS)):
                 return False, False
-            except subprocess.TimeoutExpired:
-                over = watch is not None and watch.update() > watch.limit
-                if over or time.perf_counter() >= deadline:
-                    processes.kill_group(proc)
-                    proc.wait()
-                    return not over, over
+            over = watch is not None and watch.update() > watch.limit
+            if over or time.perf_counter() >= deadline:
+                processes.kill_group(proc)
+                proc.wait()
+                return not over, over
 
     def __getstate__(self) -> dict:
         # NOTE: the run state is pickled after every iteration; the memo and the grounding

@@ -168,9 +168,8 @@ class ValEnvironment:
 
     def _run(self, command: list[str], cwd: Path) -> tuple[int, str]:
         try:
-            process = subprocess.Popen(command, cwd=cwd, stdin=subprocess.DEVNULL,
-                                       stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                       **processes.child_options())
+            process = processes.start(command, cwd=cwd, stdin=subprocess.DEVNULL,
+                                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
         except OSError as exc:
             raise BackendUnavailableError(f"cannot start VAL: {exc.strerror}",
                                           command=command) from exc
