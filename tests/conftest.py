@@ -25,16 +25,23 @@ os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 # 85 ms from one of 600 MB. Hence two things. Tests that drive litellm (250 MB once imported,
 # for good) are marked ``litellm``, and those of another large library ``heavy_import``
 # (pddlgym: 130 MB), and run after all others; and after each test the C heap gives back to
-# the system what the test freed.
+# the system what the test freed. Within each of the two groups, tests marked ``long`` (several
+# seconds each) go first: under pytest-xdist, a long test handed out last keeps one worker
+# busy while the others have nothing left to do.
 def pytest_configure(config):
     config.addinivalue_line("markers", "litellm: drives litellm (run after the other tests)")
     config.addinivalue_line("markers",
                             "heavy_import: imports a large library (run after the other tests)")
+    config.addinivalue_line("markers", "long: takes several seconds (run first in its group)")
 
 
 def pytest_collection_modifyitems(config, items):
-    items.sort(key=lambda item: item.get_closest_marker("litellm") is not None
-               or item.get_closest_marker("heavy_import") is not None)
+    def order(item) -> tuple[bool, bool]:
+        late = (item.get_closest_marker("litellm") is not None
+                or item.get_closest_marker("heavy_import") is not None)
+        return late, item.get_closest_marker("long") is None
+
+    items.sort(key=order)
 
 
 def _load_malloc_trim():

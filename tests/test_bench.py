@@ -153,6 +153,7 @@ def test_new_evaluation_settings_evaluate_again_without_relearning(tmp_path):
     assert row["nes"] == first.rows[0]["nes"]
 
 
+@pytest.mark.long
 def test_dask_local_cluster_gives_identical_rows(small_grid, tmp_path):
     pytest.importorskip("dask.distributed")
     _, serial = small_grid
@@ -182,6 +183,7 @@ def test_continual_chain_starts_each_stage_from_the_last(tmp_path):
 
 
 @pytest.mark.litellm
+@pytest.mark.long
 def test_llm_cells_run_only_with_a_model(tmp_path):
     from psalm_core.problems import open_domain
     from psalm_plugins.llm import with_model
@@ -382,6 +384,7 @@ def test_local_pool_runs_each_cell_in_a_process_of_its_own(two_sets_serial, benc
         assert row["learn_peak_mb"] > 10 and row["learn_subprocess_peak_mb"] >= 0
 
 
+@pytest.mark.long
 def test_dask_gives_the_same_rows_over_two_sets(two_sets_serial, benchmark_sets, tmp_path):
     pytest.importorskip("dask.distributed")
     result = run_grid(TWO_SETS, tmp_path, engine="dask", jobs=2,

@@ -17,6 +17,7 @@ def _summary(run_dir) -> dict:
     return json.loads((run_dir / "summary.json").read_text())
 
 
+@pytest.mark.long
 def test_storage_one_two_three_through_the_cli(tmp_path, capsys):
     stages = []
     for task in (1, 2, 3):

@@ -63,6 +63,7 @@ def test_the_model_proposes_and_exploration_fills_the_rest(reference, tmp_path):
     assert summary.executed_steps <= 15
 
 
+@pytest.mark.long
 def test_predicted_semantics_guide_exploration_but_settle_nothing(reference, explore_run,
                                                                  tmp_path):
     folder = reference("storage")
@@ -109,6 +110,7 @@ def test_the_settled_memory_passes_predictions_on_until_the_action_succeeds(refe
     assert status.effects is not None and not status.predicted_effects
 
 
+@pytest.mark.long
 def test_an_interrupted_run_with_predictions_resumes_to_the_same_result(reference, tmp_path):
     folder = reference("grippers")
     _, whole, _ = learn(folder, "grippers", named_config("explore-llm-prior"), tmp_path / "a")

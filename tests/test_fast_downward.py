@@ -409,6 +409,7 @@ def test_candidates_when_fast_downward_proves_unsolvable(planner):
 
 
 @needs_benchmarks
+@pytest.mark.long
 def test_subgoal_calls_go_on_past_a_safety_net():
     # fill-shot no longer fills the shot: every cocktail is relaxed-reachable, and Fast Downward
     # proves the full goal unsolvable quickly, but a single cocktail leaves a state space too

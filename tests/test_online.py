@@ -88,6 +88,7 @@ def test_an_environment_that_cannot_say_its_state_cannot_run_online(reference):
                        true_domain=folder.domain)
 
 
+@pytest.mark.long
 def test_online_without_reasons_learns_storage_exactly_over_what_can_be_decided(
         reference, tmp_path, lower_bound):
     folder = reference("storage")

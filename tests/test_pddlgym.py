@@ -176,6 +176,7 @@ def test_bad_input_is_one_clear_error():
                                                                "problem_index": 1}))
 
 
+@pytest.mark.long
 def test_online_without_reasons_learns_visit_all_exactly(tmp_path, lower_bound):
     env_id = "PDDLEnvVisit_all-v0"
     skeleton, task = psalm_pddlgym.skeleton_and_task(env_id, 0)
@@ -212,6 +213,7 @@ def test_the_command_line_says_bad_input_in_one_line(capsys):
         "PDDLEnvBlocks-v0, PDDLEnvBlocksTest-v0, PDDLEnvGlibblocks-v0?")
 
 
+@pytest.mark.long
 def test_online_without_reasons_learns_blocks_exactly(tmp_path):
     env_id = "PDDLEnvBlocks-v0"
     skeleton, task = psalm_pddlgym.skeleton_and_task(env_id, 0)

@@ -111,6 +111,7 @@ FD_POINTS = {"driver": "fast-downward.py", "translator": "-m fast_downward.trans
 # --------------------------------------------------------------------------- SIGTERM
 
 
+@pytest.mark.long
 def test_sigterm_during_a_fast_downward_search_leaves_nothing_and_resumes(llmp, tmp_path):
     # paper-random plans on floortile with Fast Downward in iteration 11.
     learn = ["learn", str(llmp / "floortile"), "--config", "paper-random", "--env", "val",
@@ -135,6 +136,7 @@ def test_sigterm_during_a_fast_downward_search_leaves_nothing_and_resumes(llmp, 
     assert psalm.left() == []
 
 
+@pytest.mark.long
 def test_sigterm_during_validate_leaves_nothing_and_resumes(llmp, tmp_path):
     slow = _script(tmp_path / "Validate", f'#!/bin/sh\nsleep 0.1\nexec {_real_validate()} "$@"\n')
     learn = ["learn", str(llmp / "grippers"), "--env", "val", "--seed", "2", "--quiet"]
@@ -208,6 +210,7 @@ def test_sigkill_during_validate_leaves_no_process(llmp, tmp_path):
 
 
 @pytest.mark.parametrize("stop", [signal.SIGTERM, signal.SIGKILL])
+@pytest.mark.long
 def test_stopping_psalm_bench_ends_its_workers_and_their_backends(llmp, tmp_path, stop):
     # The cell learns grippers, then hangs in the evaluation's first VAL run.
     hanging = _script(tmp_path / "Validate", "#!/bin/sh\nexec sleep 300\n")
@@ -231,6 +234,7 @@ def test_stopping_psalm_bench_ends_its_workers_and_their_backends(llmp, tmp_path
 # --------------------------------------------------------------------------- VAL's limit
 
 
+@pytest.mark.long
 def test_a_hung_validate_is_stopped_by_the_val_time_limit(llmp, tmp_path):
     hanging = _script(tmp_path / "Validate", "#!/bin/sh\nexec sleep 300\n")
     psalm = Psalm(tmp_path, PSALM_VAL_BINARY=str(hanging))
