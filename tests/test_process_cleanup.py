@@ -352,3 +352,38 @@ def test_the_sweep_removes_the_folders_of_processes_that_are_gone(tmp_path):
     owners[1].terminate()  # the default SIGTERM: no atexit, so the next sweep removes it
     owners[1].wait()
     assert processes.sweep(tmp_path) == [scratch[1].parent]
+
+
+@pytest.mark.parametrize("kind", ["a program", "a Python script"])
+def test_a_started_child_dies_with_the_process_that_started_it(kind, tmp_path):
+    # processes.start asks for the death signal without a preexec_fn: under setpriv, or in
+    # the guard of python_command. The starter is SIGKILLed; its child must not live on.
+    script = tmp_path / "sleeper.py"
+    script.write_text("import time\ntime.sleep(300)\n")
+    command = (repr(["sleep", "300"]) if kind == "a program"
+               else f"processes.python_command({str(script)!r}, [])")
+    starter = subprocess.Popen(
+        [sys.executable, "-c",
+         "import sys, time\nfrom psalm_core import processes\n"
+         f"child = processes.start({command})\n"
+         "print(child.pid, flush=True)\ntime.sleep(300)\n"],
+        stdout=subprocess.PIPE, text=True)
+    child = int(starter.stdout.readline())
+    assert Path(f"/proc/{child}").exists()
+    starter.kill()
+    starter.wait(TIMEOUT)
+    starter.stdout.close()
+    _wait_for(lambda: not Path(f"/proc/{child}").exists()
+              or Path(f"/proc/{child}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z",
+              "the child's end")
+
+
+def test_a_command_that_cannot_start_fails_as_popen_fails(tmp_path):
+    with pytest.raises(FileNotFoundError):
+        processes.start([str(tmp_path / "no-such-program")])
+
+
+def test_waiting_for_a_child_returns_when_it_ends_or_at_the_timeout():
+    child = processes.start(["sleep", "0.2"])
+    assert processes.wait_for(child, 0.01) is False
+    assert processes.wait_for(child, TIMEOUT) is True and child.returncode == 0
