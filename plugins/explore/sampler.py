@@ -1143,6 +1143,9 @@ class ExploreSampler:
         if groundings > _SCHEDULE_WORK:
             return None
         leaning = self._leaning
+        # Without every reason, a step that must fail (on a confirmed precondition or a known
+        # clause) teaches nothing: it is no step of the program.
+        reported = self._errors == "all"
         # A first success shows the effects where the grounding keeps the candidates apart
         # as far as any grounding can (``(go r1 r1)`` shows nothing of ``(at ?from)``).
         widest = {s.name: max((s.unique(g).bit_count() for g in range(s.count)),
@@ -1158,6 +1161,8 @@ class ExploreSampler:
                     truth = s.truth(g, state, watched)
                     false_open = op & ~truth | on & truth
                     if s.cp & ~truth or s.cn & truth or s.fails_either(truth):  # must fail
+                        if not reported:
+                            continue  # a failure that says no more than a known one would
                         # (lean counts the positive candidates only for it, as the search does)
                         decided = (op & ~truth if leaning else false_open) & s.unique(g)
                         if decided:
