@@ -142,8 +142,8 @@ def start(command: list[str], death_signal: int = signal.SIGKILL, **popen: Any
           ) -> subprocess.Popen:
     """:class:`subprocess.Popen` of ``command`` as a child that psalm can always end: a
     session (and so a process group) of its own and, on Linux, ``death_signal`` when psalm
-    dies. A command of :func:`python_command` asks for its signal itself (its own);
-    another runs under util-linux's ``setpriv --pdeathsig`` where that is installed.
+    dies. A command of :func:`python_command` asks for the signal it was given itself;
+    another command runs under util-linux's ``setpriv --pdeathsig`` where that is installed.
 
     Either way no preexec_fn is needed, and Python starts the child with vfork: a fork
     copies the page tables of all of psalm's memory, 30 ms a child for 500 MB. Without
