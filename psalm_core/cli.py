@@ -394,8 +394,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="default 0, or the earlier run's with --continue-from")
     learn.add_argument("--out", help="run directory (default: runs/DOMAIN-TASK-sSEED-TIME)")
     learn.add_argument("--max-iterations", type=int)
-    learn.add_argument("--env", choices=["val", "simulator"],
-                       help="environment (default: the configuration's, simulator)")
+    learn.add_argument("--env", metavar="NAME",
+                       help="environment: val, simulator or one a plugin registers, such as "
+                            "unified_planning (default: the configuration's, simulator)")
     learn.add_argument("--config", help=f"named configuration (default {DEFAULT_CONFIG})")
     learn.add_argument("--planner-time-limit", type=float, help="seconds per planner call (W)")
     learn.add_argument("--errors", choices=ERROR_MODES,

@@ -9,6 +9,7 @@ PSALM_REQUIRE_ADAPTERS=1 (as CI sets it), where they fail.
 from __future__ import annotations
 
 import ast
+import json
 import os
 import pickle
 import random
@@ -410,3 +411,23 @@ def test_bad_planner_parameters_are_one_line():
         _planner(time_limit=0)
     with pytest.raises(ConfigError, match="engine_params must be a mapping"):
         _planner(engine_params="fast")
+
+
+def test_psalm_learn_takes_the_environment_by_its_registered_name(llmp, tmp_path, capsys):
+    from psalm_core.cli import main
+
+    runs = {}
+    for env in ("unified_planning", "simulator"):
+        out = tmp_path / env
+        assert main(["learn", str(llmp / "grippers"), "--task", "1", "--env", env,
+                     "--errors", "none", "--resets", "never", "--out", str(out)]) == 0
+        runs[env] = json.loads((out / "summary.json").read_text())
+    # UP's simulator gives the feedback psalm's does: the same run, step for step.
+    up, simulator = runs["unified_planning"], runs["simulator"]
+    assert (up["executed_steps"], up["recall"], up["precision"], up["stop_reason"]) == (
+        simulator["executed_steps"], 1.0, 1.0, "goal_reached")
+    assert main(["learn", "grippers", "--env", "no_such_env", "--out",
+                 str(tmp_path / "bad")]) == 1
+    assert capsys.readouterr().err.strip().splitlines()[-1] == (
+        "psalm: error: unknown environment 'no_such_env'; known: pddlgym, simulator, "
+        "unified_planning, val")
