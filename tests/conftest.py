@@ -19,15 +19,16 @@ from psalm_core.problems import PAPER_TRAINING_TASK, find_reference_set, load_do
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
 
 
-# NOTE: every backend psalm runs (Fast Downward, VAL, the CLI in a subprocess) is started with a
-# preexec_fn, so the test process is forked, not vforked, and a fork copies the page tables of
-# all the memory the process holds: VAL takes 20 ms to run from a test process of 80 MB and
-# 85 ms from one of 600 MB. Hence two things. Tests that drive litellm (250 MB once imported,
-# for good) are marked ``litellm``, and those of another large library ``heavy_import``
-# (pddlgym: 130 MB), and run after all others; and after each test the C heap gives back to
-# the system what the test freed. Within each of the two groups, tests marked ``long`` (several
-# seconds each) go first: under pytest-xdist, a long test handed out last keeps one worker
-# busy while the others have nothing left to do.
+# NOTE: a child started with a preexec_fn is forked, not vforked, and a fork copies the page
+# tables of all the memory the process holds: VAL took 20 ms to run from a test process of
+# 80 MB and 85 ms from one of 600 MB. psalm's backends need none where util-linux's setpriv is
+# installed (see psalm_core.processes.start), but some tests start children that do. Hence two
+# things. Tests that drive litellm (250 MB once imported, for good) are marked ``litellm``,
+# and those of another large library ``heavy_import`` (pddlgym: 130 MB), and run after all
+# others; and after each test the C heap gives back to the system what the test freed. Within
+# each of the two groups, tests marked ``long`` (several seconds each) go first: under
+# pytest-xdist, a long test handed out last keeps one worker busy while the others have
+# nothing left to do.
 def pytest_configure(config):
     config.addinivalue_line("markers", "litellm: drives litellm (run after the other tests)")
     config.addinivalue_line("markers",
