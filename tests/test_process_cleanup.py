@@ -29,6 +29,19 @@ MARK = "PSALM_TEST_MARK"
 TIMEOUT = 90.0
 
 
+def _state(entry: Path) -> str:
+    """The state letter of the process of ``/proc/PID`` (``Z``: a zombie); OSError once gone."""
+    return (entry / "stat").read_text().rsplit(")", 1)[1].split()[0]
+
+
+def _ended(pid: int) -> bool:
+    """The process has exited (gone, or a zombie nobody has reaped yet)."""
+    try:
+        return _state(Path(f"/proc/{pid}")) == "Z"
+    except OSError:
+        return True
+
+
 def _marked(mark: str) -> list[str]:
     """Command lines of the live processes whose environment carries ``mark``."""
     found = []
@@ -38,7 +51,7 @@ def _marked(mark: str) -> list[str]:
         try:
             if f"{MARK}={mark}".encode() not in (entry / "environ").read_bytes().split(b"\0"):
                 continue
-            state = (entry / "stat").read_text().rsplit(")", 1)[1].split()[0]
+            state = _state(entry)
             command = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode()
         except OSError:
             continue
@@ -302,8 +315,7 @@ def test_a_child_is_killed_with_its_group_on_the_way_out(tmp_path):
         raise RuntimeError("a failure while the child runs")
     assert parent.returncode == -signal.SIGKILL
     grandchild = int(pid_file.read_text())
-    _wait_for(lambda: not Path(f"/proc/{grandchild}").exists()
-              or Path(f"/proc/{grandchild}/stat").read_text().split()[2] == "Z", "its end")
+    _wait_for(lambda: _ended(grandchild), "its end")
 
 
 def test_stop_children_interrupts_the_thread_that_waits(tmp_path):
@@ -373,9 +385,7 @@ def test_a_started_child_dies_with_the_process_that_started_it(kind, tmp_path):
     starter.kill()
     starter.wait(TIMEOUT)
     starter.stdout.close()
-    _wait_for(lambda: not Path(f"/proc/{child}").exists()
-              or Path(f"/proc/{child}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z",
-              "the child's end")
+    _wait_for(lambda: _ended(child), "the child's end")
 
 
 def test_a_command_that_cannot_start_fails_as_popen_fails(tmp_path):
