@@ -147,8 +147,9 @@ def start(command: list[str], death_signal: int = signal.SIGKILL, **popen: Any
 
     Either way no preexec_fn is needed, and Python starts the child with vfork: a fork
     copies the page tables of all of psalm's memory, 30 ms a child for 500 MB. Without
-    ``setpriv``, :func:`child_options` sets the signal between fork and exec.
-    ``OSError`` is raised as Popen raises it.
+    ``setpriv``, :func:`child_options` sets the signal between fork and exec. (Under
+    ``setpriv``, psalm killed in the instant before setpriv has set the signal leaves the
+    child to its own time limit.) ``OSError`` is raised as Popen raises it.
     """
     guarded = command[:3] == [sys.executable, "-c", _GUARD]
     if guarded or _prctl is None:

@@ -42,6 +42,13 @@ def _ended(pid: int) -> bool:
         return True
 
 
+def _comm(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/comm").read_text().strip()
+    except OSError:
+        return ""
+
+
 def _marked(mark: str) -> list[str]:
     """Command lines of the live processes whose environment carries ``mark``."""
     found = []
@@ -382,6 +389,8 @@ def test_a_started_child_dies_with_the_process_that_started_it(kind, tmp_path):
         stdout=subprocess.PIPE, text=True)
     child = int(starter.stdout.readline())
     assert Path(f"/proc/{child}").exists()
+    if kind == "a program":  # setpriv sets the signal, then becomes sleep; a kill before that
+        _wait_for(lambda: _comm(child) == "sleep", "setpriv's exec of sleep")  # is not covered
     starter.kill()
     starter.wait(TIMEOUT)
     starter.stdout.close()
