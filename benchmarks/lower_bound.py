@@ -141,23 +141,23 @@ def reasonless_bound(domain, task, max_states: int) -> dict | None:
         true_pre = sorted(schema.semantics.preconditions, key=str)
         others = [c for c in precondition_candidates(skeleton, skeleton.action(action.name))
                   if c not in schema.semantics.preconditions]
-        actions.append((action, [(p, p.substitute(bind)) for p in true_pre],
+        actions.append((action, bind, [(p, p.substitute(bind)) for p in true_pre],
                         [(c, c.substitute(bind)) for c in others],
                         ground_effects(schema.semantics, schema, action)))
     ruled_out: set[tuple[str, object]] = set()
-    succeeds: set[str] = set()
+    applied: dict[str, dict[tuple, dict]] = collections.defaultdict(dict)
     # (action, true precondition) -> {other candidates false with it: least depth}
     isolating: dict[tuple[str, object], dict[frozenset, int]] = collections.defaultdict(dict)
 
     def visit(state, d):
-        for action, needs, others, (added, deleted) in actions:
+        for action, bind, needs, others, (added, deleted) in actions:
             false = [p for p, ground in needs if not ground.holds_in(state)]
             false_others = frozenset(c for c, ground in others if not ground.holds_in(state))
             if len(false) == 1:
                 isolating[(action.name, false[0])].setdefault(false_others, d)
             if false:
                 continue
-            succeeds.add(action.name)
+            applied[action.name].setdefault(action.args, bind)
             ruled_out.update((action.name, c) for c in false_others)
             yield successor(state, added, deleted)
 
@@ -176,8 +176,9 @@ def reasonless_bound(domain, task, max_states: int) -> dict | None:
         "states": len(depth), "shortest_plan": shortest,
         "decidable_preconditions": {(a, str(p)) for a, p in decidable},
         "decidable_non_preconditions": {(a, str(c)) for a, c in ruled_out},
-        "executable_actions": succeeds,
-        "online": len(decidable) + max(shortest or 0, len(succeeds)),
+        "executable_actions": set(applied),
+        "applied_bindings": {name: list(found.values()) for name, found in applied.items()},
+        "online": len(decidable) + max(shortest or 0, len(applied)),
         "resets": sum(1 + d for d in decidable.values()) + max(0, (shortest or 0) - deepest),
     }
 
@@ -193,7 +194,10 @@ def decidable_mismatches(found: dict, learned, true) -> list[str]:
         if text in {str(p) for p in learned[name].preconditions}:
             wrong.append(f"{name}: extra pre {text}")
     for name in sorted(found["executable_actions"]):
-        if learned[name].effects != true[name].effects:
+        # Liftings that ground alike wherever the action applies are never told apart.
+        if any({e.substitute(bind) for e in learned[name].effects}
+               != {e.substitute(bind) for e in true[name].effects}
+               for bind in found["applied_bindings"][name]):
             wrong.append(f"{name}: effects differ")
     return wrong
 
