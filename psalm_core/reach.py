@@ -26,6 +26,8 @@ parameters' pools hold one and the same object) can never be told apart:
 
 from __future__ import annotations
 
+import functools
+import itertools
 from collections import deque
 from collections.abc import Iterable, Mapping, Sequence
 
@@ -148,8 +150,6 @@ def _states(domain: Domain, task: Task, index: GroundingIndex, books, exact, max
 def _instances(literal: Literal, schema: ActionSchema, pools: Mapping[str, Sequence[str]]
                ) -> Iterable[Atom]:
     """The ground atoms of a literal over its own parameters' pools."""
-    import itertools
-
     variables = sorted({a for a in literal.atom.args if a in pools})
     for values in itertools.product(*(pools[v] for v in variables)):
         yield _ground(literal.atom, dict(zip(variables, values)))
@@ -218,13 +218,13 @@ def implied_by_confirmed(domain: Domain, task: Task, books: Mapping[str, Literal
 
     Such a literal can be decided only by an execution that fails on a confirmed precondition
     anyway; with or without it the action applies in exactly the same reachable states. The
-    proof needs every action's effects settled exactly and the states enumerated within the
-    budget; otherwise nothing is proven. ``reach`` is :func:`reachable` of the same books.
+    proof needs every action's effects settled exactly; where the states are too many to list,
+    :func:`implied_by_invariants` gives it. ``reach`` is :func:`reachable` of the same books.
     """
     reach = reach or reachable(domain, task, books)
     states = reach.states
     if states is None:
-        return {}
+        return implied_by_invariants(domain, task, books, reach.index, max_groundings)
     budget = _Budget(max_groundings)
     proven: dict[str, set[Literal]] = {}
     for name, book in books.items():
@@ -249,6 +249,145 @@ def implied_by_confirmed(domain: Domain, task: Task, books: Mapping[str, Literal
         if implied:
             proven[name] = implied
     return proven
+
+
+def implied_by_invariants(domain: Domain, task: Task, books: Mapping[str, LiteralBook],
+                          index: GroundingIndex | None = None,
+                          max_groundings: int = MAX_GROUNDINGS) -> dict[str, set[Literal]]:
+    """Per action, the open precondition candidates that hold wherever its confirmed
+    preconditions hold, proven without listing the reachable states (where there are too
+    many): by atoms that never change and by groups of atoms of which at most one holds.
+
+    An atom no grounding that can ever apply adds or deletes keeps its initial value; a
+    grounding can apply only where its confirmed preconditions on such atoms hold initially
+    (a fixpoint from the groundings that apply initially). ``(at ?x)`` for every ``?x``, or
+    ``(height ?p ?h)`` for every ``?h`` of one ``?p``, holds at most once when it does
+    initially and every action that adds one deletes another of the same group that its
+    confirmed preconditions require. A negative candidate is then implied where a confirmed
+    precondition holds another atom of its group, a candidate on an unchanging atom where that
+    atom's value makes it true. Needs every action that can apply to have its effects known
+    exactly; otherwise nothing is proven. A reported fact counts as one of its options.
+    """
+    index = index or GroundingIndex.build(domain, task)
+    init = frozenset(task.init)
+    effects = {name: exact_effects(domain, task, book) for name, book in books.items()}
+    budget = _Budget(max_groundings)
+    touched: set[Atom] = set()
+    possible: dict[str, list[dict[str, str]]] = {name: [] for name in books}
+    checked: dict[str, set[int]] = {name: set() for name in books}
+    changed = True
+    while changed:
+        changed = False
+        for name, book in books.items():
+            groundings = index.by_action[name]
+            confirmed = list(book.pre_confirmed)
+            for number in range(groundings.count):
+                if number in checked[name]:
+                    continue
+                if not budget.spend(1):
+                    return {}
+                bind = dict(zip(book.schema.variables, groundings.args(number)))
+                if not _may_hold(confirmed, book.pre_pending, bind, init, touched):
+                    continue
+                if effects[name] is None:
+                    return {}  # it may apply, and what it changes is not known
+                checked[name].add(number)
+                possible[name].append(bind)
+                adds, deletes = effects[name]
+                for atom in (*adds, *deletes):
+                    grounded = _ground(atom, bind)
+                    if grounded not in touched:
+                        touched.add(grounded)
+                        changed = True
+    groups = _at_most_one_groups(domain, init, books, effects, possible)
+    proven: dict[str, set[Literal]] = {}
+    for name, book in books.items():
+        confirmed_atoms = [lit.atom for lit in book.pre_confirmed
+                           if lit.positive and not lit.atom.is_equality]
+        implied = set()
+        for literal in sorted(book.pre_open()):
+            if literal.atom.is_equality or not possible[name]:
+                continue
+            if not budget.spend(len(possible[name])):
+                return proven
+            if all(_holds_where_confirmed(literal, bind, confirmed_atoms, init, touched, groups)
+                   for bind in possible[name]):
+                implied.add(literal)
+        if implied:
+            proven[name] = implied
+    return proven
+
+
+def _may_hold(confirmed: list[Literal], pending: list[frozenset[Literal]],
+              bind: Mapping[str, str], init: frozenset[Atom], touched: set[Atom]) -> bool:
+    """Whether the confirmed preconditions, and one option of each reported fact, can hold
+    under ``bind``, judged by the atoms that keep their initial value."""
+    def may(literal: Literal) -> bool:
+        ground = literal.substitute(bind)
+        return ground.atom in touched or ground.holds_in(init)
+
+    return all(may(lit) for lit in confirmed) and all(
+        any(may(option) for option in options) for options in pending)
+
+
+def _at_most_one_groups(domain: Domain, init: frozenset[Atom], books, effects, possible
+                        ) -> set[tuple[str, tuple[int, ...]]]:
+    """The (predicate, fixed argument positions) of which at most one atom holds, per value of
+    the fixed arguments, in every reachable state (see :func:`implied_by_invariants`)."""
+    found = set()
+    for predicate in domain.predicates:
+        arity = len(predicate.parameters)
+        for size in range(arity):
+            for fixed in itertools.combinations(range(arity), size):
+                key = functools.partial(_group_key, fixed)
+                initial = [key(a) for a in init if a.predicate == predicate.name]
+                if len(initial) != len(set(initial)):
+                    continue
+                balanced = True
+                for name, book in books.items():
+                    if not possible[name]:
+                        continue  # it never applies
+                    adds = [a for a in effects[name][0] if a.predicate == predicate.name]
+                    if not adds:
+                        continue
+                    required = {lit.atom for lit in book.pre_confirmed if lit.positive}
+                    deletes = [a for a in effects[name][1] if a.predicate == predicate.name
+                               and a in required]
+                    if len(adds) > 1 or not any(key(d) == key(adds[0]) for d in deletes):
+                        balanced = False
+                        break
+                if balanced:
+                    found.add((predicate.name, fixed))
+    return found
+
+
+def _group_key(fixed: tuple[int, ...], atom: Atom) -> tuple[str, ...]:
+    return tuple(atom.args[i] for i in fixed)
+
+
+def _holds_where_confirmed(literal: Literal, bind: Mapping[str, str], confirmed: list[Atom],
+                           init: frozenset[Atom], touched: set[Atom],
+                           groups: set[tuple[str, tuple[int, ...]]]) -> bool:
+    ground = literal.substitute(bind)
+    if ground.atom not in touched:
+        return ground.holds_in(init)
+    if ground.positive:
+        return False
+    atom = ground.atom
+    for required in confirmed:
+        other = _ground(required, bind)
+        if other.predicate != atom.predicate or other == atom:
+            continue
+        if any((atom.predicate, fixed) in groups
+               and all(other.args[i] == atom.args[i] for i in fixed)
+               for fixed in _fixed_choices(len(atom.args))):
+            return True  # the confirmed one holds, and only one of their group can
+    return False
+
+
+@functools.cache
+def _fixed_choices(arity: int) -> list[tuple[int, ...]]:
+    return [fixed for size in range(arity) for fixed in itertools.combinations(range(arity), size)]
 
 
 def indistinguishable(domain: Domain, task: Task, schema: ActionSchema, first: Literal,
