@@ -211,6 +211,8 @@ def cmd_learn(args: argparse.Namespace) -> int:
     elif summary.stop_reason == "budget":
         print(f"the run's model budget is used up; continue with a larger one: "
               f"psalm learn --resume {out} --max-llm-calls N (or --max-usd X)", file=sys.stderr)
+    elif summary.stop_reason in ("nothing_to_settle", "stuck") and summary.stop_detail:
+        print(f"psalm: {summary.stop_detail}", file=sys.stderr)
     elif code == EXIT_BACKEND_FAILED:
         if summary.stop_detail:
             print(f"psalm: error: {summary.stop_detail}", file=sys.stderr)

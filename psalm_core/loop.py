@@ -341,6 +341,13 @@ class Learner:
         resets), else the state the environment is in."""
         return self.state.components.environment.state() if self._online else None
 
+    def _no_plan_detail(self, result: PlanResult) -> str:
+        where = ("from the state the world is in (it does not reset)" if self._online
+                 else "from the initial state")
+        said = f": {result.message}" if result.message else ""
+        return (f"nothing left to try, and the planner found no plan to the goal {where} under "
+                f"the hypothesis ({result.status}{said})")
+
     def _task_now(self) -> Task:
         """The task as the next plan sees it: from the state the environment is in."""
         start = self._start()
@@ -509,6 +516,8 @@ class Learner:
             else:
                 s.candidates = self._select_candidates(result)
                 rule.no_plan(s, proposals, self._undecided)
+                if s.stop_reason and not s.stop_detail:
+                    s.stop_detail = self._no_plan_detail(result)
             if failed:
                 self._backend_failed(next(iter(failed.values())), number)
             else:

@@ -106,3 +106,31 @@ def test_online_without_reasons_learns_storage_exactly_over_what_can_be_decided(
     assert summary.stop_reason == "goal_reached" and summary.recall == 1.0
     assert {"(available ?h)", "(in ?a1 ?p)", "(on ?c ?a1)"} <= set(
         map(str, learned["lift"].preconditions))
+
+
+VASE = """
+(define (domain vase)
+  (:requirements :strips)
+  (:predicates (whole ?x) (broken ?x) (filled ?x) (ready))
+  (:action smash :parameters (?x) :precondition (whole ?x)
+    :effect (and (broken ?x) (not (whole ?x))))
+  (:action fill :parameters (?x) :precondition (and (whole ?x) (ready)) :effect (filled ?x))
+  (:action prepare :parameters () :precondition (and) :effect (ready)))
+"""
+
+
+def test_a_world_explored_into_a_dead_end_stops_short_and_says_why(tmp_path):
+    from psalm_core.metrics import EXIT_STOPPED_SHORT
+    from psalm_core.pddl_io import parse_domain, parse_task
+
+    domain = parse_domain(VASE)
+    task = parse_task("(define (problem one) (:domain vase) (:objects v) (:init (whole v))"
+                      " (:goal (filled v)))", domain)
+    config = named_config("explore").evolve(resets="never")
+    summary = Learner.create(config, domain.skeleton(), task, true_domain=domain,
+                             run_dir=tmp_path / "run").run()
+    # The first probe smashes the vase (nothing said it would); it can never be filled then.
+    assert (summary.stop_reason, summary.success, summary.executed_steps) == (
+        "nothing_to_settle", False, 4)
+    assert summary.exit_code == EXIT_STOPPED_SHORT
+    assert "does not reset" in summary.stop_detail and "(filled v)" in summary.stop_detail
