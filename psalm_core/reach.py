@@ -273,7 +273,7 @@ def implied_by_invariants(domain: Domain, task: Task, books: Mapping[str, Litera
     effects = {name: exact_effects(domain, task, book) for name, book in books.items()}
     budget = _Budget(max_groundings)
     touched: set[Atom] = set()
-    possible: dict[str, list[dict[str, str]]] = {name: [] for name in books}
+    possible: dict[str, list[tuple[str, ...]]] = {name: [] for name in books}
     checked: dict[str, set[int]] = {name: set() for name in books}
     changed = True
     while changed:
@@ -286,13 +286,14 @@ def implied_by_invariants(domain: Domain, task: Task, books: Mapping[str, Litera
                     continue
                 if not budget.spend(1):
                     return {}
-                bind = dict(zip(book.schema.variables, groundings.args(number)))
+                args = groundings.args(number)
+                bind = dict(zip(book.schema.variables, args))
                 if not _may_hold(confirmed, book.pre_pending, bind, init, touched):
                     continue
                 if effects[name] is None:
                     return {}  # it may apply, and what it changes is not known
                 checked[name].add(number)
-                possible[name].append(bind)
+                possible[name].append(args)
                 adds, deletes = effects[name]
                 for atom in (*adds, *deletes):
                     grounded = _ground(atom, bind)
@@ -305,13 +306,14 @@ def implied_by_invariants(domain: Domain, task: Task, books: Mapping[str, Litera
         confirmed_atoms = [lit.atom for lit in book.pre_confirmed
                            if lit.positive and not lit.atom.is_equality]
         implied = set()
+        binds = [dict(zip(book.schema.variables, args)) for args in possible[name]]
         for literal in sorted(book.pre_open()):
-            if literal.atom.is_equality or not possible[name]:
+            if literal.atom.is_equality or not binds:
                 continue
-            if not budget.spend(len(possible[name])):
+            if not budget.spend(len(binds)):
                 return proven
             if all(_holds_where_confirmed(literal, bind, confirmed_atoms, init, touched, groups)
-                   for bind in possible[name]):
+                   for bind in binds):
                 implied.add(literal)
         if implied:
             proven[name] = implied
