@@ -177,7 +177,7 @@ def reasonless_bound(domain, task, max_states: int) -> dict | None:
         "decidable_preconditions": {(a, str(p)) for a, p in decidable},
         "decidable_non_preconditions": {(a, str(c)) for a, c in ruled_out},
         "executable_actions": set(applied),
-        "applied_bindings": {name: list(found.values()) for name, found in applied.items()},
+        "applied_bindings": {name: list(binds.values()) for name, binds in applied.items()},
         "online": len(decidable) + max(shortest or 0, len(applied)),
         "resets": sum(1 + d for d in decidable.values()) + max(0, (shortest or 0) - deepest),
     }
