@@ -186,6 +186,8 @@ def reasonless_bound(domain, task, max_states: int) -> dict | None:
 def decidable_mismatches(found: dict, learned, true) -> list[str]:
     """The literals a learned semantics gets wrong among those :func:`reasonless_bound` found
     decidable (``learned`` and ``true`` are :class:`~psalm_core.types.Semantics`)."""
+    from psalm_core.grounding import ground_literals
+
     wrong = []
     for name, text in sorted(found["decidable_preconditions"]):
         if text not in {str(p) for p in learned[name].preconditions}:
@@ -195,8 +197,8 @@ def decidable_mismatches(found: dict, learned, true) -> list[str]:
             wrong.append(f"{name}: extra pre {text}")
     for name in sorted(found["executable_actions"]):
         # Liftings that ground alike wherever the action applies are never told apart.
-        if any({e.substitute(bind) for e in learned[name].effects}
-               != {e.substitute(bind) for e in true[name].effects}
+        if any(set(ground_literals(learned[name].effects, bind))
+               != set(ground_literals(true[name].effects, bind))
                for bind in found["applied_bindings"][name]):
             wrong.append(f"{name}: effects differ")
     return wrong

@@ -336,30 +336,27 @@ def _at_most_one_groups(domain: Domain, init: frozenset[Atom], books, effects, p
                         ) -> set[tuple[str, tuple[int, ...]]]:
     """The (predicate, fixed argument positions) of which at most one atom holds, per value of
     the fixed arguments, in every reachable state (see :func:`implied_by_invariants`)."""
+    required = {name: {lit.atom for lit in book.pre_confirmed if lit.positive}
+                for name, book in books.items() if possible[name]}  # (the others never apply)
     found = set()
     for predicate in domain.predicates:
-        arity = len(predicate.parameters)
-        for size in range(arity):
-            for fixed in itertools.combinations(range(arity), size):
-                key = functools.partial(_group_key, fixed)
-                initial = [key(a) for a in init if a.predicate == predicate.name]
-                if len(initial) != len(set(initial)):
+        for fixed in _fixed_choices(len(predicate.parameters)):
+            key = functools.partial(_group_key, fixed)
+            initial = [key(a) for a in init if a.predicate == predicate.name]
+            if len(initial) != len(set(initial)):
+                continue
+            balanced = True
+            for name, needed in required.items():
+                adds = [a for a in effects[name][0] if a.predicate == predicate.name]
+                if not adds:
                     continue
-                balanced = True
-                for name, book in books.items():
-                    if not possible[name]:
-                        continue  # it never applies
-                    adds = [a for a in effects[name][0] if a.predicate == predicate.name]
-                    if not adds:
-                        continue
-                    required = {lit.atom for lit in book.pre_confirmed if lit.positive}
-                    deletes = [a for a in effects[name][1] if a.predicate == predicate.name
-                               and a in required]
-                    if len(adds) > 1 or not any(key(d) == key(adds[0]) for d in deletes):
-                        balanced = False
-                        break
-                if balanced:
-                    found.add((predicate.name, fixed))
+                deletes = [a for a in effects[name][1] if a.predicate == predicate.name
+                           and a in needed]
+                if len(adds) > 1 or not any(key(d) == key(adds[0]) for d in deletes):
+                    balanced = False
+                    break
+            if balanced:
+                found.add((predicate.name, fixed))
     return found
 
 
