@@ -147,9 +147,10 @@ def start(command: list[str], death_signal: int = signal.SIGKILL, **popen: Any
 
     Either way no preexec_fn is needed, and Python starts the child with vfork: a fork
     copies the page tables of all of psalm's memory, 30 ms a child for 500 MB. Without
-    ``setpriv``, :func:`child_options` sets the signal between fork and exec. (Under
-    ``setpriv``, psalm killed in the instant before setpriv has set the signal leaves the
-    child to its own time limit.) ``OSError`` is raised as Popen raises it.
+    ``setpriv``, :func:`child_options` sets the signal between fork and exec. Under
+    ``setpriv`` a shell between it and the command checks that psalm is still its parent,
+    so that psalm killed before setpriv had set the signal leaves nothing running.
+    ``OSError`` is raised as Popen raises it.
     """
     guarded = command[:3] == [sys.executable, "-c", _GUARD]
     if guarded or _prctl is None:
@@ -159,8 +160,17 @@ def start(command: list[str], death_signal: int = signal.SIGKILL, **popen: Any
         # (a command that cannot run fails here as Popen fails, not as setpriv's exit 127)
         return subprocess.Popen(command, **child_options(death_signal), **popen)
     name = signal.Signals(death_signal).name.removeprefix("SIG")
-    return subprocess.Popen([setpriv, "--pdeathsig", name, "--", *command],
+    return subprocess.Popen([setpriv, "--pdeathsig", name, "--",
+                             *orphan_check(os.getpid()), *command],
                             start_new_session=True, **popen)
+
+
+def orphan_check(parent: int) -> list[str]:
+    """The command prefix that runs the rest of its command line only while ``parent`` is
+    the process's parent (POSIX sh reads ``$PPID`` as it starts); otherwise it exits 137,
+    as SIGKILL would have ended it."""
+    return ["/bin/sh", "-c", 'if [ "$PPID" != "$0" ]; then exit 137; fi; exec "$@"',
+            str(parent)]
 
 
 @functools.cache

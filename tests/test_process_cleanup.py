@@ -42,13 +42,6 @@ def _ended(pid: int) -> bool:
         return True
 
 
-def _comm(pid: int) -> str:
-    try:
-        return Path(f"/proc/{pid}/comm").read_text().strip()
-    except OSError:
-        return ""
-
-
 def _marked(mark: str) -> list[str]:
     """Command lines of the live processes whose environment carries ``mark``."""
     found = []
@@ -376,7 +369,8 @@ def test_the_sweep_removes_the_folders_of_processes_that_are_gone(tmp_path):
 @pytest.mark.parametrize("kind", ["a program", "a Python script"])
 def test_a_started_child_dies_with_the_process_that_started_it(kind, tmp_path):
     # processes.start asks for the death signal without a preexec_fn: under setpriv, or in
-    # the guard of python_command. The starter is SIGKILLed; its child must not live on.
+    # the guard of python_command. The starter is SIGKILLed at once; its child must not
+    # live on, however far it had come.
     script = tmp_path / "sleeper.py"
     script.write_text("import time\ntime.sleep(300)\n")
     command = (repr(["sleep", "300"]) if kind == "a program"
@@ -389,12 +383,21 @@ def test_a_started_child_dies_with_the_process_that_started_it(kind, tmp_path):
         stdout=subprocess.PIPE, text=True)
     child = int(starter.stdout.readline())
     assert Path(f"/proc/{child}").exists()
-    if kind == "a program":  # setpriv sets the signal, then becomes sleep; a kill before that
-        _wait_for(lambda: _comm(child) == "sleep", "setpriv's exec of sleep")  # is not covered
     starter.kill()
     starter.wait(TIMEOUT)
     starter.stdout.close()
     _wait_for(lambda: _ended(child), "the child's end")
+
+
+def test_a_program_whose_starter_died_before_the_death_signal_was_set_does_not_run(tmp_path):
+    # The window a kill at once may hit: setpriv runs on after its parent died; the check
+    # behind it then finds another parent and runs nothing.
+    marker = tmp_path / "ran"
+    ours = subprocess.run([*processes.orphan_check(os.getpid()), "touch", str(marker)])
+    assert ours.returncode == 0 and marker.exists()
+    marker.unlink()
+    other = subprocess.run([*processes.orphan_check(os.getpid() + 1), "touch", str(marker)])
+    assert other.returncode == 137 and not marker.exists()
 
 
 def test_a_command_that_cannot_start_fails_as_popen_fails(tmp_path):
