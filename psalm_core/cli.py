@@ -266,7 +266,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     folder = open_domain(args.domain)
     learned = load_domain(args.learned, description="")
     out = Path(args.out) if args.out else Path(args.learned).resolve().parent
-    _refuse_overwrite(out / "evaluation.json", folder.name, args.force)
+    _refuse_overwrite(out / "evaluation.json", folder.name, Path(args.learned), args.force)
     planner = EVALUATION_PLANNER if not args.alias else ComponentSpec(
         EVALUATION_PLANNER.name, {**EVALUATION_PLANNER.params, "alias": args.alias})
     environment = ComponentSpec("val") if args.val_time_limit is None else \
@@ -295,17 +295,23 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return EXIT_BACKEND_FAILED if failures else 0
 
 
-def _refuse_overwrite(path: Path, domain: str, force: bool) -> None:
-    """An evaluation of another domain already at ``path`` is kept unless ``force``."""
+def _refuse_overwrite(path: Path, domain: str, learned: Path, force: bool) -> None:
+    """An evaluation already at ``path`` of another domain, or of another learned domain
+    file, is kept unless ``force``."""
     if force or not path.is_file():
         return
     try:
-        earlier = json.loads(path.read_text(encoding="utf-8")).get("domain")
+        earlier = json.loads(path.read_text(encoding="utf-8"))
+        earlier_domain, earlier_file = earlier.get("domain"), earlier.get("learned_file")
     except (OSError, ValueError, AttributeError):
-        earlier = None
-    if earlier != domain:
-        raise ConfigError(f"{path} holds an evaluation of {earlier or 'something else'}, not "
-                          f"of {domain}; give --out elsewhere, or --force to replace it")
+        earlier_domain = earlier_file = None
+    if earlier_domain != domain:
+        raise ConfigError(f"{path} holds an evaluation of {earlier_domain or 'something else'}, "
+                          f"not of {domain}; give --out elsewhere, or --force to replace it")
+    if isinstance(earlier_file, str) and earlier_file \
+            and Path(earlier_file).resolve() != learned.resolve():
+        raise ConfigError(f"{path} holds the evaluation of another learned domain, "
+                          f"{earlier_file}; give --out elsewhere, or --force to replace it")
 
 
 def cmd_plugins(args: argparse.Namespace) -> int:
@@ -378,6 +384,9 @@ def number_argument(convert: Callable[[str], Any], accept: Callable[[Any], bool]
 positive_seconds = number_argument(float, lambda v: v > 0 and not math.isinf(v),
                                     "a positive number of seconds")
 positive_int = number_argument(int, lambda v: v >= 1, "an integer >= 1")
+non_negative_int = number_argument(int, lambda v: v >= 0, "an integer >= 0")
+non_negative_number = number_argument(float, lambda v: v >= 0 and not math.isinf(v),
+                                      "a number >= 0")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -395,12 +404,13 @@ def build_parser() -> argparse.ArgumentParser:
     learn.add_argument("--seed", type=int,
                        help="default 0, or the earlier run's with --continue-from")
     learn.add_argument("--out", help="run directory (default: runs/DOMAIN-TASK-sSEED-TIME)")
-    learn.add_argument("--max-iterations", type=int)
+    learn.add_argument("--max-iterations", type=positive_int)
     learn.add_argument("--env", metavar="NAME",
                        help="environment: val, simulator or one a plugin registers, such as "
                             "unified_planning (default: the configuration's, simulator)")
     learn.add_argument("--config", help=f"named configuration (default {DEFAULT_CONFIG})")
-    learn.add_argument("--planner-time-limit", type=float, help="seconds per planner call (W)")
+    learn.add_argument("--planner-time-limit", type=positive_seconds,
+                       help="seconds per planner call (W)")
     learn.add_argument("--errors", choices=ERROR_MODES,
                        help="what a failing action says: every unsatisfied precondition "
                             "(all, the default), the first of them, or nothing (none)")
@@ -427,14 +437,15 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate = sub.add_parser("evaluate", help="plan every task with a learned domain")
     evaluate.add_argument("domain")
     evaluate.add_argument("--learned", required=True, help="learned domain PDDL file")
-    evaluate.add_argument("--time-limit", type=float, default=30.0)
+    evaluate.add_argument("--time-limit", type=positive_seconds, default=30.0)
     evaluate.add_argument("--val-time-limit", type=positive_seconds, metavar="SECONDS",
                           help="seconds one VAL run may take (default 60)")
     evaluate.add_argument("--alias", help="Fast Downward alias (default lama-first)")
     evaluate.add_argument("--jobs", type=positive_int, default=2, help="tasks planned in parallel")
     evaluate.add_argument("--out", help="folder for evaluation.json (default: beside --learned)")
     evaluate.add_argument("--force", action="store_true",
-                          help="replace an evaluation of another domain in that folder")
+                          help="replace an evaluation of another domain, or of another learned "
+                               "domain file, in that folder")
     evaluate.set_defaults(func=cmd_evaluate)
 
     plugins = sub.add_parser("plugins", help="loaded plugins, versions and hooks")

@@ -250,7 +250,10 @@ def evaluate(folder: DomainFolder, learned: Domain, *, time_limit: float = 30.0,
     else:
         results = [one(task) for task in tasks]
     hits = sum((counts for _, counts in results), collections.Counter())
-    return EvaluationReport(domain=folder.name, learned_file=learned_file,
+    # The file is kept as an absolute path: psalm evaluate tells by it whose evaluation a
+    # folder holds.
+    return EvaluationReport(domain=folder.name,
+                            learned_file=str(Path(learned_file).resolve()) if learned_file else "",
                             time_limit=time_limit, rows=tuple(row for row, _ in results),
                             time_limits_hit=dict(sorted(hits.items())))
 

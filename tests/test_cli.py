@@ -92,6 +92,21 @@ def test_unknown_domain_lists_the_known_ones():
      "psalm: error: psalm evaluate: the following arguments are required: --learned "
      "(see psalm evaluate --help)"),
     (["learn", "/no/such/folder"], "psalm: error: /no/such/folder: no such folder"),
+    (["learn", "blocksworld", "--planner-time-limit", "0"],
+     "psalm: error: psalm learn: argument --planner-time-limit: expected a positive number of "
+     "seconds, got '0' (see psalm learn --help)"),
+    (["learn", "blocksworld", "--max-iterations", "0"],
+     "psalm: error: psalm learn: argument --max-iterations: expected an integer >= 1, got '0' "
+     "(see psalm learn --help)"),
+    (["report", "runs/x", "--evaluate", "--jobs", "0"],
+     "psalm: error: psalm report: argument --jobs: expected an integer >= 1, got '0' "
+     "(see psalm report --help)"),
+    (["evaluate", "blocksworld", "--learned", "x.pddl", "--time-limit", "-1"],
+     "psalm: error: psalm evaluate: argument --time-limit: expected a positive number of "
+     "seconds, got '-1' (see psalm evaluate --help)"),
+    (["learn", "blocksworld", "--llm", "openai/x", "--max-usd", "-1"],
+     "psalm: error: psalm learn: argument --max-usd: expected a number >= 0, got '-1' "
+     "(see psalm learn --help)"),
 ])
 def test_usage_errors_and_missing_folders_give_one_line_and_exit_code_1(argv, expected,
                                                                         capsys):
@@ -206,4 +221,19 @@ def test_evaluate_keeps_another_domains_evaluation_unless_forced(reference, tmp_
     (tmp_path / "evaluation.json").write_text(json.dumps(earlier))
     assert main(["evaluate", str(storage.path), "--learned", str(learned)]) == 1
     assert "holds an evaluation of grippers, not of storage" in capsys.readouterr().err
+    assert json.loads((tmp_path / "evaluation.json").read_text()) == earlier
+
+
+def test_evaluate_keeps_the_evaluation_of_another_learned_file_unless_forced(reference,
+                                                                             tmp_path, capsys):
+    storage = reference("storage")
+    learned = tmp_path / "learned-domain.pddl"
+    learned.write_text((storage.path / "domain.pddl").read_text())
+    earlier = {"domain": "storage", "learned_file": str(tmp_path / "other" / "learned.pddl"),
+               "tasks": []}
+    (tmp_path / "evaluation.json").write_text(json.dumps(earlier))
+    assert main(["evaluate", str(storage.path), "--learned", str(learned)]) == 1
+    assert [x for x in capsys.readouterr().err.splitlines() if "error" in x] == [
+        f"psalm: error: {tmp_path / 'evaluation.json'} holds the evaluation of another learned "
+        f"domain, {earlier['learned_file']}; give --out elsewhere, or --force to replace it"]
     assert json.loads((tmp_path / "evaluation.json").read_text()) == earlier

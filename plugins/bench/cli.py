@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from psalm_core.cli import plugin_config, positive_int
+from psalm_core.cli import plugin_config, positive_int, positive_seconds
 from psalm_core.problems import find_reference_set
 from psalm_core.registry import default_registry
 
@@ -27,8 +27,9 @@ def add_bench_parser(subparsers: Any) -> None:
     bench.add_argument("--domains", nargs="+",
                        help="only these domains, as the grid names them (e.g. ipc-dev/tsp)")
     bench.add_argument("--seeds", nargs="+", type=int, help="these seeds")
-    bench.add_argument("--time-limit", type=float, help="planner seconds per evaluated task")
-    bench.add_argument("--max-iterations", type=int)
+    bench.add_argument("--time-limit", type=positive_seconds,
+                       help="planner seconds per evaluated task")
+    bench.add_argument("--max-iterations", type=positive_int)
     bench.add_argument("--no-evaluate", action="store_true", help="learn only")
     bench.add_argument("--domains-root", type=Path,
                        help="folder of domain folders; entries SET/NAME are also looked up "

@@ -17,7 +17,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from psalm_core.cli import number_argument
+from psalm_core.cli import non_negative_int, non_negative_number, positive_seconds
 from psalm_core.errors import ConfigError
 
 
@@ -29,28 +29,26 @@ def add_llm_arguments(parser: argparse.ArgumentParser) -> None:
                             "sonnet-latest, ollama/llama3.1, hosted_vllm/NAME; with --llm and "
                             "no --config the configuration is paper-llm")
     group.add_argument("--api-base", help="URL of a local server (ollama, vLLM)")
-    group.add_argument("--temperature", type=float, help="sampling temperature (default 0)")
+    group.add_argument("--temperature", type=non_negative_number,
+                       help="sampling temperature (default 0)")
     group.add_argument("--llm-param", action="append", default=[], metavar="KEY=VALUE",
                        help="another litellm parameter (JSON value), e.g. top_p=0.9; repeatable")
     _add_failure_arguments(group)
-    group.add_argument("--max-llm-calls", type=int,
+    group.add_argument("--max-llm-calls", type=non_negative_int,
                        help="stop the run cleanly after this many provider calls (cached "
                             "answers are free); --resume with a larger one continues")
-    group.add_argument("--max-usd", type=float, help="stop the run cleanly at this cost")
+    group.add_argument("--max-usd", type=non_negative_number,
+                       help="stop the run cleanly at this cost")
     group.add_argument("--llm-cache", metavar="DIR|run|user|off",
                        help="response cache: a folder, the run directory's llm-cache/, the "
                             "user cache (default: $PSALM_CACHE_DIR/llm or ~/.cache/psalm/llm), "
                             "or off")
 
 
-_non_negative_int = number_argument(int, lambda v: v >= 0, "an integer >= 0")
-_positive_float = number_argument(float, lambda v: v > 0, "a number > 0")
-
-
 def _add_failure_arguments(group: Any) -> None:
-    group.add_argument("--llm-timeout", type=_positive_float, metavar="SECONDS",
+    group.add_argument("--llm-timeout", type=positive_seconds, metavar="SECONDS",
                        help="seconds one request may take (default 120)")
-    group.add_argument("--llm-retries", type=_non_negative_int, metavar="N",
+    group.add_argument("--llm-retries", type=non_negative_int, metavar="N",
                        help="retries of a request on rate limits, timeouts, server and "
                             "connection errors (default 4); a call takes at most "
                             "timeout x (N + 1) plus the backoff between attempts")
@@ -122,13 +120,13 @@ def add_baseline_parser(sub: Any) -> None:
         cmd.add_argument("domain", help="bundled domain name or folder")
         cmd.add_argument("--llm", required=True, metavar="MODEL")
         cmd.add_argument("--api-base")
-        cmd.add_argument("--temperature", type=float)
+        cmd.add_argument("--temperature", type=non_negative_number)
         cmd.add_argument("--llm-param", action="append", default=[], metavar="KEY=VALUE")
         _add_failure_arguments(cmd)
         cmd.add_argument("--llm-cache", metavar="DIR|user|off")
         cmd.add_argument("--env", default="val", choices=["val", "simulator"])
         cmd.add_argument("--tasks", help="task numbers, e.g. 1,2,5 (default: all)")
-        cmd.add_argument("--time-limit", type=float, default=30.0,
+        cmd.add_argument("--time-limit", type=positive_seconds, default=30.0,
                          help="planner seconds per task (one-shot-domain)")
         cmd.add_argument("--out", help="file for the JSON report")
         cmd.set_defaults(func=cmd_baseline)

@@ -7,6 +7,8 @@ from typing import Any
 
 
 def add_report_parser(subparsers: Any) -> None:
+    from psalm_core.cli import positive_int, positive_seconds
+
     report = subparsers.add_parser(
         "report", help="one self-contained HTML page for a learning run",
         description="Write RUN_DIR/report.html: the summary, the learned domain beside the "
@@ -20,9 +22,9 @@ def add_report_parser(subparsers: Any) -> None:
                              "save RUN_DIR/evaluation.json")
     report.add_argument("--domain", help="domain folder or bundled name to evaluate on "
                                          "(default: the run's domain)")
-    report.add_argument("--time-limit", type=float, default=30.0,
+    report.add_argument("--time-limit", type=positive_seconds, default=30.0,
                         help="planner seconds per task with --evaluate (default 30)")
-    report.add_argument("--jobs", type=int, default=2, help="tasks planned in parallel")
+    report.add_argument("--jobs", type=positive_int, default=2, help="tasks planned in parallel")
     report.set_defaults(func=cmd_report)
 
 

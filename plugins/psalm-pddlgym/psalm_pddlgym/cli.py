@@ -12,6 +12,8 @@ from psalm_core.config import ERROR_MODES, RESET_MODES
 
 
 def add_pddlgym_parser(subparsers: Any) -> None:
+    from psalm_core.cli import non_negative_int, positive_int
+
     pddlgym = subparsers.add_parser("pddlgym", help="learn a PDDLGym environment's domain from "
                                                     "its steps")
     commands = pddlgym.add_subparsers(dest="pddlgym_command", required=True)
@@ -21,7 +23,7 @@ def add_pddlgym_parser(subparsers: Any) -> None:
                     "problems, executing every plan with the env's step; the summary compares "
                     "what was learned with the environment's own operators.")
     learn.add_argument("env_id", metavar="ENV_ID", help="a PDDLGym id, e.g. PDDLEnvBlocks-v0")
-    learn.add_argument("--problem", type=int, default=0,
+    learn.add_argument("--problem", type=non_negative_int, default=0,
                        help="problem index, in the order of its files' names (default 0)")
     learn.add_argument("--config", default="explore", help="named configuration (default "
                                                            "explore)")
@@ -32,7 +34,7 @@ def add_pddlgym_parser(subparsers: Any) -> None:
                        help="reset the env to the problem before each plan (always) or go on "
                             "from where it is (never, the default)")
     learn.add_argument("--seed", type=int, default=0)
-    learn.add_argument("--max-iterations", type=int)
+    learn.add_argument("--max-iterations", type=positive_int)
     learn.add_argument("--out", help="run directory (default: runs/ENV_ID-pN-sSEED-TIME)")
     learn.add_argument("--quiet", action="store_true", help="no progress lines")
     learn.set_defaults(func=cmd_learn)
