@@ -45,7 +45,7 @@ def test_an_environment_that_never_resets_goes_on_from_where_it_is(reference, na
     assert resetting.execute((pick,)).failure is None and resetting.state() == task.init
 
 
-@pytest.mark.parametrize("name,steps", [("blocksworld", 33), ("grippers", 19)])
+@pytest.mark.parametrize("name,steps", [("blocksworld", 31), ("grippers", 19)])
 def test_online_without_reasons_learns_exactly(reference, tmp_path, name, steps):
     folder = reference(name)
     config = named_config("explore").evolve(errors="none", resets="never")

@@ -209,6 +209,21 @@ class _Schema:
                 return True
         return False
 
+    def clause_odds(self, truth: int, unsure: int = 0) -> float:
+        """The factor by which the clauses (one option of each is a precondition) lower the
+        odds that a grounding meets every precondition, its options taken for preconditions
+        by even odds: a clause of ``size`` options of which ``held`` hold here contributes
+        ``(1 - 1/2**held) / (1 - 1/2**size)``, the odds that one of those is its
+        precondition."""
+        odds = 1.0
+        for positives, negatives in self.either:
+            size = positives.bit_count() + negatives.bit_count()
+            held = ((positives & (truth | unsure)).bit_count()
+                    + (negatives & (~truth | unsure)).bit_count())
+            if held < size:
+                odds *= (1.0 - _OPEN_ODDS ** held) / (1.0 - _OPEN_ODDS ** size)
+        return odds
+
     def surely_reported(self, g: int, truth: int, unsure: int, among: int) -> int:
         """The candidates of ``among`` whose ground fact a failure of ``g`` is sure to report,
         so that the report cannot tell them from the precondition behind it: the fact of a
@@ -1463,6 +1478,8 @@ class ExploreSampler:
                     # succeed, so ``falsified`` is every open positive false: ``decided``
                     # counts them as above.)
                     succeeds = _OPEN_ODDS ** decided
+                    if s.either:
+                        succeeds *= s.clause_odds(truth, unsure)
                     if reasons == "first" or decided == 1:
                         one = 1.0
                     else:
@@ -1478,6 +1495,8 @@ class ExploreSampler:
                                 * _UNPREDICTED_ODDS ** (doubted & ~s.hp).bit_count())
                     else:
                         odds = _OPEN_ODDS ** doubted.bit_count()
+                    if reasons != "all" and s.either:
+                        odds *= s.clause_odds(truth, unsure)
                     if s.ambiguous:
                         if s.ambiguous & unique:
                             score += self.effect_bonus * odds
