@@ -9,7 +9,7 @@ import pytest
 
 from psalm_core.cli import main
 from psalm_core.components import BuildContext
-from psalm_core.config import named_config
+from psalm_core.config import ComponentSpec, named_config
 from psalm_core.errors import ConfigError
 from psalm_core.loop import Learner
 from psalm_core.registry import default_registry
@@ -45,7 +45,7 @@ def test_an_environment_that_never_resets_goes_on_from_where_it_is(reference, na
     assert resetting.execute((pick,)).failure is None and resetting.state() == task.init
 
 
-@pytest.mark.parametrize("name,steps", [("blocksworld", 31), ("grippers", 19)])
+@pytest.mark.parametrize("name,steps", [("blocksworld", 33), ("grippers", 19)])
 def test_online_without_reasons_learns_exactly(reference, tmp_path, name, steps):
     folder = reference(name)
     config = named_config("explore").evolve(errors="none", resets="never")
@@ -58,6 +58,22 @@ def test_online_without_reasons_learns_exactly(reference, tmp_path, name, steps)
     assert summary.executed_steps == steps
     saved = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert (saved["errors"], saved["reset_mode"], saved["resets"]) == ("none", "never", 0)
+
+
+@pytest.mark.parametrize("task,steps", [(1, 23), (2, 31)])
+def test_clause_odds_spare_blocksworld_steps_online_without_reasons(reference, tmp_path, task,
+                                                                   steps):
+    # With them, a probe that falsifies most of a clause a failure left is seldom taken for one
+    # likely to succeed: 29 and 33 steps without them.
+    folder = reference("blocksworld")
+    sampler = ComponentSpec("explore", {"clause_odds": True})
+    config = named_config("explore").evolve(errors="none", resets="never", sampler=sampler)
+    learner = Learner.create(config, folder.domain.skeleton(), folder.task(task),
+                             true_domain=folder.domain, run_dir=tmp_path / "run")
+    summary = learner.run()
+    assert (summary.recall, summary.precision, summary.stop_reason) == (1.0, 1.0,
+                                                                          "goal_reached")
+    assert summary.executed_steps == steps
 
 
 def test_online_with_reasons_takes_fewer_steps_than_with_resets(reference, tmp_path):

@@ -931,6 +931,9 @@ class ExploreSampler:
     :param usual_work: groundings looked at per usual search before it has found any
         probe, at most (it then gives up, and the wider search follows).
     :param deep_work: the same for the wider search (then a planned probe may be asked for).
+    :param clause_odds: where failures give fewer reasons, lower the odds that a probe
+        succeeds by the clauses known (:meth:`_Schema.clause_odds`). Off by default: it
+        spares steps on blocksworld, storage and tyreworld online but costs termes many.
     :param planned_probes: 1 to ask the run's planner for a way to a probe when no search
         finds one (:mod:`.planned`), 0 never to.
     :param lean: a probe that must fail (a confirmed precondition is false) is scored on the
@@ -961,6 +964,7 @@ class ExploreSampler:
     usual_work: int = 1_000_000
     deep_work: int = 5_000_000
     planned_probes: int = 1
+    clause_odds: bool = False
     _model: _Model | None = attrs.field(default=None, repr=False)
     # Lean's last phase: the open literals proven implied (per action), None before it.
     _implied: dict[str, list[Literal]] | None = attrs.field(default=None, repr=False)
@@ -1407,6 +1411,7 @@ class ExploreSampler:
         best_key = (0.0, 0.0)
         leaning = self._leaning
         reasons = self._errors
+        use_clauses = self.clause_odds and reasons != "all"
         cap = self._info_cap
         weight = max(1.0, self.terminal_weight)
         share = depth + 1
@@ -1478,7 +1483,7 @@ class ExploreSampler:
                     # succeed, so ``falsified`` is every open positive false: ``decided``
                     # counts them as above.)
                     succeeds = _OPEN_ODDS ** decided
-                    if s.either:
+                    if use_clauses and s.either:
                         succeeds *= s.clause_odds(truth, unsure)
                     if reasons == "first" or decided == 1:
                         one = 1.0
@@ -1495,7 +1500,7 @@ class ExploreSampler:
                                 * _UNPREDICTED_ODDS ** (doubted & ~s.hp).bit_count())
                     else:
                         odds = _OPEN_ODDS ** doubted.bit_count()
-                    if reasons != "all" and s.either:
+                    if use_clauses and s.either:
                         odds *= s.clause_odds(truth, unsure)
                     if s.ambiguous:
                         if s.ambiguous & unique:
