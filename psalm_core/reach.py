@@ -55,11 +55,13 @@ def _ground(atom: Atom, bind: Mapping[str, str]) -> Atom:
 class Reachable:
     """What the proofs start from: the task's groundings, and every reachable state (None
     when an action whose effects are not known may apply, or past the budget), with the
-    actions never executed successfully that apply in none of them."""
+    actions never executed successfully that apply in none of them, and each action's
+    :func:`exact_effects`."""
 
     index: GroundingIndex
     states: list[frozenset[Atom]] | None
     inert: frozenset[str] = frozenset()
+    effects: Mapping[str, tuple[list[Atom], list[Atom]] | None] = attrs.field(factory=dict)
 
 
 class _Budget:
@@ -106,11 +108,11 @@ def reachable(domain: Domain, task: Task, books: Mapping[str, LiteralBook],
     exact = {name: exact_effects(domain, task, book) for name, book in books.items()}
     unknown = [name for name, effects in exact.items() if effects is None]
     if any(books[name].succeeded for name in unknown):
-        return Reachable(index, None)  # effects seen but not known: no exact successors
+        return Reachable(index, None, effects=exact)  # seen but not known: no exact successors
     states = _states(domain, task, index, books, exact, max_states, _Budget(max_groundings))
     if states is None:
-        return Reachable(index, None)
-    return Reachable(index, states, frozenset(unknown))
+        return Reachable(index, None, effects=exact)
+    return Reachable(index, states, frozenset(unknown), exact)
 
 
 def _states(domain: Domain, task: Task, index: GroundingIndex, books, exact, max_states: int,
@@ -224,7 +226,8 @@ def implied_by_confirmed(domain: Domain, task: Task, books: Mapping[str, Literal
     reach = reach or reachable(domain, task, books)
     states = reach.states
     if states is None:
-        return implied_by_invariants(domain, task, books, reach.index, max_groundings)
+        return implied_by_invariants(domain, task, books, reach.index, max_groundings,
+                                     reach.effects)
     budget = _Budget(max_groundings)
     proven: dict[str, set[Literal]] = {}
     for name, book in books.items():
@@ -253,7 +256,9 @@ def implied_by_confirmed(domain: Domain, task: Task, books: Mapping[str, Literal
 
 def implied_by_invariants(domain: Domain, task: Task, books: Mapping[str, LiteralBook],
                           index: GroundingIndex | None = None,
-                          max_groundings: int = MAX_GROUNDINGS) -> dict[str, set[Literal]]:
+                          max_groundings: int = MAX_GROUNDINGS,
+                          effects: Mapping[str, tuple[list[Atom], list[Atom]] | None]
+                          | None = None) -> dict[str, set[Literal]]:
     """Per action, the open precondition candidates that hold wherever its confirmed
     preconditions hold, proven without listing the reachable states (where there are too
     many): by atoms that never change and by groups of atoms of which at most one holds.
@@ -267,10 +272,12 @@ def implied_by_invariants(domain: Domain, task: Task, books: Mapping[str, Litera
     precondition holds another atom of its group, a candidate on an unchanging atom where that
     atom's value makes it true. Needs every action that can apply to have its effects known
     exactly; otherwise nothing is proven. A reported fact counts as one of its options.
+    ``effects`` are the books' :func:`exact_effects` where already computed (``Reachable``).
     """
     index = index or GroundingIndex.build(domain, task)
     init = frozenset(task.init)
-    effects = {name: exact_effects(domain, task, book) for name, book in books.items()}
+    if not effects:
+        effects = {name: exact_effects(domain, task, book) for name, book in books.items()}
     budget = _Budget(max_groundings)
     touched: set[Atom] = set()
     possible: dict[str, list[tuple[str, ...]]] = {name: [] for name in books}
@@ -378,7 +385,7 @@ def _holds_where_confirmed(literal: Literal, bind: Mapping[str, str], confirmed:
         if other.predicate != atom.predicate or other == atom:
             continue
         if any((atom.predicate, fixed) in groups
-               and all(other.args[i] == atom.args[i] for i in fixed)
+               and _group_key(fixed, other) == _group_key(fixed, atom)
                for fixed in _fixed_choices(len(atom.args))):
             return True  # the confirmed one holds, and only one of their group can
     return False
