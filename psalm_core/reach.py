@@ -254,6 +254,52 @@ def implied_by_confirmed(domain: Domain, task: Task, books: Mapping[str, Literal
     return proven
 
 
+def clauses_never_told_apart(domain: Domain, task: Task, books: Mapping[str, LiteralBook],
+                             reach: Reachable | None = None,
+                             max_groundings: int = MAX_GROUNDINGS
+                             ) -> dict[str, set[frozenset[Literal]]]:
+    """Per action, the ambiguous sets left open (``pre_pending`` less what is ruled out) whose
+    options agree in every reachable state under every grounding where the action can apply:
+    its confirmed preconditions hold, and an option of each of its sets.
+
+    Where failures give no reasons, only such a grounding can tell the options apart: a
+    success there rules out those that are false, and a failure anywhere else says nothing
+    that is not known already (a confirmed precondition or a whole set was false). So the
+    options of a set proven here stay ambiguous in this task whatever is executed. Needs the
+    states listed (every effect known exactly, within the budget); otherwise nothing is
+    proven. ``reach`` is :func:`reachable` of the same books.
+    """
+    reach = reach or reachable(domain, task, books)
+    if reach.states is None:
+        return {}
+    budget = _Budget(max_groundings)
+    proven: dict[str, set[frozenset[Literal]]] = {}
+    for name, book in books.items():
+        sets = list(dict.fromkeys(options - book.pre_ruled_out for options in book.pre_pending))
+        sets = [options for options in sets if len(options) > 1]
+        if not sets:
+            continue
+        schema = book.schema
+        told_apart: set[int] = set()
+        for state in reach.states:
+            applicable = _applicable(schema, reach.index, book, facts_by_predicate(state), state,
+                                     budget)
+            if applicable is None:
+                return proven
+            for args in applicable:
+                bind = dict(zip(schema.variables, args))
+                for i, options in enumerate(sets):
+                    if i not in told_apart and len(
+                            {o.substitute(bind).holds_in(state) for o in options}) > 1:
+                        told_apart.add(i)
+            if len(told_apart) == len(sets):
+                break
+        agreeing = {options for i, options in enumerate(sets) if i not in told_apart}
+        if agreeing:
+            proven[name] = agreeing
+    return proven
+
+
 def implied_by_invariants(domain: Domain, task: Task, books: Mapping[str, LiteralBook],
                           index: GroundingIndex | None = None,
                           max_groundings: int = MAX_GROUNDINGS,

@@ -14,7 +14,14 @@ from psalm_core.config import LearnConfig, named_config
 from psalm_core.errors import ConfigError
 from psalm_core.grounding import GroundingIndex
 from psalm_core.loop import Learner
-from psalm_core.metrics import FAILED_TOGETHER, NEVER_SUCCEEDED, NOT_TRIED, PROVEN_UNDECIDABLE
+from psalm_core.metrics import (
+    FAILED_TOGETHER,
+    INDISTINGUISHABLE,
+    NEVER_FALSIFIABLE,
+    NEVER_SUCCEEDED,
+    NOT_TRIED,
+    PROVEN_UNDECIDABLE,
+)
 from psalm_core.pddl_io import parse_domain, parse_task
 from psalm_core.types import (
     ActionFailure,
@@ -123,6 +130,49 @@ def test_an_open_clause_is_said_to_be_one_and_not_a_reported_fact():
                                            "pre (q ?x)": NOT_TRIED, "pre (here ?x)": NOT_TRIED,
                                            "eff *": NEVER_SUCCEEDED}
     assert FAILED_TOGETHER not in PROVEN_UNDECIDABLE
+
+
+# set-both makes (p o) and (q o) true together, and nothing makes them false.
+TOGETHER = """
+(define (domain together) (:requirements :strips)
+  (:predicates (p ?x) (q ?x) (done ?x) (here ?x))
+  (:action go :parameters (?x) :precondition (p ?x) :effect (done ?x))
+  (:action set-both :parameters (?x) :precondition (here ?x) :effect (and (p ?x) (q ?x))))
+"""
+
+
+@pytest.mark.parametrize("together", [True, False])
+def test_a_clause_whose_options_agree_wherever_the_action_can_apply_is_proven_undecidable(
+        together):
+    text = TOGETHER if together else DOMAIN
+    domain = parse_domain(text)
+    task = parse_task(TASK.replace("switches", domain.name), domain)
+    skeleton = domain.skeleton()
+    view = LearnerView(skeleton=skeleton, task=task, index=GroundingIndex.build(skeleton, task),
+                       hypothesis=skeleton.semantics, beliefs={})
+    generator = SettlingGenerator(skeleton, task, errors="none")
+    setting = (Transition(GroundAction("set-both", ("o",)),
+                          added={Atom("p", ("o",)), Atom("q", ("o",))}),) if together else (
+        _setting("p"), _setting("q"))
+    failure = Feedback(plan=(GO,), reasons="none", failure=ActionFailure(0, GO, ()))
+    success = Feedback(plan=(*(t.action for t in setting), GO),
+                       transitions=(*setting, Transition(GO, added={Atom("done", ("o",))})),
+                       effects_complete=True)
+    for feedback in (failure, success):
+        generator.generate(feedback, view)
+    book = generator.books["go"]
+    clause = frozenset(map(lit, ("(p ?x)", "(q ?x)")))
+    assert book.pre_ruled_out == {lit("(done ?x)")}
+    assert [options - book.pre_ruled_out for options in book.pre_pending] == [clause]
+    undecided = generator.undecided()["go"]
+    if together:
+        # Wherever go can apply, (p o) and (q o) are both true: no execution tells them apart.
+        assert undecided == {"pre (p ?x)": INDISTINGUISHABLE, "pre (q ?x)": INDISTINGUISHABLE,
+                             "pre (here ?x)": NEVER_FALSIFIABLE}
+    else:
+        # set-p alone makes (p o) true without (q o): a success of go there would tell.
+        assert undecided == {"pre (p ?x)": FAILED_TOGETHER, "pre (q ?x)": FAILED_TOGETHER,
+                             "pre (here ?x)": NEVER_FALSIFIABLE}
 
 
 def test_without_every_reason_the_learned_domain_keeps_what_held_before_every_success():

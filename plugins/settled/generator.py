@@ -293,12 +293,16 @@ class SettlingGenerator:
         proven: dict[str, set[Literal]] = {}
         implied: dict[str, set[Literal]] = {}
         inert: set[str] = set()
+        agreeing: dict[str, set[frozenset[Literal]]] = {}
         if self.task is not None and any(book.pre_open() or not book.succeeded
                                          for book in self.books.values()):
             states = reach.reachable(self.skeleton, self.task, self.books)
             proven = reach.never_falsifiable(self.skeleton, self.task, self.books, states)
             implied = reach.implied_by_confirmed(self.skeleton, self.task, self.books, states)
             inert = reach.never_executable(self.skeleton, self.task, self.books, states)
+            if self.errors == "none":
+                agreeing = reach.clauses_never_told_apart(self.skeleton, self.task,
+                                                          self.books, states)
         static = (reach.static_predicates(self.skeleton, self.books, inert)
                   if self.task is not None else set())
         found: dict[str, dict[str, str]] = {}
@@ -307,8 +311,9 @@ class SettlingGenerator:
             for literal in sorted(book.pre_open()):
                 if literal in proven.get(name, ()):
                     items[f"pre {literal}"] = NEVER_FALSIFIABLE
-                elif self._told_apart_never(book, literal, book.pre_pending,
-                                            book.pre_ruled_out, static):
+                elif (self._told_apart_never(book, literal, book.pre_pending,
+                                             book.pre_ruled_out, static)
+                      or self._agrees_always(book, literal, agreeing.get(name, set()))):
                     items[f"pre {literal}"] = INDISTINGUISHABLE
                 elif literal in implied.get(name, ()):
                     # Without reasons no failure shows it: where it is false, a confirmed
@@ -334,6 +339,16 @@ class SettlingGenerator:
             if items:
                 found[name] = items
         return found
+
+    @staticmethod
+    def _agrees_always(book: ActionBook, literal: Literal,
+                       agreeing: set[frozenset[Literal]]) -> bool:
+        """``literal`` is in a clause left open, and every such clause is one whose options
+        no execution in the task can tell apart
+        (:func:`~psalm_core.reach.clauses_never_told_apart`)."""
+        sets = [options - book.pre_ruled_out for options in book.pre_pending
+                if literal in options]
+        return bool(sets) and all(options in agreeing for options in sets)
 
     def _told_apart_never(self, book: ActionBook, literal: Literal,
                           pending: list[frozenset[Literal]], ruled_out: set[Literal],
