@@ -88,7 +88,7 @@ def _applicable(schema: ActionSchema, index: GroundingIndex, book, facts, state,
                if not relaxed or lit.atom.is_equality or lit.positive]
     # A reported fact whose lifting is ambiguous: one of its options is a precondition, so
     # the action fails where all of them are false.
-    either = [options for options in book.pre_pending
+    either = [options for options in _open_sets(book)
               if not relaxed or all(o.positive or o.atom.is_equality for o in options)]
     found = []
     for number in numbers:
@@ -98,6 +98,12 @@ def _applicable(schema: ActionSchema, index: GroundingIndex, book, facts, state,
                 any(o.substitute(bind).holds_in(state) for o in options) for options in either):
             found.append(args)
     return found
+
+
+def _open_sets(book) -> list[frozenset[Literal]]:
+    """The book's ambiguous precondition sets less the options ruled out since: one of the
+    rest is a precondition."""
+    return [options - book.pre_ruled_out for options in book.pre_pending]
 
 
 def reachable(domain: Domain, task: Task, books: Mapping[str, LiteralBook],
@@ -275,7 +281,7 @@ def clauses_never_told_apart(domain: Domain, task: Task, books: Mapping[str, Lit
     budget = _Budget(max_groundings)
     proven: dict[str, set[frozenset[Literal]]] = {}
     for name, book in books.items():
-        sets = list(dict.fromkeys(options - book.pre_ruled_out for options in book.pre_pending))
+        sets = list(dict.fromkeys(_open_sets(book)))
         sets = [options for options in sets if len(options) > 1]
         if not sets:
             continue
@@ -334,6 +340,7 @@ def implied_by_invariants(domain: Domain, task: Task, books: Mapping[str, Litera
         for name, book in books.items():
             groundings = index.by_action[name]
             confirmed = list(book.pre_confirmed)
+            pending = _open_sets(book)
             for number in range(groundings.count):
                 if number in checked[name]:
                     continue
@@ -341,7 +348,7 @@ def implied_by_invariants(domain: Domain, task: Task, books: Mapping[str, Litera
                     return {}
                 args = groundings.args(number)
                 bind = dict(zip(book.schema.variables, args))
-                if not _may_hold(confirmed, book.pre_pending, bind, init, touched):
+                if not _may_hold(confirmed, pending, bind, init, touched):
                     continue
                 if effects[name] is None:
                     return {}  # it may apply, and what it changes is not known

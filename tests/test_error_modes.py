@@ -123,6 +123,52 @@ def test_a_clause_that_holds_a_smaller_one_is_dropped():
         assert memory.statuses()["go"].ambiguous_preconditions == (smaller,)
 
 
+FOUR = """
+(define (domain four) (:requirements :strips)
+  (:predicates (p ?x) (q ?x) (r ?x) (s ?x))
+  (:action go :parameters (?x) :precondition (and (p ?x) (q ?x)) :effect (s ?x))
+  (:action set-p :parameters (?x) :precondition (and) :effect (p ?x))
+  (:action set-q :parameters (?x) :precondition (and) :effect (q ?x))
+  (:action set-r :parameters (?x) :precondition (and) :effect (r ?x))
+  (:action set-s :parameters (?x) :precondition (and) :effect (s ?x)))
+"""
+
+
+def test_a_clause_that_a_later_success_leaves_holding_another_is_dropped():
+    domain = parse_domain(FOUR)
+    task = parse_task("(define (problem one) (:domain four) (:objects o) (:init)"
+                      " (:goal (s o)))", domain)
+    generator = SettlingGenerator(domain.skeleton(), task, errors="none")
+
+    def feedback(*facts: str, succeeds: bool = False) -> Feedback:
+        setting = tuple(Transition(GroundAction(f"set-{f}", ("o",)), added={Atom(f, ("o",))})
+                        for f in facts)
+        if succeeds:
+            transitions = (*setting, Transition(GO, added={Atom("s", ("o",))}))
+            return Feedback(plan=tuple(t.action for t in transitions), transitions=transitions,
+                            effects_complete=True)
+        return Feedback(plan=(*(t.action for t in setting), GO), transitions=setting,
+                        effects_complete=True, reasons="none",
+                        failure=ActionFailure(len(setting), GO, ()))
+
+    # Failures where (s o), then (r o) held: clauses {p, q, r} and {p, q, s}, neither in the
+    # other. A success where (s o) was false rules (s ?x) out: {p, q} is left of the second,
+    # and it says all the first says.
+    for step in (feedback("s"), feedback("r"), feedback("p", "q", "r", succeeds=True)):
+        generator.generate(step, _view_of(domain, task))
+    book = generator.books["go"]
+    assert book.pre_ruled_out == {lit("(s ?x)")}
+    assert [options - book.pre_ruled_out for options in book.pre_pending] == [
+        frozenset(map(lit, ("(p ?x)", "(q ?x)")))]
+    assert generator.undecided()["go"]["pre (r ?x)"] == NOT_TRIED
+
+
+def _view_of(domain, task) -> LearnerView:
+    skeleton = domain.skeleton()
+    return LearnerView(skeleton=skeleton, task=task, index=GroundingIndex.build(skeleton, task),
+                       hypothesis=skeleton.semantics, beliefs={})
+
+
 def test_an_open_clause_is_said_to_be_one_and_not_a_reported_fact():
     generator, _ = _generate(_failing("q"))
     assert generator.undecided()["go"] == {"pre (done ?x)": FAILED_TOGETHER,

@@ -222,7 +222,18 @@ class ActionBook(LiteralBook):
                     confirmed.update(left)
                 elif not left & confirmed:
                     still.append(options)
+            if kind == "pre":
+                still = self._unsubsumed(still)
             pending[:] = still
+
+    def _unsubsumed(self, pending: list[frozenset[Literal]]) -> list[frozenset[Literal]]:
+        """``pending`` without the clauses that, less what is ruled out, hold all of another
+        set: that one says all they say (a later success may have made it the smaller)."""
+        left = [options - self.pre_ruled_out for options in pending]
+        return [options for i, options in enumerate(pending)
+                if options not in self.clauses
+                or not any(other < left[i] or (other == left[i] and j < i)
+                           for j, other in enumerate(left) if j != i)]
 
     def prediction(self) -> SemanticsPrediction:
         return SemanticsPrediction(
