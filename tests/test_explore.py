@@ -453,3 +453,39 @@ def test_the_probe_sampler_draws_what_random_sample_draws(size):
         assert drawn == theirs.sample(population, k)
         assert len(set(drawn)) == k and set(drawn) <= set(population)
         assert ours.getrandbits(64) == theirs.getrandbits(64)  # the stream goes on alike
+
+
+def test_learned_odds_are_the_share_of_settled_candidates_that_are_no_precondition():
+    from psalm_core.candidates import parse_literal
+    from psalm_core.types import ActionStatuses, LiteralStatus
+    from psalm_plugins.explore.sampler import _settled_odds
+
+    confirmed, ruled_out, open_ = (LiteralStatus.CONFIRMED, LiteralStatus.RULED_OUT,
+                                   LiteralStatus.OPEN)
+    statuses = {
+        "a": ActionStatuses({parse_literal("(p ?x)"): confirmed,
+                             parse_literal("(q ?x)"): ruled_out,
+                             parse_literal("(r ?x)"): open_}),
+        "b": ActionStatuses({parse_literal(f"(s{i} ?y)"): ruled_out for i in range(5)},
+                            ambiguous_preconditions=[{parse_literal("(t ?y)"),
+                                                      parse_literal("(u ?y)")}]),
+    }
+    # 6 ruled out, 1 confirmed and 1 clause, one of each added: 7 / 10. Nothing settled: even.
+    assert _settled_odds(statuses) == pytest.approx(7 / 10)
+    assert _settled_odds({"a": ActionStatuses()}) == 0.5
+
+
+@pytest.mark.parametrize("resets,errors,learned", [("never", "none", True),
+                                                   ("never", "first", True),
+                                                   ("never", "all", False),
+                                                   ("always", "none", False)])
+def test_learned_odds_are_on_by_default_online_without_every_reason(reference, resets, errors,
+                                                                      learned):
+    from psalm_core.components import BuildContext
+    from psalm_plugins.explore.sampler import build_explore
+
+    folder = reference("blocksworld")
+    context = BuildContext(skeleton=folder.domain.skeleton(), task=folder.task(1),
+                           resets=resets, errors=errors)
+    assert build_explore(context).learned_odds is learned
+    assert build_explore(context, learned_odds=False).learned_odds is False

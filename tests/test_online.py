@@ -45,7 +45,7 @@ def test_an_environment_that_never_resets_goes_on_from_where_it_is(reference, na
     assert resetting.execute((pick,)).failure is None and resetting.state() == task.init
 
 
-@pytest.mark.parametrize("name,steps", [("blocksworld", 33), ("grippers", 19)])
+@pytest.mark.parametrize("name,steps", [("blocksworld", 32), ("grippers", 21)])
 def test_online_without_reasons_learns_exactly(reference, tmp_path, name, steps):
     folder = reference(name)
     config = named_config("explore").evolve(errors="none", resets="never")
@@ -64,7 +64,7 @@ def test_online_without_reasons_learns_exactly(reference, tmp_path, name, steps)
 def test_clause_odds_spare_blocksworld_steps_online_without_reasons(reference, tmp_path, task,
                                                                    steps):
     # With them, a probe that falsifies most of a clause a failure left is seldom taken for one
-    # likely to succeed: 29 and 33 steps without them.
+    # likely to succeed: 25 and 32 steps without them.
     folder = reference("blocksworld")
     sampler = ComponentSpec("explore", {"clause_odds": True})
     config = named_config("explore").evolve(errors="none", resets="never", sampler=sampler)
@@ -74,6 +74,27 @@ def test_clause_odds_spare_blocksworld_steps_online_without_reasons(reference, t
     assert (summary.recall, summary.precision, summary.stop_reason) == (1.0, 1.0,
                                                                           "goal_reached")
     assert summary.executed_steps == steps
+
+
+def test_online_without_reasons_tyreworld_spends_its_one_inflate_where_it_rules_out_most(
+        reference, tmp_path, lower_bound):
+    # The one intact wheel is inflated once, and nothing makes it flat again. At even odds
+    # the inflate was tried holding the wheel, the jack and the wrench, and (have ?x),
+    # (have jack) and (have wrench) could never be ruled out after; with the odds read off
+    # what is settled, it is tried with them put away.
+    folder = reference("tyreworld")
+    task = folder.task(folder.training_task)
+    config = named_config("explore").evolve(errors="none", resets="never")
+    learner = Learner.create(config, folder.domain.skeleton(), task, true_domain=folder.domain,
+                             run_dir=tmp_path / "run")
+    summary = learner.run()
+    found = lower_bound.reasonless_bound(folder.domain, task, 10_000)
+    learned = learner.state.components.memory.final()
+    assert lower_bound.decidable_mismatches(found, learned, folder.domain.semantics) == []
+    assert set(map(str, learned["inflate"].preconditions)) == {
+        "(have pump)", "(intact ?x)", "(not-inflated ?x)"}
+    assert (summary.stop_reason, summary.executed_steps, found["online"]) == (
+        "goal_reached", 196, 48)
 
 
 def test_online_with_reasons_takes_fewer_steps_than_with_resets(reference, tmp_path):
@@ -116,7 +137,7 @@ def test_online_without_reasons_learns_storage_exactly_over_what_can_be_decided(
     found = lower_bound.reasonless_bound(folder.domain, task, 10_000)
     learned = learner.state.components.memory.final()
     assert lower_bound.decidable_mismatches(found, learned, folder.domain.semantics) == []
-    assert (summary.executed_steps, found["online"]) == (43, 16)
+    assert (summary.executed_steps, found["online"]) == (47, 16)
     # Every literal left open is proven undecidable without reasons; the learned domain keeps
     # the ones that held before every success, (available ?h) for lift among them.
     assert summary.stop_reason == "goal_reached" and summary.recall == 1.0

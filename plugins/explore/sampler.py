@@ -209,19 +209,19 @@ class _Schema:
                 return True
         return False
 
-    def clause_odds(self, truth: int, unsure: int = 0) -> float:
+    def clause_odds(self, truth: int, unsure: int = 0, chance: float = 0.5) -> float:
         """The factor by which the clauses (one option of each is a precondition) lower the
-        odds that a grounding meets every precondition, its options taken for preconditions
-        by even odds: a clause of ``size`` options of which ``held`` hold here contributes
-        ``(1 - 1/2**held) / (1 - 1/2**size)``, the odds that one of those is its
-        precondition."""
+        odds that a grounding meets every precondition, each option taken for no
+        precondition by the odds ``chance`` (even by default): a clause of ``size`` options of
+        which ``held`` hold here contributes ``(1 - chance**held) / (1 - chance**size)``, the
+        odds that one of those is its precondition."""
         odds = 1.0
         for positives, negatives in self.either:
             size = positives.bit_count() + negatives.bit_count()
             held = ((positives & (truth | unsure)).bit_count()
                     + (negatives & (~truth | unsure)).bit_count())
             if held < size:
-                odds *= (1.0 - _OPEN_ODDS ** held) / (1.0 - _OPEN_ODDS ** size)
+                odds *= (1.0 - chance ** held) / (1.0 - chance ** size)
         return odds
 
     def surely_reported(self, g: int, truth: int, unsure: int, among: int) -> int:
@@ -874,6 +874,21 @@ def _effect_lists(schema: _Schema, literals: Iterable[Literal]) -> tuple[list, l
 _OPEN_ODDS = 0.5
 _PREDICTED_ODDS, _UNPREDICTED_ODDS = 0.1, 0.9
 
+
+def _settled_odds(statuses: Mapping[str, ActionStatuses]) -> float:
+    """The share of settled precondition candidates that are no precondition, over all
+    actions (a clause counts as one precondition), with one of each added in: even odds
+    before anything is settled."""
+    confirmed = ruled_out = 0
+    for action in statuses.values():
+        confirmed += len(action.ambiguous_preconditions)
+        for status in action.preconditions.values():
+            if status is LiteralStatus.CONFIRMED:
+                confirmed += 1
+            elif status is LiteralStatus.RULED_OUT:
+                ruled_out += 1
+    return (ruled_out + 1) / (confirmed + ruled_out + 2)
+
 # Ground actions looked at while building the schedule's state graph (states times groundings),
 # at most: beyond it, one proposal would take seconds (storage's training task needs 0.1M).
 _SCHEDULE_WORK = 1_000_000
@@ -934,6 +949,15 @@ class ExploreSampler:
     :param clause_odds: where failures give fewer reasons, lower the odds that a probe
         succeeds by the clauses known (:meth:`_Schema.clause_odds`). Off by default: it
         spares steps on blocksworld, storage and tyreworld online but costs termes many.
+    :param learned_odds: the chance that an open candidate is no precondition, which the
+        odds of a probe's success are computed from, is the share of non-preconditions among
+        the candidates settled so far over all actions (:func:`_settled_odds`) instead of
+        even. Settled candidates are mostly ruled out, so the odds rise as the run goes on, and
+        a first success is tried where it rules out more (tyreworld's one ``inflate``, with the
+        wheel, the jack and the wrench put away). A probe that fails costs one step online but
+        its whole execution with resets, where rising odds cost steps (tyreworld: 502 to 910):
+        ``build_explore`` sets it for runs that never reset and whose failures give fewer
+        than every reason, unless it is given.
     :param planned_probes: 1 to ask the run's planner for a way to a probe when no search
         finds one (:mod:`.planned`), 0 never to.
     :param lean: a probe that must fail (a confirmed precondition is false) is scored on the
@@ -965,6 +989,7 @@ class ExploreSampler:
     deep_work: int = 5_000_000
     planned_probes: int = 1
     clause_odds: bool = False
+    learned_odds: bool = False
     _model: _Model | None = attrs.field(default=None, repr=False)
     # Lean's last phase: the open literals proven implied (per action), None before it.
     _implied: dict[str, list[Literal]] | None = attrs.field(default=None, repr=False)
@@ -985,6 +1010,8 @@ class ExploreSampler:
     _deep_failed: bool = attrs.field(default=False, repr=False)
     # What a failure says in this run (LearnerView.errors).
     _errors: str = attrs.field(default="all", repr=False)
+    # The chance that an open candidate is not a precondition (see learned_odds).
+    _open_odds: float = attrs.field(default=_OPEN_ODDS, repr=False)
 
     # NOTE: the compiled model is a cache; the run state is pickled after every iteration, so
     # it is left out and rebuilt on the first proposal after a resume.
@@ -1022,6 +1049,7 @@ class ExploreSampler:
         statuses = view_statuses(view)
         model.load(statuses)
         model.exclude(self._implied)
+        self._open_odds = _settled_odds(statuses) if self.learned_odds else _OPEN_ODDS
         actions = self._scheduled(model, goal_needed=not view.goal_seen)
         if actions is None:
             actions = tuple(self._trajectory(model, rng, deep=not self._deep_failed))
@@ -1412,6 +1440,7 @@ class ExploreSampler:
         leaning = self._leaning
         reasons = self._errors
         use_clauses = self.clause_odds and reasons != "all"
+        chance = self._open_odds
         cap = self._info_cap
         weight = max(1.0, self.terminal_weight)
         share = depth + 1
@@ -1482,9 +1511,9 @@ class ExploreSampler:
                     # the only one false ("none"); a success rules out every one. (It may
                     # succeed, so ``falsified`` is every open positive false: ``decided``
                     # counts them as above.)
-                    succeeds = _OPEN_ODDS ** decided
+                    succeeds = chance ** decided
                     if use_clauses and s.either:
-                        succeeds *= s.clause_odds(truth, unsure)
+                        succeeds *= s.clause_odds(truth, unsure, chance)
                     if reasons == "first" or decided == 1:
                         one = 1.0
                     else:
@@ -1499,9 +1528,9 @@ class ExploreSampler:
                         odds = (_PREDICTED_ODDS ** (doubted & s.hp).bit_count()
                                 * _UNPREDICTED_ODDS ** (doubted & ~s.hp).bit_count())
                     else:
-                        odds = _OPEN_ODDS ** doubted.bit_count()
+                        odds = chance ** doubted.bit_count()
                     if use_clauses and s.either:
-                        odds *= s.clause_odds(truth, unsure)
+                        odds *= s.clause_odds(truth, unsure, chance)
                     if s.ambiguous:
                         if s.ambiguous & unique:
                             score += self.effect_bonus * odds
@@ -1568,4 +1597,6 @@ def build_explore(context, **params: object) -> ExploreSampler:
 
     check_parameters("sampler 'explore'", params,
                      [a.name for a in attrs.fields(ExploreSampler) if not a.name.startswith("_")])
+    # Online, a failure costs one step: there the odds are read off what is settled.
+    params.setdefault("learned_odds", context.resets == "never" and context.errors != "all")
     return ExploreSampler(**params)
