@@ -159,6 +159,29 @@ def test_an_ambiguous_effect_is_resolved_by_a_second_observation():
     assert not status.eff_open()
 
 
+def test_a_deletion_that_an_addition_of_the_same_atom_hides_is_not_ruled_out():
+    # Seen as the change of state alone (a gym's step), a move from a room to itself changes
+    # nothing: its (not (at ?from)) is hidden by its (at ?to), which PDDL applies after it.
+    _skeleton, _task, view, generator, memory = setup("""
+    (define (domain rooms) (:requirements :strips)
+      (:predicates (at ?r))
+      (:action go :parameters (?from ?to)
+        :precondition (at ?from) :effect (and (not (at ?from)) (at ?to))))""", """
+    (define (problem p) (:domain rooms) (:objects r1 r2) (:init (at r1)) (:goal (at r2)))""")
+    stay = Transition(GroundAction("go", ("r1", "r1")))
+    memory.update(generator.generate(Feedback(plan=(stay.action,), transitions=(stay,),
+                                              effects_complete=False), view))
+    status = memory.table["go"]
+    assert lit("(not (at ?from))") in status.eff_open()
+    assert lit("(not (at ?to))") in status.eff_open()
+    go = Transition(GroundAction("go", ("r1", "r2")), added={atom("(at r2)")},
+                    deleted={atom("(at r1)")})
+    memory.update(generator.generate(Feedback(plan=(stay.action, go.action),
+                                              transitions=(stay, go), effects_complete=False),
+                                     view))
+    assert status.eff_confirmed == {lit("(not (at ?from))"), lit("(at ?to)")}
+
+
 def test_hypotheses_are_cautious_then_settled_only_when_nothing_is_executed():
     _skeleton, _task, view, generator, memory = setup()
     feedback = Feedback(plan=(pick("a").action,), transitions=(pick("a"),),

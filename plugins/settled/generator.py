@@ -131,8 +131,18 @@ class ActionBook(LiteralBook):
         after = (ex.before - ex.deleted) | ex.added
         if literal.positive:
             return atom not in after or (ex.effects_complete and atom not in ex.added)
-        return (atom in after and atom not in ex.added) or (
-            ex.effects_complete and atom not in ex.deleted)
+        if ex.effects_complete:
+            return atom not in ex.deleted
+        # It holds after: not deleted, unless an addition of the same atom won (an action's
+        # additions apply after its deletions: ``(move l0 l0)`` changes nothing that shows).
+        return atom in after and atom not in ex.added and not self._added_alike(atom, ex)
+
+    def _added_alike(self, atom, ex: Execution) -> bool:
+        """Some addition candidate not ruled out grounds to ``atom`` in ``ex``."""
+        bind = self._bind(ex.action)
+        return any(other.positive and other.atom.predicate == atom.predicate
+                   and other.atom.substitute(bind) == atom
+                   for other in self.eff_universe - self.eff_ruled_out)
 
     def _widen(self, kind: str, options: Iterable[Literal]) -> None:
         """Candidates outside the universe (a type that does not fit) join it, checked against
