@@ -46,27 +46,61 @@ MEASURED_OLAM = {
 # Run in the amlgym environment: OLAM on one task, then the syntactic scores of OLAM's and
 # psalm's learned domains against the true one.
 _OLAM = """
-import json, sys, tempfile
+import json, re, sys, tempfile
 from pathlib import Path
 import unified_planning.shortcuts as up
 from unified_planning.io import PDDLReader
 from amlgym.algorithms import get_algorithm
 from amlgym.metrics import syntactic_precision, syntactic_recall
 from amlgym.util.util import empty_domain
+from olam.modeling.PDDLenv import PDDLEnv
 domain_path, problem_path, psalm_domain, steps = sys.argv[1:5]
 up.get_environment().credits_stream = None
+up.get_environment().error_used_name = False  # floortile, tyreworld: actions named like predicates
+work = Path(tempfile.mkdtemp(prefix="olam-"))
+def scores(path, name):
+    # AMLGym's reader needs a (:types ...) section, would count floortile's action costs as
+    # effects, and writes a copy beside the file it reads: score copies in work/, without costs,
+    # an untyped domain given (:types object).
+    copies = []
+    for source, copy in ((path, work / f"{name}.pddl"), (domain_path, work / "true.pddl")):
+        text = re.sub(r"\\(increase\\s*\\(total-cost\\)[^()]*\\)", "", Path(source).read_text(),
+                      flags=re.I)
+        if ":types" not in text.lower():
+            text = re.sub(r"\\(:predicates", "(:types object)\\n(:predicates", text,
+                          count=1, flags=re.I)
+        copy.write_text(text)
+        copies.append(str(copy))
+    return [float(syntactic_precision(*copies)["mean"]),
+            float(syntactic_recall(*copies)["mean"])]
 row = {}
 if psalm_domain:
-    row["psalm_syntactic"] = [float(syntactic_precision(psalm_domain, domain_path)["mean"]),
-                              float(syntactic_recall(psalm_domain, domain_path)["mean"])]
-problem = PDDLReader().parse_problem(domain_path, problem_path)
-olam = get_algorithm("OLAM", input_domain_path=empty_domain(domain_path))
+    row["psalm_syntactic"] = scores(psalm_domain, "psalm")
+# OLAM reads its plans' actions by the names unified-planning's writer gives them, and that
+# renames an action named like a predicate (floortile's up, tyreworld's open): OLAM learns a copy
+# with those actions renamed, and its learned domain gets their names back.
+reference = PDDLReader().parse_problem(domain_path)
+clashes = {a.name for a in reference.actions} & {f.name for f in reference.fluents}
+text = Path(domain_path).read_text()
+for name in clashes:
+    text = re.sub(rf"(\\(:action\\s+){re.escape(name)}(?=[\\s(])", rf"\\1{name}-act", text,
+                  flags=re.I)
+(work / "olam-input.pddl").write_text(text)
+problem = PDDLReader().parse_problem(str(work / "olam-input.pddl"), problem_path)
+olam = get_algorithm("OLAM", input_domain_path=empty_domain(str(work / "olam-input.pddl"),
+                                                           str(work / "empty.pddl")))
+# every action OLAM tries, the failing ones too (its trajectory keeps only those that succeed)
+tried = []
+step = PDDLEnv.step
+PDDLEnv.step = lambda self, action: tried.append(action) or step(self, action)
 learned, trajectory = olam.learn(up.SequentialSimulator(problem=problem), max_steps=int(steps))
-out = Path(tempfile.mkdtemp(prefix="olam-")) / "domain.pddl"
+for name in clashes:
+    learned = re.sub(rf"(\\(:action\\s+){re.escape(name)}-act\\b", rf"\\1{name}", learned,
+                     flags=re.I)
+out = work / "domain.pddl"
 out.write_text(learned)
-row.update({"olam_actions": len(trajectory.actions), "olam_domain": str(out),
-            "olam_syntactic": [float(syntactic_precision(str(out), domain_path)["mean"]),
-                               float(syntactic_recall(str(out), domain_path)["mean"])]})
+row.update({"olam_actions": len(tried), "olam_domain": str(out),
+            "olam_syntactic": scores(str(out), "olam")})
 print(json.dumps(row))
 """
 
