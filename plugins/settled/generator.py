@@ -137,7 +137,7 @@ class ActionBook(LiteralBook):
         # additions apply after its deletions: ``(move l0 l0)`` changes nothing that shows).
         return atom in after and atom not in ex.added and not self._added_alike(atom, ex)
 
-    def _added_alike(self, atom, ex: Execution) -> bool:
+    def _added_alike(self, atom: Atom, ex: Execution) -> bool:
         """Some addition candidate not ruled out grounds to ``atom`` in ``ex``."""
         bind = self._bind(ex.action)
         return any(other.positive and other.atom.predicate == atom.predicate
