@@ -76,13 +76,9 @@ def test_clause_odds_spare_blocksworld_steps_online_without_reasons(reference, t
     assert summary.executed_steps == steps
 
 
-def test_online_without_reasons_tyreworld_spends_its_one_inflate_where_it_rules_out_most(
-        reference, tmp_path, lower_bound):
-    # The one intact wheel is inflated once, and nothing makes it flat again. At even odds
-    # the inflate was tried holding the wheel, the jack and the wrench, and (have ?x),
-    # (have jack) and (have wrench) could never be ruled out after; with the odds read off
-    # what is settled, it is tried with them put away.
-    folder = reference("tyreworld")
+def _learned_online_without_reasons(folder, tmp_path, lower_bound):
+    """The summary, the learned domain and the lower bound of an online run without reasons
+    on the training task, checked exact over the literals that can be decided there."""
     task = folder.task(folder.training_task)
     config = named_config("explore").evolve(errors="none", resets="never")
     learner = Learner.create(config, folder.domain.skeleton(), task, true_domain=folder.domain,
@@ -91,6 +87,18 @@ def test_online_without_reasons_tyreworld_spends_its_one_inflate_where_it_rules_
     found = lower_bound.reasonless_bound(folder.domain, task, 10_000)
     learned = learner.state.components.memory.final()
     assert lower_bound.decidable_mismatches(found, learned, folder.domain.semantics) == []
+    return summary, learned, found
+
+
+@pytest.mark.long
+def test_online_without_reasons_tyreworld_spends_its_one_inflate_where_it_rules_out_most(
+        reference, tmp_path, lower_bound):
+    # The one intact wheel is inflated once, and nothing makes it flat again. At even odds
+    # the inflate was tried holding the wheel, the jack and the wrench, and (have ?x),
+    # (have jack) and (have wrench) could never be ruled out after; with the odds read off
+    # what is settled, it is tried with them put away.
+    folder = reference("tyreworld")
+    summary, learned, found = _learned_online_without_reasons(folder, tmp_path, lower_bound)
     assert set(map(str, learned["inflate"].preconditions)) == {
         "(have pump)", "(intact ?x)", "(not-inflated ?x)"}
     assert (summary.stop_reason, summary.executed_steps, found["online"]) == (
@@ -129,14 +137,7 @@ def test_an_environment_that_cannot_say_its_state_cannot_run_online(reference):
 def test_online_without_reasons_learns_storage_exactly_over_what_can_be_decided(
         reference, tmp_path, lower_bound):
     folder = reference("storage")
-    task = folder.task(folder.training_task)
-    config = named_config("explore").evolve(errors="none", resets="never")
-    learner = Learner.create(config, folder.domain.skeleton(), task, true_domain=folder.domain,
-                             run_dir=tmp_path / "run")
-    summary = learner.run()
-    found = lower_bound.reasonless_bound(folder.domain, task, 10_000)
-    learned = learner.state.components.memory.final()
-    assert lower_bound.decidable_mismatches(found, learned, folder.domain.semantics) == []
+    summary, learned, found = _learned_online_without_reasons(folder, tmp_path, lower_bound)
     assert (summary.executed_steps, found["online"]) == (47, 16)
     # Every literal left open is proven undecidable without reasons; the learned domain keeps
     # the ones that held before every success, (available ?h) for lift among them.
