@@ -889,6 +889,7 @@ def _settled_odds(statuses: Mapping[str, ActionStatuses]) -> float:
                 ruled_out += 1
     return (ruled_out + 1) / (confirmed + ruled_out + 2)
 
+
 # Ground actions looked at while building the schedule's state graph (states times groundings),
 # at most: beyond it, one proposal would take seconds (storage's training task needs 0.1M).
 _SCHEDULE_WORK = 1_000_000

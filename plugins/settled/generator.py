@@ -367,8 +367,7 @@ class SettlingGenerator:
         """``literal`` is in a clause left open, and every such clause is one whose options
         no execution in the task can tell apart
         (:func:`~psalm_core.reach.clauses_never_told_apart`)."""
-        sets = [options - book.pre_ruled_out for options in book.pre_pending
-                if literal in options]
+        sets = _sets_holding(literal, book.pre_pending, book.pre_ruled_out)
         return bool(sets) and all(options in agreeing for options in sets)
 
     def _told_apart_never(self, book: ActionBook, literal: Literal,
@@ -377,11 +376,17 @@ class SettlingGenerator:
         """``literal`` is one of the options of a reported fact, and no execution in the task
         can show it differ from any other option left
         (:func:`~psalm_core.reach.never_told_apart`)."""
-        sets = [options - ruled_out for options in pending if literal in options]
+        sets = _sets_holding(literal, pending, ruled_out)
         return bool(sets) and all(
             reach.never_told_apart(self.skeleton, self.task, book.schema, literal, other,
                                    static, book.pre_confirmed, effect)
             for options in sets for other in options if other != literal)
+
+
+def _sets_holding(literal: Literal, pending: list[frozenset[Literal]],
+                  ruled_out: set[Literal]) -> list[frozenset[Literal]]:
+    """The ambiguous sets that hold ``literal``, less their options ruled out."""
+    return [options - ruled_out for options in pending if literal in options]
 
 
 def build_settling(context: BuildContext, **params: object) -> SettlingGenerator:
