@@ -15,6 +15,7 @@ writes. The lock goes with the process, however it ends.
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import hashlib
 import hmac
@@ -53,15 +54,20 @@ def state_key() -> bytes:
     except FileNotFoundError:
         pass
     path.parent.mkdir(parents=True, exist_ok=True)
+    # Written whole under a private name, then linked into place: a process racing this one
+    # sees either no key or all of it, never a half-written file.
+    draft = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}")
     try:
-        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-    except FileExistsError:  # another psalm process made it first
-        return _read_key(path)
+        fd = os.open(draft, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+        with os.fdopen(fd, "w") as handle:
+            handle.write(secrets.token_hex(32) + "\n")
+        with contextlib.suppress(FileExistsError):  # another psalm process made it first
+            os.link(draft, path)
     except OSError as exc:
         raise ConfigError(f"cannot create the state key {path}: {exc.strerror}; set "
                           f"{KEY_ENV} instead") from exc
-    with os.fdopen(fd, "w") as handle:
-        handle.write(secrets.token_hex(32) + "\n")
+    finally:
+        draft.unlink(missing_ok=True)
     return _read_key(path)
 
 

@@ -10,6 +10,7 @@ import stat
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import pytest
@@ -144,6 +145,31 @@ def test_the_key_is_made_once_and_only_its_owner_can_read_it(monkeypatch, tmp_pa
     path.write_text("short\n")
     with pytest.raises(ConfigError, match="too short"):
         dump_state({"a": 1})
+
+
+MAKE_KEY = textwrap.dedent("""
+    import sys, time
+    from psalm_core.run_files import state_key
+    start = float(sys.argv[1])
+    while time.time() < start:
+        pass
+    print(state_key().decode(), flush=True)
+""")
+
+
+def test_processes_that_make_the_key_at_once_all_read_the_same_whole_key(monkeypatch,
+                                                                          tmp_path):
+    monkeypatch.delenv(KEY_ENV, raising=False)
+    monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "config"))
+    start = time.time() + 2.0
+    racers = [subprocess.Popen([sys.executable, "-c", MAKE_KEY, str(start)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+              for _ in range(6)]
+    outputs = [racer.communicate(timeout=60) for racer in racers]
+    assert [err.strip().splitlines()[-1:] for _, err in outputs] == [[]] * 6
+    keys = {out.strip() for out, _ in outputs}
+    assert len(keys) == 1 and len(keys.pop()) == 64
+    assert [p.name for p in key_path().parent.iterdir()] == ["state-key"]
 
 
 HOLD_LOCK = textwrap.dedent("""
