@@ -225,4 +225,4 @@ def test_online_without_reasons_learns_blocks_exactly(tmp_path):
     # The learned domain is the environment's: the preconditions never isolated, such as
     # (handempty ?robot) for unstack, are among those that held before every success.
     assert summary.success and (summary.recall, summary.precision) == (1.0, 1.0)
-    assert (summary.resets, summary.llm_calls, summary.executed_steps) == (0, 0, 170)
+    assert (summary.resets, summary.llm_calls, summary.executed_steps) == (0, 0, 229)

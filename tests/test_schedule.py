@@ -26,6 +26,15 @@ def test_without_the_ending_two_executions_are_needed():
     assert sorted(e.labels for e in schedule.executions) == [("a", "b"), ("c",)]
 
 
+def test_a_program_with_more_variables_than_allowed_is_not_solved():
+    limits: list[str] = []
+    ending = [Step(2, "e", frozenset({"y"}))]
+    assert cheapest_schedule(SUCCESSES, ending, {2}, longest=5, column_limit=10,
+                             on_limit=limits.append) is None
+    assert limits == ["columns"]
+    assert cheapest_schedule(SUCCESSES, ending, {2}, longest=5, column_limit=1_000).steps == 3
+
+
 def test_executions_longer_than_the_limit_are_not_found():
     assert cheapest_schedule(SUCCESSES, [], {2}, longest=1) is None
     assert cheapest_schedule(SUCCESSES, [], {2}, longest=2).steps == 3

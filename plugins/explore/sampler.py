@@ -251,6 +251,11 @@ class _Schema:
             found = _bounded(self._args)[g] = self.space.args(g)
         return found
 
+    def collapsed(self, g: int) -> bool:
+        """Two of its parameters are bound to one object (``(move-t-to-b b2 b2)``)."""
+        args = self.args(g)
+        return len(set(args)) < len(args)
+
     def index_of(self, args: tuple[str, ...]) -> int:
         return self.space.number(args)
 
@@ -899,6 +904,7 @@ _SCHEDULE_ATTEMPTS = 3
 # run summary's time_limits_hit when they fire.
 _SCHEDULE_NODES = 10_000
 _SCHEDULE_SECONDS = 120.0
+_ONLINE_SCHEDULE_COLUMNS = 20_000
 # What a probe can score for the candidates it decides where failures give fewer reasons.
 _REASONLESS_CAP = 1.5
 # Plans asked for per proposal where a planned probe turns out to be tried already.
@@ -938,6 +944,11 @@ class ExploreSampler:
         integer program over the states the hypothesis reaches (:mod:`.schedule`), taking open
         candidates for non-preconditions; its first execution is proposed. Up to this many
         states (0: never; then, and where it finds nothing, the search above decides).
+    :param schedule_columns: variables of that program at most (0: any number); a larger
+        one is not solved. ``build_explore`` sets 20,000 for runs that never reset, unless it
+        is given: there the program is a rougher guide (each execution starts where the last
+        one ended, not where the program has it start), and on blocks-3op online programs of
+        40,000 to 85,000 variables took HiGHS 20 to 120 s each.
     :param schedule_unknown: actions whose effects may still be unknown for that; their
         steps end an execution in the program.
     :param schedule_longest: steps per execution in the program.
@@ -959,6 +970,11 @@ class ExploreSampler:
         its whole execution with resets, where rising odds cost steps (tyreworld: 502 to 910):
         ``build_explore`` sets it for runs that never reset and whose failures give fewer
         than every reason, unless it is given.
+    :param distinct_objects: groundings that bind two parameters to one object are tried
+        only once nothing is left to try without them. They tell fewer candidates apart, and
+        online their success can leave the world where nothing is learned any more (a block
+        stacked on itself is never clear again); ``build_explore`` sets it for runs that
+        never reset, unless it is given.
     :param planned_probes: 1 to ask the run's planner for a way to a probe when no search
         finds one (:mod:`.planned`), 0 never to.
     :param lean: a probe that must fail (a confirmed precondition is false) is scored on the
@@ -985,12 +1001,14 @@ class ExploreSampler:
     schedule_unknown: int = 1
     schedule_longest: int = 14
     schedule_doubt: float = 1.0
+    schedule_columns: int = 0
     search_work: int = 200_000
     usual_work: int = 1_000_000
     deep_work: int = 5_000_000
     planned_probes: int = 1
     clause_odds: bool = False
     learned_odds: bool = False
+    distinct_objects: bool = False
     _model: _Model | None = attrs.field(default=None, repr=False)
     # Lean's last phase: the open literals proven implied (per action), None before it.
     _implied: dict[str, list[Literal]] | None = attrs.field(default=None, repr=False)
@@ -1013,6 +1031,8 @@ class ExploreSampler:
     _errors: str = attrs.field(default="all", repr=False)
     # The chance that an open candidate is not a precondition (see learned_odds).
     _open_odds: float = attrs.field(default=_OPEN_ODDS, repr=False)
+    # Groundings that bind two parameters to one object are left out (see distinct_objects).
+    _distinct: bool = attrs.field(default=False, repr=False)
 
     # NOTE: the compiled model is a cache; the run state is pickled after every iteration, so
     # it is left out and rebuilt on the first proposal after a resume.
@@ -1051,6 +1071,21 @@ class ExploreSampler:
         model.load(statuses)
         model.exclude(self._implied)
         self._open_odds = _settled_odds(statuses) if self.learned_odds else _OPEN_ODDS
+        if statuses != self._tried_under:
+            self._tried, self._tried_under = set(), statuses
+        self._distinct = self.distinct_objects
+        actions = self._proposal(view, statuses, model, rng)
+        if not actions and self._distinct:
+            # Nothing is left to try with distinct objects: with any.
+            self._distinct = False
+            actions = self._proposal(view, statuses, model, rng)
+        if not actions:
+            return []
+        self._tried.add(actions)
+        return [Trajectory(actions, source=SOURCE)]
+
+    def _proposal(self, view: LearnerView, statuses, model: _Model, rng: random.Random
+                  ) -> tuple[GroundAction, ...]:
         actions = self._scheduled(model, goal_needed=not view.goal_seen)
         if actions is None:
             actions = tuple(self._trajectory(model, rng, deep=not self._deep_failed))
@@ -1067,17 +1102,12 @@ class ExploreSampler:
                      implied=sum(len(v) for v in self._implied.values()))
             model.exclude(self._implied)
             actions = tuple(self._trajectory(model, rng))
-        if statuses != self._tried_under:
-            self._tried, self._tried_under = set(), statuses
         actions = self._untried(actions)
         if not actions:
             actions = self._planned(view, statuses)
         if not actions and self._deep_failed:
             actions = self._untried(tuple(self._trajectory(model, rng)))
-        if not actions:
-            return []
-        self._tried.add(actions)
-        return [Trajectory(actions, source=SOURCE)]
+        return actions
 
     def _untried(self, actions: tuple[GroundAction, ...]) -> tuple[GroundAction, ...]:
         """``actions``, or none where they were proposed already under these statuses."""
@@ -1159,6 +1189,7 @@ class ExploreSampler:
         for longest in sorted({min(8, self.schedule_longest), self.schedule_longest}):
             found = cheapest_schedule(successes, endings, goal_states, longest,
                                       doubt=self.schedule_doubt, node_limit=_SCHEDULE_NODES,
+                                      column_limit=self.schedule_columns or None,
                                       time_limit=_SCHEDULE_SECONDS, on_limit=self._limit_hit)
             if found is not None:
                 schedule = found
@@ -1194,6 +1225,7 @@ class ExploreSampler:
         # Without every reason, a step that must fail (on a confirmed precondition or a known
         # clause) teaches nothing: it is no step of the program.
         reported = self._errors == "all"
+        distinct = self._distinct
         # A first success shows the effects where the grounding keeps the candidates apart
         # as far as any grounding can (``(go r1 r1)`` shows nothing of ``(at ?from)``).
         widest = {s.name: max((s.unique(g).bit_count() for g in range(s.count)),
@@ -1216,6 +1248,8 @@ class ExploreSampler:
                         if decided:
                             endings.append(Step(tail, (s.name, g), frozenset(
                                 (s.name, i) for i in _indices(decided))))
+                        continue
+                    if distinct and s.collapsed(g):
                         continue
                     settles = {(s.name, i) for i in _indices(false_open)}
                     if not s.known:
@@ -1370,6 +1404,8 @@ class ExploreSampler:
             looked_at, applicable = s.steps(required, forbidden, state)
             self._scored += looked_at
             for g, adds, deletes, need, avoid in applicable:
+                if self._distinct and s.collapsed(g):
+                    continue
                 if unknown and not (unknown.isdisjoint(need) and unknown.isdisjoint(avoid)):
                     continue  # it depends on an atom whose value is not known
                 yield (s.name, g, (state - deletes) | adds,
@@ -1445,6 +1481,7 @@ class ExploreSampler:
         cap = self._info_cap
         weight = max(1.0, self.terminal_weight)
         share = depth + 1
+        distinct = self._distinct
 
         def beaten(bound: float) -> bool:
             return best is not None and bound * weight + 0.25 < best_key[0]
@@ -1491,6 +1528,11 @@ class ExploreSampler:
                     # It fails on a confirmed precondition: with no reasons that teaches
                     # nothing, and the first reason given is most often that one.
                     continue
+                # Online, a success that binds two parameters to one object is a risk, not a
+                # gain: only what its failure would settle counts.
+                risky = distinct and may_succeed and s.collapsed(g)
+                if risky and reasons == "all":
+                    continue
                 # A probe that must fail decides the candidates false in its state; lean
                 # counts only the positive ones for it (see the class docstring).
                 negatives = on if may_succeed or not leaning else 0
@@ -1519,9 +1561,9 @@ class ExploreSampler:
                         one = 1.0
                     else:
                         one = self.clause_weight ** (decided - 1) if decided else 0.0
-                    info = info * succeeds + (1.0 - succeeds) * one
+                    info = (0.0 if risky else info * succeeds) + (1.0 - succeeds) * one
                 score = float(info)
-                if not s.known and may_succeed and s.name not in tried:
+                if not s.known and may_succeed and s.name not in tried and not risky:
                     # The bonus is earned only if the probe succeeds: each open positive
                     # candidate it makes false is taken as a precondition by even odds.
                     doubted = op & ~truth & ~unsure
@@ -1538,8 +1580,8 @@ class ExploreSampler:
                     else:
                         # A first success shows most where no two candidates share a ground
                         # atom (``move`` from a room to itself shows nothing of ``at-robby``).
-                        distinct = s.unique(g).bit_count() / max(1, len(s.atoms))
-                        score += self.effect_bonus * (1 + distinct) / 2 * odds
+                        spread = s.unique(g).bit_count() / max(1, len(s.atoms))
+                        score += self.effect_bonus * (1 + spread) / 2 * odds
                 if score <= 0:
                     continue
                 if s.effects is not None and not s.known:
@@ -1547,7 +1589,7 @@ class ExploreSampler:
                     terminal = not may_succeed or bool((s.hp & ~truth | s.hn & truth)
                                                        | unsure & (s.hp | s.hn))
                 else:
-                    terminal = not may_succeed or (s.effects is None and (
+                    terminal = not may_succeed or risky or (s.effects is None and (
                         s.name in tried or self.speculate <= 0))
                 # Prefer probes after which the trajectory can go on: a terminal one ends it,
                 # and the next trajectory pays its prefix again.
@@ -1600,4 +1642,7 @@ def build_explore(context, **params: object) -> ExploreSampler:
                      [a.name for a in attrs.fields(ExploreSampler) if not a.name.startswith("_")])
     # Online, a failure costs one step: there the odds are read off what is settled.
     params.setdefault("learned_odds", context.resets == "never" and context.errors != "all")
+    params.setdefault("distinct_objects", context.resets == "never")
+    if context.resets == "never":
+        params.setdefault("schedule_columns", _ONLINE_SCHEDULE_COLUMNS)
     return ExploreSampler(**params)

@@ -75,14 +75,16 @@ def prune_endings(endings: Sequence[Step]) -> list[Step]:
 def cheapest_schedule(successes: Sequence[Step], endings: Sequence[Step],
                       goal_states: set[int] | None, longest: int, doubt: float = 0.5,
                       node_limit: int | None = None, time_limit: float | None = None,
+                      column_limit: int | None = None,
                       on_limit: Callable[[str], None] | None = None) -> Schedule | None:
     """The cheapest schedule (see the module docstring), or None when there is none within
     ``longest`` steps per execution. A step after an uncertain one costs ``1 + doubt``: the
     chance that it is lost and has to be paid again.
 
     The solver stops at ``node_limit`` branch-and-bound nodes (the same on any machine) and,
-    as a safety net, at ``time_limit`` seconds; either way there is no schedule, and
-    ``on_limit`` is told which limit it was (``"nodes"`` or ``"seconds"``)."""
+    as a safety net, at ``time_limit`` seconds; a program of more than ``column_limit``
+    variables is not solved. In each case there is no schedule, and ``on_limit`` is told
+    which limit it was (``"nodes"``, ``"seconds"`` or ``"columns"``)."""
     import numpy as np
     from scipy.optimize import Bounds, LinearConstraint, milp
     from scipy.sparse import coo_matrix
@@ -120,6 +122,10 @@ def cheapest_schedule(successes: Sequence[Step], endings: Sequence[Step],
     for v, d0 in distance.items():
         columns += [("stop", v, d, t) for d in range(d0, longest + 1) for t in doubts]
     columns.append(("start", 0, 0, False))
+    if column_limit is not None and len(columns) > column_limit:
+        if on_limit is not None:
+            on_limit("columns")
+        return None
     rows: list[int] = []
     cols: list[int] = []
     values: list[float] = []
