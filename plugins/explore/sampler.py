@@ -1031,7 +1031,8 @@ class ExploreSampler:
     _errors: str = attrs.field(default="all", repr=False)
     # The chance that an open candidate is not a precondition (see learned_odds).
     _open_odds: float = attrs.field(default=_OPEN_ODDS, repr=False)
-    # Groundings that bind two parameters to one object are left out (see distinct_objects).
+    # This proposal seeks no success of a grounding that binds two parameters to one object
+    # (see distinct_objects).
     _distinct: bool = attrs.field(default=False, repr=False)
 
     # NOTE: the compiled model is a cache; the run state is pickled after every iteration, so
