@@ -72,14 +72,14 @@ def test_online_a_success_that_binds_two_parameters_to_one_object_is_not_sought(
     learner = Learner.create(config, folder.domain.skeleton(), folder.task(3),
                              true_domain=folder.domain, run_dir=tmp_path / "run")
     summary = learner.run()
-    stacked_on_itself = [atom for atom in learner.state.components.environment.state()
-                         if atom.predicate == "on" and len(set(atom.args)) == 1]
     if distinct:
         # Once nothing else is left such groundings are tried too, and one stacks b2 then.
         assert (summary.stop_reason, summary.recall, summary.executed_steps) == (
             "goal_reached", 1.0, 27)
     else:
         assert summary.stop_reason == "undecided_left" and summary.recall < 0.9
+        stacked_on_itself = [atom for atom in learner.state.components.environment.state()
+                             if atom.predicate == "on" and len(set(atom.args)) == 1]
         assert len(stacked_on_itself) == 2
 
 
