@@ -8,13 +8,17 @@ import json
 import pytest
 
 from psalm_core.cli import main
-from psalm_core.components import BuildContext
+from psalm_core.components import BuildContext, LearnerView
 from psalm_core.config import ComponentSpec, named_config
 from psalm_core.errors import ConfigError
+from psalm_core.grounding import GroundingIndex
 from psalm_core.loop import Learner
+from psalm_core.metrics import NEVER_FALSIFIABLE, NOT_TRIED
+from psalm_core.pddl_io import parse_domain, parse_task
 from psalm_core.problems import open_domain
 from psalm_core.registry import default_registry
-from psalm_core.types import GroundAction
+from psalm_core.types import ActionFailure, Atom, Feedback, GroundAction, Literal, Transition
+from psalm_plugins.settled import SettlingGenerator
 
 
 def _environment(folder, name: str, resets: str):
@@ -75,7 +79,7 @@ def test_online_a_success_that_binds_two_parameters_to_one_object_is_not_sought(
     if distinct:
         # Once nothing else is left such groundings are tried too, and one stacks b2 then.
         assert (summary.stop_reason, summary.recall, summary.executed_steps) == (
-            "goal_reached", 1.0, 27)
+            "goal_reached", 1.0, 26)
     else:
         assert summary.stop_reason == "undecided_left" and summary.recall < 0.9
         stacked_on_itself = [atom for atom in learner.state.components.environment.state()
@@ -125,7 +129,7 @@ def test_online_without_reasons_tyreworld_spends_its_one_inflate_where_it_rules_
     assert set(map(str, learned["inflate"].preconditions)) == {
         "(have pump)", "(intact ?x)", "(not-inflated ?x)"}
     assert (summary.stop_reason, summary.executed_steps, found["online"]) == (
-        "goal_reached", 196, 48)
+        "goal_reached", 173, 48)
 
 
 def test_online_with_reasons_takes_fewer_steps_than_with_resets(reference, tmp_path):
@@ -161,7 +165,7 @@ def test_online_without_reasons_learns_storage_exactly_over_what_can_be_decided(
         reference, tmp_path, lower_bound):
     folder = reference("storage")
     summary, learned, found = _learned_online_without_reasons(folder, tmp_path, lower_bound)
-    assert (summary.executed_steps, found["online"]) == (46, 16)
+    assert (summary.executed_steps, found["online"]) == (40, 16)
     # Every literal left open is proven undecidable without reasons; the learned domain keeps
     # the ones that held before every success, (available ?h) for lift among them.
     assert summary.stop_reason == "goal_reached" and summary.recall == 1.0
@@ -195,3 +199,41 @@ def test_a_world_explored_into_a_dead_end_stops_short_and_says_why(tmp_path):
         "nothing_to_settle", False, 4)
     assert summary.exit_code == EXIT_STOPPED_SHORT
     assert "does not reset" in summary.stop_detail and "(filled v)" in summary.stop_detail
+
+
+# burn takes (p o) for good: once it has run, clear-q can never make (q o) false again.
+BURNING = """
+(define (domain burning) (:requirements :strips)
+  (:predicates (p ?x) (q ?x) (done ?x))
+  (:action set-q :parameters (?x) :precondition (p ?x) :effect (q ?x))
+  (:action clear-q :parameters (?x) :precondition (p ?x) :effect (not (q ?x)))
+  (:action burn :parameters (?x) :precondition (p ?x) :effect (not (p ?x)))
+  (:action go :parameters (?x) :precondition (p ?x) :effect (done ?x)))
+"""
+
+
+@pytest.mark.parametrize("resets", ["always", "never"])
+def test_what_is_left_to_learn_is_read_from_where_the_world_is(resets):
+    domain = parse_domain(BURNING)
+    task = parse_task("(define (problem b1) (:domain burning) (:objects o) (:init (p o))"
+                      " (:goal (done o)))", domain)
+    skeleton = domain.skeleton()
+    q, p, done = (Atom(name, ("o",)) for name in ("q", "p", "done"))
+    steps = (("set-q", {q}, set()), ("clear-q", set(), {q}), ("set-q", {q}, set()),
+             ("go", {done}, set()), ("burn", set(), {p}))
+    transitions = tuple(Transition(GroundAction(name, ("o",)), added=added, deleted=deleted)
+                        for name, added, deleted in steps)
+    # clear-q then fails on (p o): that precondition is confirmed.
+    clear = GroundAction("clear-q", ("o",))
+    feedback = Feedback(plan=(*(t.action for t in transitions), clear),
+                        transitions=transitions, effects_complete=True,
+                        failure=ActionFailure(len(transitions), clear, (Literal(p, True),)))
+    generator = SettlingGenerator(skeleton, task, resets=resets)
+    view = LearnerView(skeleton=skeleton, task=task, index=GroundingIndex.build(skeleton, task),
+                       hypothesis=skeleton.semantics, beliefs={})
+    generator.generate(feedback, view)
+    assert generator.books["clear-q"].pre_confirmed == {Literal(Atom("p", ("?x",)), True)}
+    # go ran where (q o) held. From the initial state clear-q can make it false where go may
+    # apply; online, burn has left the world where clear-q never runs again.
+    reason = generator.undecided()["go"]["pre (q ?x)"]
+    assert reason == (NOT_TRIED if resets == "always" else NEVER_FALSIFIABLE)

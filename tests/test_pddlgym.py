@@ -199,7 +199,7 @@ def test_online_without_reasons_learns_visit_all_exactly(tmp_path, lower_bound):
         "(at-robot ?curpos)", "(connected ?curpos ?nextpos)", "(connected ?nextpos ?curpos)",
         "(visited ?curpos)"]
     assert summary.success and (summary.recall, summary.precision) == (1.0, 0.7143)
-    assert (summary.resets, summary.llm_calls, summary.executed_steps) == (0, 0, 25)
+    assert (summary.resets, summary.llm_calls, summary.executed_steps) == (0, 0, 23)
     assert summary.errors == "none" and summary.reset_mode == "never"
     # Left open without a proof: no-op effects, which a difference of observed states cannot
     # show; so the run ends with undecided_left.
@@ -225,4 +225,4 @@ def test_online_without_reasons_learns_blocks_exactly(tmp_path):
     # The learned domain is the environment's: the preconditions never isolated, such as
     # (handempty ?robot) for unstack, are among those that held before every success.
     assert summary.success and (summary.recall, summary.precision) == (1.0, 1.0)
-    assert (summary.resets, summary.llm_calls, summary.executed_steps) == (0, 0, 229)
+    assert (summary.resets, summary.llm_calls, summary.executed_steps) == (0, 0, 118)

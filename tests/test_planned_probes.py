@@ -67,3 +67,49 @@ def test_a_target_filled_where_its_equalities_cannot_hold_is_no_trajectory():
     name = next(iter(targets))
     # Seven parameters pairwise distinct over three objects: no grounding of it exists.
     assert probe_plan(skeleton, task, targets, [GroundAction(name, ())]) is None
+
+
+STACKING = """
+(define (domain stacking) (:requirements :strips)
+ (:predicates (holding ?x) (clear ?x) (on-table ?x))
+ (:action stack :parameters (?ob ?under)
+   :precondition (and (holding ?ob) (clear ?under))
+   :effect (and (not (holding ?ob)) (not (clear ?under)))))
+"""
+
+
+def _stack_targets(reasons: str, distinct: bool = False) -> dict[str, list[str]]:
+    domain = parse_domain(STACKING)
+    task = parse_task("(define (problem s1) (:domain stacking) (:objects a b)"
+                      " (:init (holding a) (clear b)) (:goal (clear a)))", domain)
+    literal = {text: Literal(Atom(text.split()[0], tuple(text.split()[1:])), True)
+               for text in ("holding ?ob", "clear ?under", "on-table ?ob", "on-table ?under")}
+    knowledge = {"stack": ActionKnowledge(
+        confirmed=frozenset({literal["holding ?ob"]}),
+        open_preconditions=frozenset({literal["clear ?under"], literal["on-table ?ob"],
+                                      literal["on-table ?under"]}),
+        effects=None, succeeded=True,
+        either=(frozenset({literal["clear ?under"], literal["on-table ?under"]}),))}
+    compiled, _, targets = probe_task(domain.skeleton(), task, knowledge, cautious=False,
+                                      reasons=reasons, distinct=distinct)
+    return {target.question: sorted(map(str, compiled.action(name).semantics.preconditions))
+            for name, target in targets.items() if "pre (clear ?under)" in target.question}
+
+
+def test_without_reasons_a_target_holds_the_confirmed_preconditions_and_the_other_candidates():
+    # With every reason a failure reports whether (clear ?under) was false, whatever else is.
+    assert _stack_targets("all") == {
+        "stack: pre (clear ?under) 0": ["(not (clear ?under))", "(on-table ?under)"]}
+    # Without, a failure on (holding ?ob) would say nothing; and only where every other open
+    # candidate holds does a failure confirm (clear ?under).
+    targets = _stack_targets("none")
+    assert targets["stack: pre (clear ?under) 0"] == [
+        "(holding ?ob)", "(not (clear ?under))", "(on-table ?ob)", "(on-table ?under)"]
+    assert all("(holding ?ob)" in pre and "(not (clear ?under))" in pre
+               for pre in targets.values())
+
+
+def test_a_target_with_distinct_objects_binds_no_two_parameters_to_one():
+    targets = _stack_targets("none", distinct=True)
+    assert targets and all("(not (= ?ob ?under))" in pre for pre in targets.values())
+    assert not any("(not (= ?ob ?under))" in pre for pre in _stack_targets("none").values())

@@ -13,7 +13,9 @@ questions become goals of a planning task:
   action settles it: an action never executed successfully, where its confirmed
   preconditions hold; an open positive candidate, where it is false; an open negative one,
   where its atom holds; two effect candidates not told apart, where their terms differ. A
-  target's only effect is the goal atom.
+  target's only effect is the goal atom. Where failures give fewer than every reason, a
+  candidate's target also holds the confirmed preconditions and an option of each clause,
+  and its first choice every other open candidate: a failure there confirms it.
 
 The plan's last step is a target; the trajectory proposed is the plan with the real action in
 its place. A target keeps only the parameters that its preconditions mention other than in
@@ -122,10 +124,11 @@ def _hitting_sets(sets: Sequence[frozenset[Literal]]) -> Iterable[tuple[Literal,
 
 
 def questions(schema: ActionSchema, known: ActionKnowledge,
-              possible: Callable[[list[Literal]], bool] | None = None
-              ) -> list[tuple[str, list[Literal]]]:
+              possible: Callable[[list[Literal]], bool] | None = None,
+              reasons: str = "all") -> list[tuple[str, list[Literal]]]:
     """The open questions of one action, each with the preconditions of its target.
-    ``possible`` tells which choices of options of ambiguous reports to offer first."""
+    ``possible`` tells which choices of options of ambiguous reports to offer first;
+    ``reasons`` is what a failure reports (``all``, ``first`` or ``none``)."""
     found: list[tuple[str, list[Literal]]] = []
     # Where it may succeed: its confirmed preconditions, and one option of each ambiguous
     # report (which one is not known, so a few choices are offered, those that ``possible``
@@ -150,10 +153,20 @@ def questions(schema: ActionSchema, known: ActionKnowledge,
     # Executing the action where a candidate is false decides it: an error reports it or
     # not, a success rules it out. Where it is an option of an ambiguous report, another
     # option of it holds there, so that an error cannot report the same fact through it.
+    # Where errors give fewer than every reason, a failure on a confirmed precondition or on
+    # a clause with every option false says nothing: those hold as well, and the first
+    # choice has every other open candidate hold, so that a failure confirms this one.
+    reasonless = reasons != "all"
     for literal in sorted(known.open_preconditions):
         others = [options - {literal} for options in known.either if literal in options]
+        if reasonless:
+            others += [options for options in known.either if literal not in options]
         every = tuple(sorted(set().union(*others))) if others else ()
         choices = [every, *itertools.islice(_hitting_sets(others), _ALTERNATIVES)]
+        if reasonless:
+            rest = tuple(sorted(known.open_preconditions - {literal}))
+            choices = [tuple(sorted({*known.confirmed, *chosen}))
+                       for chosen in (rest, *choices)]
         for number, chosen in enumerate(dict.fromkeys(choices)):
             found.append((f"pre {literal} {number}", sorted({literal.negate(), *chosen})))
     return found
@@ -203,11 +216,13 @@ def _static_so_far(skeleton: Domain, knowledge: Mapping[str, ActionKnowledge]) -
 
 
 def probe_task(skeleton: Domain, task: Task, knowledge: Mapping[str, ActionKnowledge],
-               cautious: bool = True, skip: Iterable[str] = (), deep_only: bool = False
+               cautious: bool = True, skip: Iterable[str] = (), deep_only: bool = False,
+               reasons: str = "all", distinct: bool = False
                ) -> tuple[Domain, Task, dict[str, Target]]:
     """The compiled domain and task (see the module docstring), and its target actions, but
     for the questions named in ``skip`` (``"ACTION: QUESTION"``) and, with ``deep_only``, those
-    the initial state already answers (the search's part)."""
+    the initial state already answers (the search's part). With ``distinct``, a target binds
+    no two parameters to one object."""
     skip = set(skip)
     goal = _goal_name(skeleton)
     actions: list[ActionSchema] = []
@@ -234,11 +249,16 @@ def probe_task(skeleton: Domain, task: Task, knowledge: Mapping[str, ActionKnowl
             kept = [lit for lit in pre if lit.atom.predicate in static]
             return answerable_at_start(skeleton, task, schema, kept)
 
-        for number, (question, pre) in enumerate(questions(schema, known, possible)):
+        apart = [Literal(Atom("=", (x, y)), positive=False)
+                 for i, x in enumerate(schema.variables) for y in schema.variables[i + 1:]]
+        for number, (question, pre) in enumerate(questions(schema, known, possible,
+                                                                  reasons)):
             question = f"{schema.name}: {question}"
             if question in skip or (deep_only and answerable_at_start(skeleton, task, schema,
                                                                        pre)):
                 continue
+            if distinct:
+                pre = sorted({*pre, *apart})
             used = _variables(lit for lit in pre if not _equality(lit))
             kept = tuple(v for v in schema.variables if v in used)
             inside = [lit for lit in pre if _variables([lit]) <= used]

@@ -973,8 +973,8 @@ class ExploreSampler:
     :param distinct_objects: groundings that bind two parameters to one object are tried
         only once nothing is left to try without them. They tell fewer candidates apart, and
         online their success can leave the world where nothing is learned any more (a block
-        stacked on itself is never clear again); ``build_explore`` sets it for runs that
-        never reset, unless it is given.
+        stacked on itself is never clear again); planned probes keep them apart too.
+        ``build_explore`` sets it for runs that never reset, unless it is given.
     :param planned_probes: 1 to ask the run's planner for a way to a probe when no search
         finds one (:mod:`.planned`), 0 never to.
     :param lean: a probe that must fail (a confirmed precondition is false) is scored on the
@@ -1140,7 +1140,9 @@ class ExploreSampler:
             skipped: set[str] = set()
             for _ in range(_PLANNED_ROUNDS):
                 domain, task, targets = probe_task(view.skeleton, view.task, knowledge,
-                                                   cautious, skip=skipped, deep_only=deep_only)
+                                                   cautious, skip=skipped, deep_only=deep_only,
+                                                   reasons=self._errors,
+                                                   distinct=self._distinct)
                 if not targets:
                     break
                 result = planner.plan(domain, task, view.planner_time_limit)

@@ -272,7 +272,11 @@ class SettlingGenerator:
     complete_failures: bool = True
     # What a failure says in this run (BuildContext.errors).
     errors: str = "all"
+    # Whether the environment resets (BuildContext.resets): where it never does, what is
+    # left to learn is read from the state the last execution left it in.
+    resets: str = "always"
     books: dict[str, ActionBook] = attrs.field(factory=dict)
+    _now: Task | None = attrs.field(default=None, repr=False)
 
     def __attrs_post_init__(self) -> None:
         constants = tuple(c.name for c in self.skeleton.constants)
@@ -303,6 +307,7 @@ class SettlingGenerator:
                                    unsatisfied=frozenset(failure.unsatisfied),
                                    reasons=feedback.reasons))
             touched.append(book.schema.name)
+        self._now = attrs.evolve(task, init=states[-1]) if self.resets == "never" else task
         return [self.books[name].prediction() for name in sorted(set(touched))]
 
     def open_literals(self) -> dict[str, dict[str, set[Literal]]]:
@@ -310,22 +315,25 @@ class SettlingGenerator:
                 for name, book in sorted(self.books.items())}
 
     def undecided(self) -> dict[str, dict[str, str]]:
-        """Open literals per action with the reason they are open, for the run summary."""
+        """Open literals per action with the reason they are open, for the run summary: the
+        proofs read the states reachable from where the environment is."""
+        # (getattr: a run saved before the field existed resumes without it)
+        task = getattr(self, "_now", None) or self.task
         proven: dict[str, set[Literal]] = {}
         implied: dict[str, set[Literal]] = {}
         inert: set[str] = set()
         agreeing: dict[str, set[frozenset[Literal]]] = {}
-        if self.task is not None and any(book.pre_open() or not book.succeeded
-                                         for book in self.books.values()):
-            states = reach.reachable(self.skeleton, self.task, self.books)
-            proven = reach.never_falsifiable(self.skeleton, self.task, self.books, states)
-            implied = reach.implied_by_confirmed(self.skeleton, self.task, self.books, states)
-            inert = reach.never_executable(self.skeleton, self.task, self.books, states)
+        if task is not None and any(book.pre_open() or not book.succeeded
+                                    for book in self.books.values()):
+            states = reach.reachable(self.skeleton, task, self.books)
+            proven = reach.never_falsifiable(self.skeleton, task, self.books, states)
+            implied = reach.implied_by_confirmed(self.skeleton, task, self.books, states)
+            inert = reach.never_executable(self.skeleton, task, self.books, states)
             if self.errors == "none":
-                agreeing = reach.clauses_never_told_apart(self.skeleton, self.task,
+                agreeing = reach.clauses_never_told_apart(self.skeleton, task,
                                                           self.books, states)
         static = (reach.static_predicates(self.skeleton, self.books, inert)
-                  if self.task is not None else set())
+                  if task is not None else set())
         found: dict[str, dict[str, str]] = {}
         for name, book in sorted(self.books.items()):
             items: dict[str, str] = {}
@@ -394,4 +402,5 @@ def build_settling(context: BuildContext, **params: object) -> SettlingGenerator
     if unknown:
         raise ConfigError(f"unknown parameters for generator 'settling': {sorted(unknown)}; "
                           "allowed: ['complete_failures']")
-    return SettlingGenerator(context.skeleton, context.task, errors=context.errors, **params)
+    return SettlingGenerator(context.skeleton, context.task, errors=context.errors,
+                             resets=context.resets, **params)
