@@ -394,6 +394,18 @@ def test_a_skeleton_pickled_before_requirements_existed_still_loads():
         ":strips", ":adl")
 
 
+def test_a_generator_saved_before_it_knew_the_reset_mode_still_loads():
+    """A run state saved before the generator kept ``resets`` (and where the world is) reads
+    back as resetting, and proves what is open from the task's initial state."""
+    *_, generator, _ = setup()
+    state = generator.__getstate__()
+    del state["resets"], state["_now"]
+    old = type(generator).__new__(type(generator))
+    old.__setstate__(state)
+    assert (old.resets, old._now) == ("always", None)
+    assert old.undecided() == generator.undecided()
+
+
 def test_generator_and_memory_keep_one_book_and_agree_on_it():
     """Both sides settle with :class:`LiteralBook`; folding the generator's predictions leaves
     the memory's sets equal to the generator's, pickled or not."""

@@ -278,6 +278,12 @@ class SettlingGenerator:
     books: dict[str, ActionBook] = attrs.field(factory=dict)
     _now: Task | None = attrs.field(default=None, repr=False)
 
+    def __getstate__(self) -> dict:
+        return saved_state(self)
+
+    def __setstate__(self, state: dict) -> None:
+        restore_state(self, state)  # saved before ``resets`` was kept: "always"
+
     def __attrs_post_init__(self) -> None:
         constants = tuple(c.name for c in self.skeleton.constants)
         for schema in self.skeleton.actions:
@@ -317,8 +323,7 @@ class SettlingGenerator:
     def undecided(self) -> dict[str, dict[str, str]]:
         """Open literals per action with the reason they are open, for the run summary: the
         proofs read the states reachable from where the environment is."""
-        # (getattr: a run saved before the field existed resumes without it)
-        task = getattr(self, "_now", None) or self.task
+        task = self._now or self.task
         proven: dict[str, set[Literal]] = {}
         implied: dict[str, set[Literal]] = {}
         inert: set[str] = set()
