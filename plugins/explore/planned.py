@@ -250,14 +250,15 @@ def probe_task(skeleton: Domain, task: Task, knowledge: Mapping[str, ActionKnowl
             return answerable_at_start(skeleton, task, schema, kept)
 
         apart = [Literal(Atom("=", (x, y)), positive=False)
-                 for i, x in enumerate(schema.variables) for y in schema.variables[i + 1:]]
+                 for i, x in enumerate(schema.variables)
+                 for y in schema.variables[i + 1:]] if distinct else []
         for number, (question, pre) in enumerate(questions(schema, known, possible,
                                                                   reasons)):
             question = f"{schema.name}: {question}"
             if question in skip or (deep_only and answerable_at_start(skeleton, task, schema,
                                                                        pre)):
                 continue
-            if distinct:
+            if apart:
                 pre = sorted({*pre, *apart})
             used = _variables(lit for lit in pre if not _equality(lit))
             kept = tuple(v for v in schema.variables if v in used)

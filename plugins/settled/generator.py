@@ -276,6 +276,8 @@ class SettlingGenerator:
     # left to learn is read from the state the last execution left it in.
     resets: str = "always"
     books: dict[str, ActionBook] = attrs.field(factory=dict)
+    # Online, the task from the state the last execution left the world in (else None: the
+    # world is back at the task's initial state).
     _now: Task | None = attrs.field(default=None, repr=False)
 
     def __getstate__(self) -> dict:
@@ -313,7 +315,8 @@ class SettlingGenerator:
                                    unsatisfied=frozenset(failure.unsatisfied),
                                    reasons=feedback.reasons))
             touched.append(book.schema.name)
-        self._now = attrs.evolve(task, init=states[-1]) if self.resets == "never" else task
+        if self.resets == "never":
+            self._now = attrs.evolve(task, init=states[-1])
         return [self.books[name].prediction() for name in sorted(set(touched))]
 
     def open_literals(self) -> dict[str, dict[str, set[Literal]]]:
