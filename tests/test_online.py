@@ -165,7 +165,7 @@ def test_online_without_reasons_learns_storage_exactly_over_what_can_be_decided(
         reference, tmp_path, lower_bound):
     folder = reference("storage")
     summary, learned, found = _learned_online_without_reasons(folder, tmp_path, lower_bound)
-    assert (summary.executed_steps, found["online"]) == (40, 16)
+    assert (summary.executed_steps, found["online"]) == (39, 16)
     # Every literal left open is proven undecidable without reasons; the learned domain keeps
     # the ones that held before every success, (available ?h) for lift among them.
     assert summary.stop_reason == "goal_reached" and summary.recall == 1.0

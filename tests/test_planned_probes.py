@@ -4,9 +4,17 @@ that keep those equalities."""
 
 from __future__ import annotations
 
+import attrs
+
 from psalm_core.pddl_io import parse_domain, parse_task
 from psalm_core.types import Atom, GroundAction, Literal
-from psalm_plugins.explore.planned import ActionKnowledge, probe_plan, probe_task
+from psalm_plugins.explore.planned import (
+    ActionKnowledge,
+    fails_for_nothing,
+    probe_plan,
+    probe_task,
+)
+from psalm_plugins.fast_downward import FastDownwardPlanner
 
 # The shape of mprime's drink: seven parameters, and nothing learned yet but distinctness.
 DOMAIN = """
@@ -113,3 +121,72 @@ def test_a_target_with_distinct_objects_binds_no_two_parameters_to_one():
     targets = _stack_targets("none", distinct=True)
     assert targets and all("(not (= ?ob ?under))" in pre for pre in targets.values())
     assert not any("(not (= ?ob ?under))" in pre for pre in _stack_targets("none").values())
+
+
+MIXING = """
+(define (domain mixing) (:requirements :strips :typing)
+ (:types glass)
+ (:predicates (empty ?g - glass) (full ?g - glass) (hot ?g - glass) (pair ?g ?h - glass))
+ (:action fill :parameters (?g - glass)
+   :precondition (empty ?g) :effect (and (not (empty ?g)) (full ?g)))
+ (:action shake :parameters (?a ?b - glass)
+   :precondition (and (full ?a) (pair ?a ?b)) :effect (hot ?a)))
+"""
+
+
+def _mixing():
+    domain = parse_domain(MIXING)
+    task = parse_task("(define (problem m1) (:domain mixing) (:objects g1 g2 g3 - glass)"
+                      " (:init (empty g1) (pair g1 g3) (pair g2 g3)) (:goal (hot g1)))", domain)
+
+    def lit(text: str) -> Literal:
+        negated = text.startswith("not ")
+        words = text.removeprefix("not ").split()
+        return Literal(Atom(words[0], tuple(words[1:])), positive=not negated)
+
+    # fill has succeeded; a failure without reasons said one of (empty ?g), (hot ?g) is needed.
+    fill = ActionKnowledge(confirmed=frozenset(),
+                           open_preconditions=frozenset({lit("empty ?g"), lit("hot ?g")}),
+                           effects=frozenset({lit("not empty ?g"), lit("full ?g")}),
+                           succeeded=True, either=(frozenset({lit("empty ?g"), lit("hot ?g")}),))
+    shake = ActionKnowledge(confirmed=frozenset({lit("full ?a"), lit("pair ?a ?b")}),
+                            open_preconditions=frozenset(), effects=None)
+    return domain, task, {"fill": fill, "shake": shake}
+
+
+def test_without_reasons_a_step_holds_one_option_of_each_of_its_clauses():
+    domain, task, knowledge = _mixing()
+    skeleton = domain.skeleton()
+    compiled, goal_task, targets = probe_task(skeleton, task, knowledge, cautious=False,
+                                              reasons="none")
+    steps = {a.name: sorted(map(str, a.semantics.preconditions)) for a in compiled.actions
+             if a.name.startswith("fill")}
+    # Filling g2, which is neither empty nor hot, would fail and report nothing.
+    assert sorted(steps.values()) == [["(empty ?g)"], ["(hot ?g)"]]
+    # Planned to shake's first success alone (fill's own questions left out).
+    asked = [a for a in compiled.actions
+             if a.name not in targets or targets[a.name].action == "shake"]
+    result = FastDownwardPlanner().satisficing().plan(attrs.evolve(compiled, actions=asked),
+                                                      goal_task, 30)
+    trajectory = probe_plan(skeleton, task, targets, result.plan)
+    assert [str(a) for a in trajectory] == ["(fill g1)", "(shake g1 g3)"]
+    assert not fails_for_nothing(skeleton, task, knowledge, trajectory, "none")
+    # With every reason that failure would say what was missing: one step, unchanged.
+    compiled, _, _ = probe_task(skeleton, task, knowledge, cautious=False, reasons="all")
+    assert [a.name for a in compiled.actions if a.name.startswith("fill")] == ["fill"]
+
+
+def test_a_plan_with_a_step_whose_clause_has_every_option_false_fails_for_nothing():
+    domain, task, knowledge = _mixing()
+    skeleton = domain.skeleton()
+    unfilled = (GroundAction("fill", ("g2",)), GroundAction("shake", ("g2", "g3")))
+    filled = (GroundAction("fill", ("g1",)), GroundAction("shake", ("g1", "g3")))
+    assert fails_for_nothing(skeleton, task, knowledge, unfilled, "none")
+    assert not fails_for_nothing(skeleton, task, knowledge, filled, "none")
+    # With the first reason given, that failure names one of the two: it says something.
+    assert not fails_for_nothing(skeleton, task, knowledge, unfilled, "first")
+    # A confirmed precondition false says nothing whenever reasons are fewer than all:
+    # (full g2) before shake.
+    shaken = (GroundAction("shake", ("g2", "g3")),)
+    assert fails_for_nothing(skeleton, task, knowledge, shaken, "first")
+    assert not fails_for_nothing(skeleton, task, knowledge, shaken, "all")

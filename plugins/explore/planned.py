@@ -8,7 +8,9 @@ questions become goals of a planning task:
 
 - the actions whose effects are known, with their confirmed and open preconditions (a plan
   over them cannot fail; with ``cautious`` False, over the confirmed ones only, so that a
-  step may fail and report what it needed) and their settled effects;
+  step may fail and report what it needed; where failures give no reasons, with one option
+  of each clause as well, one step per choice, since a failure with every option false
+  would report nothing) and their settled effects;
 - one *target* action per open question, whose preconditions say where executing the real
   action settles it: an action never executed successfully, where its confirmed
   preconditions hold; an open positive candidate, where it is false; an open negative one,
@@ -18,10 +20,11 @@ questions become goals of a planning task:
   and its first choice every other open candidate: a failure there confirms it.
 
 The plan's last step is a target; the trajectory proposed is the plan with the real action in
-its place. A target keeps only the parameters that its preconditions mention other than in
-equalities (an unmentioned one of a 7-parameter action would make the planner ground every
-object for it: 21^7 groundings on an mprime task); the others are filled with objects of
-their type, equal or distinct as the equalities left out say.
+its place, and each step under the name of the action it stands for. A target keeps only the
+parameters that its preconditions mention other than in equalities (an unmentioned one of a
+7-parameter action would make the planner ground every object for it: 21^7 groundings on an
+mprime task); the others are filled with objects of their type, equal or distinct as the
+equalities left out say.
 """
 
 from __future__ import annotations
@@ -73,6 +76,8 @@ class Target:
     question: str = ""
     # Equalities and inequalities over the parameters it leaves out, for filling them.
     equalities: tuple[Literal, ...] = ()
+    # Steps of the compiled domain under a name of their own, and the action each stands for.
+    aliases: tuple[tuple[str, str], ...] = ()
 
 
 def _goal_name(domain: Domain) -> str:
@@ -225,7 +230,9 @@ def probe_task(skeleton: Domain, task: Task, knowledge: Mapping[str, ActionKnowl
     no two parameters to one object."""
     skip = set(skip)
     goal = _goal_name(skeleton)
+    names = {a.name for a in skeleton.actions}
     actions: list[ActionSchema] = []
+    aliases: dict[str, str] = {}
     for schema in skeleton.actions:
         known = knowledge.get(schema.name)
         if known is None or not known.succeeded:
@@ -235,8 +242,19 @@ def probe_task(skeleton: Domain, task: Task, knowledge: Mapping[str, ActionKnowl
         if effects is None:
             effects, alike = _where_alike(known)
             pre = pre | alike
-        actions.append(attrs.evolve(schema, semantics=ActionSemantics(pre, effects)))
-    names = {a.name for a in skeleton.actions}
+        if cautious or reasons != "none" or not known.either:
+            actions.append(attrs.evolve(schema, semantics=ActionSemantics(pre, effects)))
+            continue
+        # A step that fails on a clause with every option false would report nothing: one
+        # step per choice of an option of each (the smallest few), under a name of its own.
+        for chosen in itertools.islice(_hitting_sets(known.either), _COMBINATIONS):
+            name = f"{schema.name}-psalm-step"
+            while name in names:
+                name += "-"
+            names.add(name)
+            aliases[name] = schema.name
+            actions.append(attrs.evolve(schema, name=name,
+                                        semantics=ActionSemantics(pre | set(chosen), effects)))
     targets: dict[str, Target] = {}
     for schema in skeleton.actions:
         known = knowledge.get(schema.name)
@@ -271,7 +289,8 @@ def probe_task(skeleton: Domain, task: Task, knowledge: Mapping[str, ActionKnowl
             actions.append(ActionSchema(
                 name, tuple(TypedName(v, types[v]) for v in kept),
                 semantics=ActionSemantics(inside, {Literal(Atom(goal, ()), True)})))
-            targets[name] = Target(schema.name, kept, question, left_out)
+            targets[name] = Target(schema.name, kept, question, left_out,
+                                   tuple(sorted(aliases.items())))
     domain = attrs.evolve(skeleton, predicates=(*skeleton.predicates, Predicate(goal, ())),
                           actions=tuple(actions))
     return domain, attrs.evolve(task, goal=(Literal(Atom(goal, ()), True),)), targets
@@ -332,4 +351,37 @@ def probe_plan(skeleton: Domain, task: Task, targets: Mapping[str, Target],
     if not _fits(target.equalities, chosen):
         return None
     args = tuple(chosen[v] for v in schema.variables)
-    return (*plan[:-1], GroundAction(schema.name, args))
+    aliases = dict(target.aliases)
+    return (*(GroundAction(aliases.get(step.name, step.name), step.args) for step in plan[:-1]),
+            GroundAction(schema.name, args))
+
+
+def fails_for_nothing(skeleton: Domain, task: Task, knowledge: Mapping[str, ActionKnowledge],
+                      actions: Sequence[GroundAction], reasons: str) -> bool:
+    """Some step of ``actions`` fails where a failure says nothing (errors ``first`` or
+    ``none``): a confirmed precondition of it is false, or (``none``) every option of a
+    clause of it. Read by the known effects of the steps before, up to the first step whose
+    effects are not known."""
+    if reasons == "all":
+        return False
+    state = set(task.init)
+    for action in actions:
+        known = knowledge.get(action.name)
+        if known is None:
+            return False
+        bind = dict(zip(skeleton.action(action.name).variables, action.args))
+        if not all(lit.substitute(bind).holds_in(state) for lit in known.confirmed):
+            return True
+        if reasons == "none" and any(
+                not any(o.substitute(bind).holds_in(state) for o in options)
+                for options in known.either):
+            return True
+        effects = known.effects
+        if effects is None:
+            if not known.succeeded:
+                return False
+            effects = _where_alike(known)[0]
+        ground = [lit.substitute(bind) for lit in effects]
+        state -= {lit.atom for lit in ground if not lit.positive}
+        state |= {lit.atom for lit in ground if lit.positive}
+    return False

@@ -86,7 +86,13 @@ from psalm_core.types import (
     restore_state,
     saved_state,
 )
-from psalm_plugins.explore.planned import ActionKnowledge, probe_plan, probe_task, questions
+from psalm_plugins.explore.planned import (
+    ActionKnowledge,
+    fails_for_nothing,
+    probe_plan,
+    probe_task,
+    questions,
+)
 from psalm_plugins.explore.schedule import Step, cheapest_schedule, prune_endings
 
 log = structlog.get_logger(__name__)
@@ -1151,11 +1157,13 @@ class ExploreSampler:
                 actions = probe_plan(view.skeleton, view.task, targets, result.plan)
                 if actions is None:
                     break
-                if actions not in self._tried:
+                if actions not in self._tried and not fails_for_nothing(
+                        view.skeleton, view.task, knowledge, actions, self._errors):
                     log.info("explore_planned_probe", steps=len(actions), cautious=cautious,
                              probe=str(actions[-1]))
                     return actions
-                # Tried already under these statuses: plan for the other questions.
+                # Tried already under these statuses, or a step of it would fail and say
+                # nothing (a step's clause may have every option false): plan for the others.
                 skipped.add(targets[result.plan[-1].name].question)
         return ()
 
