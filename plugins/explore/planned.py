@@ -37,8 +37,11 @@ import attrs
 from psalm_core.grounding import (
     GroundingIndex,
     facts_by_predicate,
+    ground_effects,
+    is_applicable,
     matching_groundings,
     objects_by_type,
+    successor,
 )
 from psalm_core.types import (
     ActionSchema,
@@ -80,12 +83,16 @@ class Target:
     aliases: tuple[tuple[str, str], ...] = ()
 
 
-def _goal_name(domain: Domain) -> str:
-    names = {p.name for p in domain.predicates}
-    name = "psalm-probe-reached"
-    while name in names:
+def _fresh(name: str, taken: set[str]) -> str:
+    """``name``, with dashes added until ``taken`` does not hold it; then taken."""
+    while name in taken:
         name += "-"
+    taken.add(name)
     return name
+
+
+def _goal_name(domain: Domain) -> str:
+    return _fresh("psalm-probe-reached", {p.name for p in domain.predicates})
 
 
 def _variables(literals: Iterable[Literal]) -> set[str]:
@@ -248,13 +255,11 @@ def probe_task(skeleton: Domain, task: Task, knowledge: Mapping[str, ActionKnowl
         # A step that fails on a clause with every option false would report nothing: one
         # step per choice of an option of each (the smallest few), under a name of its own.
         for chosen in itertools.islice(_hitting_sets(known.either), _COMBINATIONS):
-            name = f"{schema.name}-psalm-step"
-            while name in names:
-                name += "-"
-            names.add(name)
+            name = _fresh(f"{schema.name}-psalm-step", names)
             aliases[name] = schema.name
             actions.append(attrs.evolve(schema, name=name,
                                         semantics=ActionSemantics(pre | set(chosen), effects)))
+    stand_for = tuple(sorted(aliases.items()))
     targets: dict[str, Target] = {}
     for schema in skeleton.actions:
         known = knowledge.get(schema.name)
@@ -282,15 +287,11 @@ def probe_task(skeleton: Domain, task: Task, knowledge: Mapping[str, ActionKnowl
             kept = tuple(v for v in schema.variables if v in used)
             inside = [lit for lit in pre if _variables([lit]) <= used]
             left_out = tuple(lit for lit in pre if not _variables([lit]) <= used)
-            name = f"probe-{number}-{schema.name}"
-            while name in names:
-                name += "-"
-            names.add(name)
+            name = _fresh(f"probe-{number}-{schema.name}", names)
             actions.append(ActionSchema(
                 name, tuple(TypedName(v, types[v]) for v in kept),
                 semantics=ActionSemantics(inside, {Literal(Atom(goal, ()), True)})))
-            targets[name] = Target(schema.name, kept, question, left_out,
-                                   tuple(sorted(aliases.items())))
+            targets[name] = Target(schema.name, kept, question, left_out, stand_for)
     domain = attrs.evolve(skeleton, predicates=(*skeleton.predicates, Predicate(goal, ())),
                           actions=tuple(actions))
     return domain, attrs.evolve(task, goal=(Literal(Atom(goal, ()), True),)), targets
@@ -364,16 +365,17 @@ def fails_for_nothing(skeleton: Domain, task: Task, knowledge: Mapping[str, Acti
     effects are not known."""
     if reasons == "all":
         return False
-    state = set(task.init)
+    state = frozenset(task.init)
     for action in actions:
         known = knowledge.get(action.name)
         if known is None:
             return False
-        bind = dict(zip(skeleton.action(action.name).variables, action.args))
-        if not all(lit.substitute(bind).holds_in(state) for lit in known.confirmed):
+        schema = skeleton.action(action.name)
+        if not is_applicable(ActionSemantics(known.confirmed), schema, action, state):
             return True
-        if reasons == "none" and any(
-                not any(o.substitute(bind).holds_in(state) for o in options)
+        if reasons == "none" and not all(
+                any(is_applicable(ActionSemantics({option}), schema, action, state)
+                    for option in options)
                 for options in known.either):
             return True
         effects = known.effects
@@ -381,7 +383,6 @@ def fails_for_nothing(skeleton: Domain, task: Task, knowledge: Mapping[str, Acti
             if not known.succeeded:
                 return False
             effects = _where_alike(known)[0]
-        ground = [lit.substitute(bind) for lit in effects]
-        state -= {lit.atom for lit in ground if not lit.positive}
-        state |= {lit.atom for lit in ground if lit.positive}
+        state = successor(state, *ground_effects(ActionSemantics(effects=effects), schema,
+                                                 action))
     return False
