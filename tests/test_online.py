@@ -50,7 +50,7 @@ def test_an_environment_that_never_resets_goes_on_from_where_it_is(reference, na
     assert resetting.execute((pick,)).failure is None and resetting.state() == task.init
 
 
-@pytest.mark.parametrize("name,steps", [("blocksworld", 32), ("grippers", 21)])
+@pytest.mark.parametrize("name,steps", [("blocksworld", 25), ("grippers", 21)])
 def test_online_without_reasons_learns_exactly(reference, tmp_path, name, steps):
     folder = reference(name)
     config = named_config("explore").evolve(errors="none", resets="never")
@@ -79,7 +79,7 @@ def test_online_a_success_that_binds_two_parameters_to_one_object_is_not_sought(
     if distinct:
         # Once nothing else is left such groundings are tried too, and one stacks b2 then.
         assert (summary.stop_reason, summary.recall, summary.executed_steps) == (
-            "goal_reached", 1.0, 26)
+            "goal_reached", 1.0, 25)
     else:
         assert summary.stop_reason == "undecided_left" and summary.recall < 0.9
         stacked_on_itself = [atom for atom in learner.state.components.environment.state()
@@ -87,11 +87,38 @@ def test_online_a_success_that_binds_two_parameters_to_one_object_is_not_sought(
         assert len(stacked_on_itself) == 2
 
 
+def test_a_clause_cover_counts_the_preconditions_that_explain_every_failure():
+    from psalm_plugins.explore.sampler import _greedy_cover
+
+    assert _greedy_cover([]) == 0
+    assert _greedy_cover([0b011, 0b110, 0b010]) == 1  # option 1 is in every clause
+    assert _greedy_cover([0b001, 0b010]) == 2
+    assert _greedy_cover([0b0011, 0b0110, 0b1100]) == 2
+    assert _greedy_cover([0b001, 0b000]) == 3  # a clause with no option left: no cover
+
+
+@pytest.mark.parametrize("parsimony,steps", [(0.0, 32), (0.25, 25)])
+def test_clause_parsimony_spares_blocksworld_steps_online_without_reasons(
+        reference, tmp_path, parsimony, steps):
+    # Before any success, each failure of stack is a clause that (holding ?x) explains: a
+    # probe whose success needs more preconditions than that to explain them is not taken
+    # for one likely to succeed.
+    folder = reference("blocksworld")
+    sampler = ComponentSpec("explore", {"clause_parsimony": parsimony})
+    config = named_config("explore").evolve(errors="none", resets="never", sampler=sampler)
+    learner = Learner.create(config, folder.domain.skeleton(), folder.task(2),
+                             true_domain=folder.domain, run_dir=tmp_path / "run")
+    summary = learner.run()
+    assert (summary.recall, summary.precision, summary.stop_reason) == (1.0, 1.0,
+                                                                          "goal_reached")
+    assert summary.executed_steps == steps
+
+
 @pytest.mark.parametrize("task,steps", [(1, 25)])
 def test_clause_odds_spare_blocksworld_steps_online_without_reasons(reference, tmp_path, task,
                                                                    steps):
     # With them, a probe that falsifies most of a clause a failure left is seldom taken for one
-    # likely to succeed: 28 steps without them. (On task 2 they cost: 36 against 32.)
+    # likely to succeed: 26 steps without them. (On task 2 they cost: 26 against 25.)
     folder = reference("blocksworld")
     sampler = ComponentSpec("explore", {"clause_odds": True})
     config = named_config("explore").evolve(errors="none", resets="never", sampler=sampler)
@@ -129,7 +156,7 @@ def test_online_without_reasons_tyreworld_spends_its_one_inflate_where_it_rules_
     assert set(map(str, learned["inflate"].preconditions)) == {
         "(have pump)", "(intact ?x)", "(not-inflated ?x)"}
     assert (summary.stop_reason, summary.executed_steps, found["online"]) == (
-        "goal_reached", 173, 48)
+        "goal_reached", 153, 48)
 
 
 def test_online_with_reasons_takes_fewer_steps_than_with_resets(reference, tmp_path):

@@ -312,7 +312,7 @@ def test_learns_exactly_online_without_reasons(translation, tmp_path):
     assert (summary.stop_reason, summary.recall, summary.precision) == ("goal_reached", 1.0,
                                                                         1.0)
     assert summary.undecided == {} and summary.resets == 0
-    assert summary.executed_steps == 32
+    assert summary.executed_steps == 25
 
 
 def test_the_learned_domain_loads_into_up_and_its_plan_is_valid(with_reasons, translation):

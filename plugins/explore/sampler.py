@@ -206,6 +206,8 @@ class _Schema:
         # Reported facts whose lifting is ambiguous: (positive, negative) masks of the options,
         # one of which is a precondition.
         self.either: list[tuple[int, int]] = []
+        # The size of a hitting set of those clauses (see extra_cover).
+        self.cover = 0
 
     def fails_either(self, truth: int, unsure: int = 0) -> bool:
         """Some reported fact of ambiguous lifting has every option false (``truth`` holds the
@@ -229,6 +231,16 @@ class _Schema:
             if held < size:
                 odds *= (1.0 - chance ** held) / (1.0 - chance ** size)
         return odds
+
+    def extra_cover(self, truth: int, unsure: int = 0) -> int:
+        """How many more preconditions it takes to explain every clause (a hitting set of
+        them, found greedily) with only the options that hold here than with all of them:
+        a probe whose success needs a less parsimonious explanation of the failures seen
+        is less likely to succeed."""
+        width = len(self.atoms)
+        held = [(positives & (truth | unsure)) | ((negatives & (~truth | unsure)) << width)
+                for positives, negatives in self.either]
+        return max(0, _greedy_cover(held) - self.cover)
 
     def surely_reported(self, g: int, truth: int, unsure: int, among: int) -> int:
         """The candidates of ``among`` whose ground fact a failure of ``g`` is sure to report,
@@ -686,6 +698,29 @@ def _sample(rng: random.Random, population: list[int], k: int) -> list[int]:
     return result
 
 
+def _greedy_cover(masks: list[int]) -> int:
+    """The size of a hitting set of ``masks`` (each the options of one clause) found by
+    taking the option in most clauses not yet hit, lowest first between equals; a clause
+    with no option makes it ``len(masks) + 1``."""
+    left = masks
+    picks = 0
+    while left:
+        common = functools.reduce(int.__and__, left)
+        if common:
+            return picks + 1
+        counts: dict[int, int] = {}
+        for mask in left:
+            if not mask:
+                return len(masks) + 1
+            for i in _indices(mask):
+                counts[i] = counts.get(i, 0) + 1
+        top = max(counts.values())
+        bit = 1 << min(i for i, n in counts.items() if n == top)
+        left = [mask for mask in left if not mask & bit]
+        picks += 1
+    return picks
+
+
 @functools.lru_cache(maxsize=65536)
 def _indices(mask: int) -> list[int]:
     found = []
@@ -800,6 +835,9 @@ class _Model:
             schema.cp, schema.cn, schema.op, schema.on = cp, cn, op, on
             schema.either = [schema.masks(sorted(options, key=str))
                              for options in status.ambiguous_preconditions]
+            width = len(schema.atoms)
+            schema.cover = _greedy_cover([positives | (negatives << width)
+                                          for positives, negatives in schema.either])
             effects = None
             schema.known = status.effects_known
             schema.ambiguous = 0
@@ -967,6 +1005,14 @@ class ExploreSampler:
     :param clause_odds: where failures give fewer reasons, lower the odds that a probe
         succeeds by the clauses known (:meth:`_Schema.clause_odds`). Off by default: it
         spares steps on blocksworld, storage and tyreworld online but costs termes many.
+    :param clause_parsimony: where failures give fewer reasons, the factor on the odds
+        that a probe succeeds for each precondition more that explaining every clause of its
+        action takes with only the options that hold for the probe
+        (:meth:`_Schema.extra_cover`); 0 leaves the odds as they are. A success is likelier
+        where the simplest explanation of the failures seen holds (one candidate false in
+        every failure of the action) than where it takes several. ``build_explore`` sets
+        0.25 for runs that never reset, unless it is given (with resets it spared steps on
+        blocksworld and cost some on storage and tyreworld).
     :param learned_odds: the chance that an open candidate is no precondition, which the
         odds of a probe's success are computed from, is the share of non-preconditions among
         the candidates settled so far over all actions (:func:`_settled_odds`) instead of
@@ -1013,6 +1059,7 @@ class ExploreSampler:
     deep_work: int = 5_000_000
     planned_probes: int = 1
     clause_odds: bool = False
+    clause_parsimony: float = 0.0
     learned_odds: bool = False
     distinct_objects: bool = False
     _model: _Model | None = attrs.field(default=None, repr=False)
@@ -1488,6 +1535,7 @@ class ExploreSampler:
         leaning = self._leaning
         reasons = self._errors
         use_clauses = self.clause_odds and reasons != "all"
+        parsimony = self.clause_parsimony if reasons != "all" else 0.0
         chance = self._open_odds
         cap = self._info_cap
         weight = max(1.0, self.terminal_weight)
@@ -1568,6 +1616,8 @@ class ExploreSampler:
                     succeeds = chance ** decided
                     if use_clauses and s.either:
                         succeeds *= s.clause_odds(truth, unsure, chance)
+                    if parsimony and s.either and may_succeed:
+                        succeeds *= parsimony ** s.extra_cover(truth, unsure)
                     if reasons == "first" or decided == 1:
                         one = 1.0
                     else:
@@ -1585,6 +1635,8 @@ class ExploreSampler:
                         odds = chance ** doubted.bit_count()
                     if use_clauses and s.either:
                         odds *= s.clause_odds(truth, unsure, chance)
+                    if parsimony and s.either:
+                        odds *= parsimony ** s.extra_cover(truth, unsure)
                     if s.ambiguous:
                         if s.ambiguous & unique:
                             score += self.effect_bonus * odds
@@ -1654,6 +1706,7 @@ def build_explore(context, **params: object) -> ExploreSampler:
     # Online, a failure costs one step: there the odds are read off what is settled.
     params.setdefault("learned_odds", context.resets == "never" and context.errors != "all")
     params.setdefault("distinct_objects", context.resets == "never")
+    params.setdefault("clause_parsimony", 0.25 if context.resets == "never" else 0.0)
     if context.resets == "never":
         params.setdefault("schedule_columns", _ONLINE_SCHEDULE_COLUMNS)
     return ExploreSampler(**params)
