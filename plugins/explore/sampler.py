@@ -1599,6 +1599,8 @@ class ExploreSampler:
                 if hopeless((decided if decided < cap else cap)
                             + (self.effect_bonus if not s.known else 0.0)):
                     continue  # it cannot beat the best one, whatever it shares
+                # Preconditions more than the failures seen need if this probe may succeed.
+                extra = s.extra_cover(truth, unsure) if parsimony and s.either else 0
                 unique = s.unique(g) & ~unsure
                 falsified = op & ~truth
                 shared = falsified & ~unique
@@ -1616,8 +1618,8 @@ class ExploreSampler:
                     succeeds = chance ** decided
                     if use_clauses and s.either:
                         succeeds *= s.clause_odds(truth, unsure, chance)
-                    if parsimony and s.either and may_succeed:
-                        succeeds *= parsimony ** s.extra_cover(truth, unsure)
+                    if extra:
+                        succeeds *= parsimony ** extra
                     if reasons == "first" or decided == 1:
                         one = 1.0
                     else:
@@ -1635,8 +1637,8 @@ class ExploreSampler:
                         odds = chance ** doubted.bit_count()
                     if use_clauses and s.either:
                         odds *= s.clause_odds(truth, unsure, chance)
-                    if parsimony and s.either:
-                        odds *= parsimony ** s.extra_cover(truth, unsure)
+                    if extra:
+                        odds *= parsimony ** extra
                     if s.ambiguous:
                         if s.ambiguous & unique:
                             score += self.effect_bonus * odds
