@@ -206,8 +206,8 @@ class _Schema:
         # Reported facts whose lifting is ambiguous: (positive, negative) masks of the options,
         # one of which is a precondition.
         self.either: list[tuple[int, int]] = []
-        # The size of a hitting set of those clauses (see extra_cover).
-        self.cover = 0
+        # The size of a hitting set of those clauses (see extra_cover), once asked for.
+        self.cover: int | None = None
 
     def fails_either(self, truth: int, unsure: int = 0) -> bool:
         """Some reported fact of ambiguous lifting has every option false (``truth`` holds the
@@ -237,10 +237,16 @@ class _Schema:
         them, found greedily) with only the options that hold here than with all of them:
         a probe whose success needs a less parsimonious explanation of the failures seen
         is less likely to succeed."""
-        width = len(self.atoms)
-        held = [(positives & (truth | unsure)) | ((negatives & (~truth | unsure)) << width)
+        if self.cover is None:
+            self.cover = _greedy_cover([self._options(positives, negatives)
+                                         for positives, negatives in self.either])
+        held = [self._options(positives & (truth | unsure), negatives & (~truth | unsure))
                 for positives, negatives in self.either]
         return max(0, _greedy_cover(held) - self.cover)
+
+    def _options(self, positives: int, negatives: int) -> int:
+        """A clause's positive and negative options as one mask."""
+        return positives | (negatives << len(self.atoms))
 
     def surely_reported(self, g: int, truth: int, unsure: int, among: int) -> int:
         """The candidates of ``among`` whose ground fact a failure of ``g`` is sure to report,
@@ -835,9 +841,7 @@ class _Model:
             schema.cp, schema.cn, schema.op, schema.on = cp, cn, op, on
             schema.either = [schema.masks(sorted(options, key=str))
                              for options in status.ambiguous_preconditions]
-            width = len(schema.atoms)
-            schema.cover = _greedy_cover([positives | (negatives << width)
-                                          for positives, negatives in schema.either])
+            schema.cover = None
             effects = None
             schema.known = status.effects_known
             schema.ambiguous = 0
