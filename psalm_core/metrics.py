@@ -63,7 +63,8 @@ def extra_literals(learned: Semantics, true: Semantics) -> dict[str, list[str]]:
 
 # Why a literal was left undecided, as the summary's ``undecided`` says it. Those of
 # PROVEN_UNDECIDABLE come with a proof over the task's states and groundings: no execution in
-# this task can decide such a literal, so a run that misses one has not stopped short.
+# this task can decide such a literal (or, where a failure names one unsatisfied
+# precondition, none is sure to), so a run that misses one has not stopped short.
 NEVER_FALSIFIABLE = "never falsifiable from reachable states"
 # Decided only by an execution that fails on a confirmed precondition anyway, which the lean
 # exploration does not spend (a proof, but not of undecidability).
@@ -71,12 +72,16 @@ IMPLIED = "implied by the confirmed preconditions in every reachable state"
 # The same where failures give no reasons: then no execution can decide it.
 IMPLIED_WITHOUT_REASONS = ("implied by the confirmed preconditions in every reachable state, "
                            "and failures give no reasons")
+# The same where a failure names one unsatisfied precondition: wherever it is false, a
+# confirmed one is false too and may be the one named, so no execution is sure to decide it.
+IMPLIED_ONE_REASON = ("implied by the confirmed preconditions in every reachable state, "
+                      "and a failure names one unsatisfied precondition, which may be another")
 INDISTINGUISHABLE = ("never told apart: no execution in this task can show it differ from "
                      "another candidate")
 NEVER_EXECUTABLE = ("never executable: its confirmed preconditions hold in no state the task "
                     "can reach")
 PROVEN_UNDECIDABLE = frozenset({NEVER_FALSIFIABLE, INDISTINGUISHABLE, NEVER_EXECUTABLE,
-                                IMPLIED_WITHOUT_REASONS})
+                                IMPLIED_WITHOUT_REASONS, IMPLIED_ONE_REASON})
 # Open for lack of trying, or of luck: a run that stops with one of these stopped short.
 NOT_TRIED = "not yet tried"
 REPORTED_TOGETHER = "one of the liftings of a reported fact, which no execution told apart"

@@ -13,7 +13,15 @@ from psalm_core.candidates import candidate_literals, parse_literal, preconditio
 from psalm_core.components import BuildContext, LearnerView
 from psalm_core.errors import ConfigError
 from psalm_core.grounding import GroundingIndex
-from psalm_core.metrics import IMPLIED, NEVER_FALSIFIABLE, NOT_TRIED, REPORTED_TOGETHER
+from psalm_core.metrics import (
+    IMPLIED,
+    IMPLIED_ONE_REASON,
+    IMPLIED_WITHOUT_REASONS,
+    NEVER_FALSIFIABLE,
+    NOT_TRIED,
+    PROVEN_UNDECIDABLE,
+    REPORTED_TOGETHER,
+)
 from psalm_core.pddl_io import parse_domain, parse_task
 from psalm_core.statuses import LiteralBook, statuses_of
 from psalm_core.types import (
@@ -296,6 +304,24 @@ def test_a_literal_the_confirmed_preconditions_imply_is_proven_irrelevant():
                                 effects_complete=True), view)
     # With two blocks, b is off the table only on a, and then a cannot be picked.
     assert generator.undecided()["stack"]["pre (table ?y)"] == IMPLIED
+
+
+@pytest.mark.parametrize("errors, reason", [("all", IMPLIED), ("first", IMPLIED_ONE_REASON),
+                                            ("none", IMPLIED_WITHOUT_REASONS)])
+def test_what_an_implied_literal_is_called_follows_what_failures_report(errors, reason):
+    skeleton, task, view, _generator, _memory = setup()
+    generator = SettlingGenerator(skeleton, task, errors=errors)
+    stack = Transition(GroundAction("stack", ("a", "b")),
+                       added={atom("(on a b)"), atom("(clear a)"), atom("(empty)")},
+                       deleted={atom("(holding a)"), atom("(clear b)")})
+    failure = ActionFailure(2, stack.action, (lit("(holding a)"), lit("(clear b)")))
+    generator.generate(Feedback(plan=(pick("a").action, stack.action, stack.action),
+                                transitions=(pick("a"), stack), failure=failure,
+                                effects_complete=True), view)
+    assert generator.undecided()["stack"]["pre (not (holding ?y))"] == reason
+    # With every reason a failure where it is false decides it; with one, the failure may
+    # name the confirmed precondition that is false there too; with none it says nothing.
+    assert (reason in PROVEN_UNDECIDABLE) == (errors != "all")
 
 
 STRIPS_DOMAIN = DOMAIN.replace("(:requirements :strips :negative-preconditions)",

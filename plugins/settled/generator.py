@@ -39,6 +39,7 @@ from psalm_core.metrics import (
     AMBIGUOUS_LIFTING,
     FAILED_TOGETHER,
     IMPLIED,
+    IMPLIED_ONE_REASON,
     IMPLIED_WITHOUT_REASONS,
     INDISTINGUISHABLE,
     NEVER_EXECUTABLE,
@@ -63,6 +64,10 @@ from psalm_core.types import (
 log = structlog.get_logger(__name__)
 
 SOURCE = "settling"
+
+# What the proof that a candidate is implied by the confirmed preconditions says of it, by
+# what failures report.
+_IMPLIED_BY_MODE = {"all": IMPLIED, "first": IMPLIED_ONE_REASON, "none": IMPLIED_WITHOUT_REASONS}
 
 
 @attrs.frozen
@@ -353,10 +358,10 @@ class SettlingGenerator:
                       or self._agrees_always(book, literal, agreeing.get(name, set()))):
                     items[f"pre {literal}"] = INDISTINGUISHABLE
                 elif literal in implied.get(name, ()):
-                    # Without reasons no failure shows it: where it is false, a confirmed
-                    # precondition is too.
-                    items[f"pre {literal}"] = (IMPLIED_WITHOUT_REASONS if self.errors == "none"
-                                               else IMPLIED)
+                    # Where it is false a confirmed precondition is too: with every reason a
+                    # failure there decides it, with one it may name the other, with none
+                    # it says nothing.
+                    items[f"pre {literal}"] = _IMPLIED_BY_MODE[self.errors]
                 elif any(literal in options for options in book.clauses
                          if options in book.pre_pending):
                     items[f"pre {literal}"] = FAILED_TOGETHER
