@@ -16,6 +16,7 @@ from psalm_core.grounding import GroundingIndex
 from psalm_core.loop import Learner
 from psalm_core.metrics import (
     FAILED_TOGETHER,
+    IMPLIED_ONE_REASON,
     INDISTINGUISHABLE,
     NEVER_FALSIFIABLE,
     NEVER_SUCCEEDED,
@@ -23,6 +24,7 @@ from psalm_core.metrics import (
     PROVEN_UNDECIDABLE,
 )
 from psalm_core.pddl_io import parse_domain, parse_task
+from psalm_core.problems import PAPER_TRAINING_TASK
 from psalm_core.types import (
     ActionFailure,
     Atom,
@@ -286,3 +288,28 @@ def test_the_mode_is_given_on_the_command_line_and_recorded(reference, tmp_path,
         for execution in json.loads(line)["executions"]:
             if execution["failure"] is not None:
                 assert len(execution["failure"]["unsatisfied"]) <= 1
+
+
+def test_with_one_reason_and_resets_storage_reaches_the_goal_with_what_is_left_proven(
+        reference, tmp_path):
+    # The paper's setting: one unsatisfied precondition named, a reset after each failure.
+    # What is left open is implied by the confirmed preconditions, where a failure may name
+    # one of those instead; and the schedule's program stays within its bound of variables
+    # (unbounded, one of 146,000 took HiGHS 87 s, and the run 45 steps).
+    from psalm_core.components import BuildContext
+    from psalm_plugins.explore.sampler import build_explore
+
+    folder = reference("storage")
+    task = folder.task(PAPER_TRAINING_TASK["storage"])
+    context = BuildContext(skeleton=folder.domain.skeleton(), task=task, resets="always",
+                           errors="first")
+    assert build_explore(context).schedule_columns == 20_000
+    config = named_config("explore").evolve(errors="first", resets="always")
+    learner = Learner.create(config, folder.domain.skeleton(), task, true_domain=folder.domain,
+                             run_dir=tmp_path / "run")
+    summary = learner.run()
+    assert (summary.stop_reason, summary.recall, summary.executed_steps) == ("goal_reached",
+                                                                            1.0, 43)
+    reasons = {reason for items in summary.undecided.values() for reason in items.values()}
+    assert IMPLIED_ONE_REASON in reasons and reasons <= PROVEN_UNDECIDABLE
+    assert not any(summary.time_limits_hit.values())

@@ -952,7 +952,7 @@ _SCHEDULE_ATTEMPTS = 3
 # run summary's time_limits_hit when they fire.
 _SCHEDULE_NODES = 10_000
 _SCHEDULE_SECONDS = 120.0
-_ONLINE_SCHEDULE_COLUMNS = 20_000
+_SCHEDULE_COLUMNS = 20_000
 # What a probe can score for the candidates it decides where failures give fewer reasons.
 _REASONLESS_CAP = 1.5
 # Plans asked for per proposal where a planned probe turns out to be tried already.
@@ -993,10 +993,10 @@ class ExploreSampler:
         candidates for non-preconditions; its first execution is proposed. Up to this many
         states (0: never; then, and where it finds nothing, the search above decides).
     :param schedule_columns: variables of that program at most (0: any number); a larger
-        one is not solved. ``build_explore`` sets 20,000 for runs that never reset, unless it
-        is given: there the program is a rougher guide (each execution starts where the last
-        one ended, not where the program has it start), and on blocks-3op online programs of
-        40,000 to 85,000 variables took HiGHS 20 to 120 s each.
+        one is not solved. On blocks-3op online programs of 40,000 to 85,000 variables took
+        HiGHS 20 to 120 s each, and on storage with resets and one reason a failure one of
+        146,000 took 87 s: near the solver's safety net of seconds, whose firing would make
+        the run depend on the machine. A count bounds it the same on any machine.
     :param schedule_unknown: actions whose effects may still be unknown for that; their
         steps end an execution in the program.
     :param schedule_longest: steps per execution in the program.
@@ -1057,7 +1057,7 @@ class ExploreSampler:
     schedule_unknown: int = 1
     schedule_longest: int = 14
     schedule_doubt: float = 1.0
-    schedule_columns: int = 0
+    schedule_columns: int = _SCHEDULE_COLUMNS
     search_work: int = 200_000
     usual_work: int = 1_000_000
     deep_work: int = 5_000_000
@@ -1713,6 +1713,4 @@ def build_explore(context, **params: object) -> ExploreSampler:
     params.setdefault("learned_odds", context.resets == "never" and context.errors != "all")
     params.setdefault("distinct_objects", context.resets == "never")
     params.setdefault("clause_parsimony", 0.25 if context.resets == "never" else 0.0)
-    if context.resets == "never":
-        params.setdefault("schedule_columns", _ONLINE_SCHEDULE_COLUMNS)
     return ExploreSampler(**params)
