@@ -29,7 +29,7 @@ from __future__ import annotations
 import functools
 import itertools
 from collections import deque
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 
 import attrs
 
@@ -45,10 +45,41 @@ from psalm_core.types import ActionSchema, ActionStatuses, Atom, Domain, Literal
 MAX_STATES = 20_000
 # Groundings that joins may list over a whole proof; past it, no proof that needs them.
 MAX_GROUNDINGS = 2_000_000
+# Literal tests under those groundings over a whole proof (some seconds of work); past it,
+# no proof that needs them.
+MAX_TESTS = 40_000_000
 
 
 def _ground(atom: Atom, bind: Mapping[str, str]) -> Atom:
     return atom.substitute(bind)
+
+
+def _state_keys(state: Iterable[Atom]) -> frozenset[tuple[str, tuple[str, ...]]]:
+    """A state's atoms as ``(predicate, args)`` pairs, for :func:`_holds`."""
+    return frozenset((atom.predicate, atom.args) for atom in state)
+
+
+@functools.lru_cache(maxsize=4096)
+def _holds(literal: Literal, variables: tuple[str, ...]
+           ) -> Callable[[tuple[str, ...], frozenset], bool]:
+    """``literal.substitute(binding).holds_in(state)`` as a function of the grounding's
+    arguments (in ``variables``' order) and the state's :func:`_state_keys`: the proofs test
+    millions of groundings, and building an atom for each test costs most of their time."""
+    position = {v: i for i, v in enumerate(variables)}
+    picks = tuple((position.get(a), a) for a in literal.atom.args)
+    positive = literal.positive
+    if literal.atom.is_equality:
+        (i, a), (j, b) = picks
+
+        def equal(args: tuple[str, ...], keys: frozenset) -> bool:
+            return ((a if i is None else args[i]) == (b if j is None else args[j])) == positive
+        return equal
+    predicate = literal.atom.predicate
+
+    def held(args: tuple[str, ...], keys: frozenset) -> bool:
+        ground = tuple(c if i is None else args[i] for i, c in picks)
+        return ((predicate, ground) in keys) == positive
+    return held
 
 
 @attrs.frozen
@@ -65,12 +96,20 @@ class Reachable:
 
 
 class _Budget:
-    def __init__(self, groundings: int) -> None:
+    """Groundings a proof may list, and literals it may test under them (a grounding tested
+    against every option of many clauses costs hundreds of tests)."""
+
+    def __init__(self, groundings: int, tests: int | None = None) -> None:
         self.left = groundings
+        self.tests_left = MAX_TESTS if tests is None else tests
 
     def spend(self, count: int) -> bool:
         self.left -= count
         return self.left >= 0
+
+    def test(self, count: int) -> bool:
+        self.tests_left -= count
+        return self.tests_left >= 0
 
 
 def _applicable(schema: ActionSchema, index: GroundingIndex, book, facts, state, budget,
@@ -90,12 +129,17 @@ def _applicable(schema: ActionSchema, index: GroundingIndex, book, facts, state,
     # the action fails where all of them are false.
     either = [options for options in _open_sets(book)
               if not relaxed or all(o.positive or o.atom.is_equality for o in options)]
+    variables = tuple(schema.variables)
+    checks = [_holds(lit, variables) for lit in checked]
+    clauses = [[_holds(o, variables) for o in sorted(options)] for options in either]
+    if not budget.test(len(numbers) * (len(checks) + sum(map(len, clauses)))):
+        return None
+    keys = _state_keys(state)
     found = []
     for number in numbers:
         args = groundings.args(number)
-        bind = dict(zip(schema.variables, args))
-        if all(lit.substitute(bind).holds_in(state) for lit in checked) and all(
-                any(o.substitute(bind).holds_in(state) for o in options) for options in either):
+        if all(check(args, keys) for check in checks) and all(
+                any(option(args, keys) for option in options) for options in clauses):
             found.append(args)
     return found
 
@@ -242,15 +286,17 @@ def implied_by_confirmed(domain: Domain, task: Task, books: Mapping[str, Literal
             continue
         schema = book.schema
         falsified: set[Literal] = set()
+        variables = tuple(schema.variables)
+        tests = [(lit, _holds(lit, variables)) for lit in open_literals]
         for state in states:
             applicable = _applicable(schema, reach.index, book, facts_by_predicate(state), state,
                                      budget)
-            if applicable is None:
+            if applicable is None or not budget.test(len(applicable) * len(tests)):
                 return {}
+            keys = _state_keys(state)
             for args in applicable:
-                bind = dict(zip(schema.variables, args))
-                for lit in open_literals:
-                    if lit not in falsified and not lit.substitute(bind).holds_in(state):
+                for lit, test in tests:
+                    if lit not in falsified and not test(args, keys):
                         falsified.add(lit)
             if len(falsified) == len(open_literals):
                 break
@@ -287,16 +333,18 @@ def clauses_never_told_apart(domain: Domain, task: Task, books: Mapping[str, Lit
             continue
         schema = book.schema
         told_apart: set[int] = set()
+        variables = tuple(schema.variables)
+        tests = [[_holds(o, variables) for o in sorted(options)] for options in sets]
         for state in reach.states:
             applicable = _applicable(schema, reach.index, book, facts_by_predicate(state), state,
                                      budget)
-            if applicable is None:
+            if applicable is None or not budget.test(len(applicable)
+                                                     * sum(map(len, tests))):
                 return proven
+            keys = _state_keys(state)
             for args in applicable:
-                bind = dict(zip(schema.variables, args))
-                for i, options in enumerate(sets):
-                    if i not in told_apart and len(
-                            {o.substitute(bind).holds_in(state) for o in options}) > 1:
+                for i, options in enumerate(tests):
+                    if i not in told_apart and len({test(args, keys) for test in options}) > 1:
                         told_apart.add(i)
             if len(told_apart) == len(sets):
                 break

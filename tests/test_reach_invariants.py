@@ -111,3 +111,25 @@ def test_nothing_is_proven_while_an_action_that_may_apply_has_unknown_effects():
     # Where the unknown action can never apply, its effects do not matter.
     books["raise"].pre_confirmed.add(parse_literal("(depot ?h)"))
     assert "(not (at ?to))" in texts(reach.implied_by_invariants(skeleton, task, books), "move")
+
+
+def test_a_compiled_literal_test_agrees_with_grounding_the_literal():
+    variables = ("?x", "?y")
+    state = {parse_literal(text).atom for text in ("(adj p1 p2)", "(at p1)", "(level p1 h0)")}
+    keys = reach._state_keys(state)
+    for text in ("(adj ?x ?y)", "(not (adj ?y ?x))", "(at ?x)", "(level ?x h0)",
+                 "(not (level ?y h0))", "(= ?x ?y)", "(not (= ?x p1))"):
+        literal = parse_literal(text)
+        test = reach._holds(literal, variables)
+        for args in (("p1", "p2"), ("p2", "p1"), ("p1", "p1")):
+            bind = dict(zip(variables, args))
+            assert test(args, keys) == literal.substitute(bind).holds_in(state), (text, args)
+
+
+def test_a_proof_past_its_budget_of_literal_tests_lists_no_states(monkeypatch):
+    skeleton, task, books = setup()
+    assert reach.reachable(skeleton, task, books).states is not None
+    # Each state's joins test every confirmed precondition under every grounding listed:
+    # with room for a few, the listing stops where it would have gone on.
+    monkeypatch.setattr(reach, "MAX_TESTS", 10)
+    assert reach.reachable(skeleton, task, books).states is None
