@@ -76,6 +76,22 @@ def pick(arg: str) -> Transition:
                       deleted={atom(f"(clear {arg})"), atom(f"(table {arg})"), atom("(empty)")})
 
 
+def stack_a_on_b() -> Transition:
+    return Transition(GroundAction("stack", ("a", "b")),
+                      added={atom("(on a b)"), atom("(clear a)"), atom("(empty)")},
+                      deleted={atom("(holding a)"), atom("(clear b)")})
+
+
+def stack_a_on_b_twice(generator, view) -> None:
+    """(pick a), (stack a b), then (stack a b) again: (holding a) and (clear b) false and
+    reported."""
+    stack = stack_a_on_b()
+    failure = ActionFailure(2, stack.action, (lit("(holding a)"), lit("(clear b)")))
+    generator.generate(Feedback(plan=(pick("a").action, stack.action, stack.action),
+                                transitions=(pick("a"), stack), failure=failure,
+                                effects_complete=True), view)
+
+
 def test_candidates_cover_both_polarities_without_repeated_terms():
     skeleton, *_ = setup()
     stack = {str(x) for x in candidate_literals(skeleton, skeleton.action("stack"))}
@@ -134,9 +150,7 @@ def test_an_ambiguous_report_is_resolved_by_a_second_observation():
     assert reasons["pre (holding ?x)"] == NOT_TRIED
     # (stack a b) after (pick a) succeeds: (clear a) was false, so (clear ?x) is no
     # precondition, and the report of (clear a) must have meant (clear ?y).
-    stack = Transition(GroundAction("stack", ("a", "b")),
-                       added={atom("(on a b)"), atom("(clear a)"), atom("(empty)")},
-                       deleted={atom("(holding a)"), atom("(clear b)")})
+    stack = stack_a_on_b()
     feedback = Feedback(plan=(pick("a").action, stack.action), transitions=(pick("a"), stack),
                         goal_reached=True, effects_complete=True)
     memory.update(generator.generate(feedback, view))
@@ -156,9 +170,7 @@ def test_an_ambiguous_effect_is_resolved_by_a_second_observation():
     status = memory.table["stack"]
     assert {lit("(clear ?x)"), lit("(clear ?y)")} <= status.eff_open()
     assert lit("(empty)") in status.eff_confirmed
-    stack = Transition(GroundAction("stack", ("a", "b")),
-                       added={atom("(on a b)"), atom("(clear a)"), atom("(empty)")},
-                       deleted={atom("(holding a)"), atom("(clear b)")})
+    stack = stack_a_on_b()
     feedback = Feedback(plan=(pick("a").action, stack.action), transitions=(pick("a"), stack),
                         effects_complete=True)
     memory.update(generator.generate(feedback, view))
@@ -267,9 +279,7 @@ def test_undecided_names_the_reason():
 
 def test_a_literal_no_reachable_state_falsifies_is_proven_undecidable():
     _skeleton, _task, view, generator, _memory = setup()
-    stack = Transition(GroundAction("stack", ("a", "b")),
-                       added={atom("(on a b)"), atom("(clear a)"), atom("(empty)")},
-                       deleted={atom("(holding a)"), atom("(clear b)")})
+    stack = stack_a_on_b()
     generator.generate(Feedback(plan=(pick("a").action, stack.action),
                                 transitions=(pick("a"), stack), effects_complete=True), view)
     undecided = generator.undecided()
@@ -283,14 +293,7 @@ def test_a_literal_no_reachable_state_falsifies_is_proven_undecidable():
 
 def test_a_literal_the_confirmed_preconditions_imply_is_proven_irrelevant():
     _skeleton, _task, view, generator, _memory = setup()
-    stack = Transition(GroundAction("stack", ("a", "b")),
-                       added={atom("(on a b)"), atom("(clear a)"), atom("(empty)")},
-                       deleted={atom("(holding a)"), atom("(clear b)")})
-    # (stack a b) again once a is on b: (holding a) and (clear b) false and reported.
-    failure = ActionFailure(2, stack.action, (lit("(holding a)"), lit("(clear b)")))
-    generator.generate(Feedback(plan=(pick("a").action, stack.action, stack.action),
-                                transitions=(pick("a"), stack), failure=failure,
-                                effects_complete=True), view)
+    stack_a_on_b_twice(generator, view)
     # Wherever (holding ?x) and (clear ?y) hold, ?y is not held: whatever pick needs.
     assert generator.undecided()["stack"]["pre (not (holding ?y))"] == IMPLIED
     # Before pick's preconditions are known, a can be picked from under b (pick b, stack b a,
@@ -311,13 +314,7 @@ def test_a_literal_the_confirmed_preconditions_imply_is_proven_irrelevant():
 def test_what_an_implied_literal_is_called_follows_what_failures_report(errors, reason):
     skeleton, task, view, _generator, _memory = setup()
     generator = SettlingGenerator(skeleton, task, errors=errors)
-    stack = Transition(GroundAction("stack", ("a", "b")),
-                       added={atom("(on a b)"), atom("(clear a)"), atom("(empty)")},
-                       deleted={atom("(holding a)"), atom("(clear b)")})
-    failure = ActionFailure(2, stack.action, (lit("(holding a)"), lit("(clear b)")))
-    generator.generate(Feedback(plan=(pick("a").action, stack.action, stack.action),
-                                transitions=(pick("a"), stack), failure=failure,
-                                effects_complete=True), view)
+    stack_a_on_b_twice(generator, view)
     assert generator.undecided()["stack"]["pre (not (holding ?y))"] == reason
     # With every reason a failure where it is false decides it; with one, the failure may
     # name the confirmed precondition that is false there too; with none it says nothing.
