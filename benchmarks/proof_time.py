@@ -22,19 +22,13 @@ import time
 
 import structlog
 
-from psalm_core.components import ReportsUndecided
-from psalm_core.loop import load_state
+from psalm_core.loop import load_state, undecided_of
 
 
 def time_proofs(run_dir: str) -> dict:
     state = load_state(run_dir, "to time")
-    c = state.components
-    undecided: dict[str, dict[str, str]] = {}
     started = time.perf_counter()
-    for component in (*c.generators, c.memory):
-        if isinstance(component, ReportsUndecided):
-            undecided.update({action: dict(items)
-                              for action, items in component.undecided().items()})
+    undecided = undecided_of(state.components)
     seconds = time.perf_counter() - started
     digest = hashlib.sha256(json.dumps(undecided, sort_keys=True).encode()).hexdigest()[:12]
     return {"run_dir": run_dir, "iteration": state.iteration, "seconds": round(seconds, 2),

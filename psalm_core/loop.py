@@ -543,13 +543,7 @@ class Learner:
         return record
 
     def _undecided(self) -> dict[str, dict[str, str]]:
-        c = self.state.components
-        undecided: dict[str, dict[str, str]] = {}
-        for component in (*c.generators, c.memory):
-            if isinstance(component, ReportsUndecided):
-                for action, items in component.undecided().items():
-                    undecided[action] = dict(items)
-        return undecided
+        return undecided_of(self.state.components)
 
     def run(self) -> RunSummary:
         """Iterate until the run stops; the run directory's lock is released however it ends."""
@@ -666,6 +660,16 @@ class Learner:
             handle.write(json.dumps(record.to_json(), sort_keys=True) + "\n")
         write_atomic(self.run_dir / LEARNED_FILE, render_domain(self.learned_domain()).encode())
         self._save_state()
+
+
+def undecided_of(components: Components) -> dict[str, dict[str, str]]:
+    """What the components that report it say is left open, per action, with the reason."""
+    undecided: dict[str, dict[str, str]] = {}
+    for component in (*components.generators, components.memory):
+        if isinstance(component, ReportsUndecided):
+            for action, items in component.undecided().items():
+                undecided[action] = dict(items)
+    return undecided
 
 
 def load_state(run_dir: str | Path, purpose: str) -> RunState:

@@ -131,7 +131,7 @@ def _applicable(schema: ActionSchema, index: GroundingIndex, book, facts, state,
               if not relaxed or all(o.positive or o.atom.is_equality for o in options)]
     variables = tuple(schema.variables)
     checks = [_holds(lit, variables) for lit in checked]
-    clauses = [[_holds(o, variables) for o in sorted(options)] for options in either]
+    clauses = [[_holds(o, variables) for o in options] for options in either]
     if not budget.test(len(numbers) * (len(checks) + sum(map(len, clauses)))):
         return None
     keys = _state_keys(state)
@@ -334,7 +334,7 @@ def clauses_never_told_apart(domain: Domain, task: Task, books: Mapping[str, Lit
         schema = book.schema
         told_apart: set[int] = set()
         variables = tuple(schema.variables)
-        tests = [[_holds(o, variables) for o in sorted(options)] for options in sets]
+        tests = [[_holds(o, variables) for o in options] for options in sets]
         for state in reach.states:
             applicable = _applicable(schema, reach.index, book, facts_by_predicate(state), state,
                                      budget)
