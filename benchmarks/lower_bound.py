@@ -37,19 +37,18 @@ sys.path.insert(0, str(ROOT))
 DOMAINS = ("blocksworld", "grippers", "storage", "barman", "floortile", "termes", "tyreworld")
 
 
-def _breadth_first(task, visit, max_states: int, stop=lambda shortest: False):
-    """Visit the task's reachable states breadth first: ``visit(state, depth)`` gives the
-    states it leads to; ``stop(shortest)`` ends the search early. Returns every visited
-    state's depth and the depth of the first goal state met, or None where there are more
-    than ``max_states`` states."""
-    start = frozenset(task.init)
+def _breadth_first(start, visit, max_states: int, goal, stop=lambda shortest: False):
+    """Visit the states reachable from ``start`` breadth first: ``visit(state, depth)`` gives
+    the states it leads to; ``stop(shortest)`` ends the search early. Returns every visited
+    state's depth and the depth of the first state ``goal`` holds in, or None where there are
+    more than ``max_states`` states."""
     depth = {start: 0}
     frontier = collections.deque([start])
     shortest = None
     while frontier:
         state = frontier.popleft()
         d = depth[state]
-        if shortest is None and task.goal_reached(state):
+        if shortest is None and goal(state):
             shortest = d
         for nxt in visit(state, d):
             if nxt not in depth:
@@ -89,7 +88,7 @@ def bound(folder, max_states: int) -> dict | None:
             if is_applicable(schema.semantics, schema, action, state):
                 yield successor(state, *ground_effects(schema.semantics, schema, action))
 
-    found = _breadth_first(task, visit, max_states,
+    found = _breadth_first(frozenset(task.init), visit, max_states, task.goal_reached,
                            stop=lambda shortest: shortest is not None
                            and wanted <= set(first_false))
     if found is None:
@@ -131,51 +130,94 @@ def reasonless_bound(domain, task, max_states: int) -> dict | None:
       ``NES >= sum over decidable p of (1 + depth(a, p)) + max(0, shortest - deepest)``.
     """
     from psalm_core.candidates import precondition_candidates
-    from psalm_core.grounding import binding, enumerate_ground_actions, ground_effects, successor
+    from psalm_core.grounding import binding, enumerate_ground_actions, ground_effects
+
+    # Atoms are numbered and a grounding's other candidates are bits of one mask: the search
+    # hashes and compares small integers, not atoms and literals.
+    numbers: dict = {}
+
+    def number(atom) -> int:
+        return numbers.setdefault(atom, len(numbers))
+
+    def tests(literals):
+        """(index, atom number, positive) of each literal but equalities, and the indices of
+        the equalities that are false."""
+        tested, false = [], []
+        for i, literal in enumerate(literals):
+            if literal.atom.predicate == "=":
+                if not literal.holds_in(()):
+                    false.append(i)
+            else:
+                tested.append((i, number(literal.atom), literal.positive))
+        return tested, false
 
     skeleton = domain.skeleton()
+    others_of: dict[str, list] = {}
     actions = []
     for action in enumerate_ground_actions(domain, task):
         schema = domain.action(action.name)
         bind = binding(schema, action)
-        true_pre = sorted(schema.semantics.preconditions, key=str)
-        others = [c for c in precondition_candidates(skeleton, skeleton.action(action.name))
-                  if c not in schema.semantics.preconditions]
-        actions.append((action, bind, [(p, p.substitute(bind)) for p in true_pre],
-                        [(c, c.substitute(bind)) for c in others],
-                        ground_effects(schema.semantics, schema, action)))
-    ruled_out: set[tuple[str, object]] = set()
+        needs = sorted(schema.semantics.preconditions, key=str)
+        if action.name not in others_of:
+            others_of[action.name] = [
+                c for c in precondition_candidates(skeleton, skeleton.action(action.name))
+                if c not in schema.semantics.preconditions]
+        others = others_of[action.name]
+        need_tests, need_false = tests([p.substitute(bind) for p in needs])
+        other_tests, other_false = tests([c.substitute(bind) for c in others])
+        # Most groundings miss two or more true preconditions in a state: two set operations
+        # tell, before any literal is tested one by one.
+        present = frozenset(a for _, a, positive in need_tests if positive)
+        absent = frozenset(a for _, a, positive in need_tests if not positive)
+        added, deleted = ground_effects(schema.semantics, schema, action)
+        actions.append((action, bind, needs, need_tests, need_false, present, absent,
+                        [(1 << i, a, positive) for i, a, positive in other_tests],
+                        sum(1 << i for i in other_false),
+                        frozenset(map(number, added)), frozenset(map(number, deleted))))
+    ruled_out: dict[str, int] = collections.defaultdict(int)
     applied: dict[str, dict[tuple, dict]] = collections.defaultdict(dict)
-    # (action, true precondition) -> {other candidates false with it: least depth}
-    isolating: dict[tuple[str, object], dict[frozenset, int]] = collections.defaultdict(dict)
+    # (action, true precondition) -> {mask of the other candidates false with it: least depth}
+    isolating: dict[tuple[str, object], dict[int, int]] = collections.defaultdict(dict)
 
     def visit(state, d):
-        for action, bind, needs, others, (added, deleted) in actions:
-            false = [p for p, ground in needs if not ground.holds_in(state)]
-            false_others = frozenset(c for c, ground in others if not ground.holds_in(state))
-            if len(false) == 1:
-                isolating[(action.name, false[0])].setdefault(false_others, d)
+        for (action, bind, needs, need_tests, need_false, present, absent, other_tests,
+             other_false, added, deleted) in actions:
+            if len(need_false) + len(present - state) + len(absent & state) > 1:
+                continue
+            false = [needs[i] for i in need_false] + [
+                needs[i] for i, a, positive in need_tests if (a in state) != positive]
+            false_others = other_false
+            for bit, a, positive in other_tests:
+                if (a in state) != positive:
+                    false_others |= bit
             if false:
+                isolating[(action.name, false[0])].setdefault(false_others, d)
                 continue
             applied[action.name].setdefault(action.args, bind)
-            ruled_out.update((action.name, c) for c in false_others)
-            yield successor(state, added, deleted)
+            ruled_out[action.name] |= false_others
+            yield (state - deleted) | added
 
-    found = _breadth_first(task, visit, max_states)
+    goal_tests, goal_false = tests(task.goal)
+    found = _breadth_first(
+        frozenset(map(number, task.init)), visit, max_states,
+        lambda state: not goal_false and all((a in state) == positive
+                                                  for _, a, positive in goal_tests))
     if found is None:
         return None
     depth, shortest = found
     decidable = {}
     for (name, p), by_companions in isolating.items():
         depths = [d for companions, d in by_companions.items()
-                  if all((name, c) in ruled_out for c in companions)]
+                  if not companions & ~ruled_out[name]]
         if depths:
             decidable[(name, p)] = min(depths)
     deepest = max(decidable.values(), default=0)
     return {
         "states": len(depth), "shortest_plan": shortest,
         "decidable_preconditions": {(a, str(p)) for a, p in decidable},
-        "decidable_non_preconditions": {(a, str(c)) for a, c in ruled_out},
+        "decidable_non_preconditions": {(name, str(c)) for name, mask in ruled_out.items()
+                                        for i, c in enumerate(others_of[name])
+                                        if mask >> i & 1},
         "executable_actions": set(applied),
         "applied_bindings": {name: list(binds.values()) for name, binds in applied.items()},
         "online": len(decidable) + max(shortest or 0, len(applied)),

@@ -130,6 +130,32 @@ def test_clause_odds_spare_blocksworld_steps_online_without_reasons(reference, t
     assert summary.executed_steps == steps
 
 
+def test_the_reasonless_bound_counts_one_failure_per_decidable_precondition(reference,
+                                                                            lower_bound):
+    # Blocksworld p01: 22 reachable states, and each of the nine true preconditions is false
+    # alone somewhere, with every other candidate false there ruled out by a success.
+    folder = reference("blocksworld")
+    found = lower_bound.reasonless_bound(folder.domain, folder.task(1), 10_000)
+    assert found["decidable_preconditions"] == {
+        ("pickup", "(arm-empty)"), ("pickup", "(clear ?ob)"), ("pickup", "(on-table ?ob)"),
+        ("putdown", "(holding ?ob)"), ("stack", "(clear ?underob)"),
+        ("stack", "(holding ?ob)"), ("unstack", "(arm-empty)"), ("unstack", "(clear ?ob)"),
+        ("unstack", "(on ?ob ?underob)")}
+    assert (found["states"], found["shortest_plan"], found["online"], found["resets"]) == (
+        22, 0, 13, 14)
+    assert len(found["decidable_non_preconditions"]) == 17
+    # Storage: lift's (available ?h) holds wherever its other preconditions do, and its
+    # (connected ...) is mirrored: neither is ever the one false.
+    folder = reference("storage")
+    found = lower_bound.reasonless_bound(folder.domain, folder.task(folder.training_task),
+                                         10_000)
+    assert {p for a, p in found["decidable_preconditions"] if a == "lift"} == {
+        "(at ?h ?a2)", "(on ?c ?a1)"}
+    assert (found["states"], found["online"], found["resets"]) == (355, 16, 28)
+    assert lower_bound.reasonless_bound(folder.domain, folder.task(folder.training_task),
+                                        100) is None
+
+
 def _learned_online_without_reasons(folder, tmp_path, lower_bound):
     """The summary, the learned domain and the lower bound of an online run without reasons
     on the training task, checked exact over the literals that can be decided there."""
