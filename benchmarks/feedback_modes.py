@@ -5,7 +5,8 @@
 
 A mode is ``ERRORS:RESETS`` (see docs/feedback.md). Each run learns seed 0 on the domain's
 training task (or ``--task``) in a process of its own, and prints NES, NR, iterations, the stop
-reason, recall, precision, the literals left open without a proof, and seconds. Without
+reason, recall, precision, the literals left open without a proof, the steps executed when the
+beliefs last changed (``learned_by``), and seconds. Without
 reasons it also prints the lower bound of ``benchmarks/lower_bound.py`` (``reasonless_bound``)
 for the mode and the literals the run got wrong among those decidable there
 (``wrong_decidable``; "n/a" where the task has too many states). ``--evaluate SECONDS`` plans
@@ -47,6 +48,14 @@ row = {"domain": folder.name, "task": chosen.name, "errors": errors, "resets": r
        "stop": s.stop_reason, "recall": s.recall, "precision": s.precision,
        "open_unproven": open_unproven, "seconds": round(time.perf_counter() - started, 1),
        "run_dir": run_dir}
+# The steps executed when the beliefs last changed: what the learned domain was learned by
+# (the rest reached the goal, or showed that nothing more could be learned).
+previous = None
+with open(run_dir + "/log.jsonl") as log:
+    for line in log:
+        record = json.loads(line)
+        if record["beliefs"] != previous:
+            row["learned_by"], previous = record["executed_steps"], record["beliefs"]
 if errors == "none":
     sys.path.insert(0, bench_dir)
     from lower_bound import decidable_mismatches, reasonless_bound

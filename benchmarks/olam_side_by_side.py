@@ -5,7 +5,10 @@
 
 For each domain (default: the seven reference domains) psalm learns task ``--task`` with
 ``explore``, ``errors="none"`` and ``resets="never"`` (benchmarks/feedback_modes.py runs it), and
-the row gives the actions it executed, the lower bound beside them, psalm's precision and recall
+the row gives the actions it executed, the step its beliefs last changed at and the lower bound
+beside them (OLAM stops once nothing more can be learned and never seeks the goal; psalm's run
+also reaches the task's goal, and its beliefs are final from that step on), psalm's precision
+and recall
 over literals, and the tasks its learned domain solves beside those the true domain solves
 (Fast Downward and VAL, ``--evaluate`` seconds per task).
 
@@ -158,7 +161,7 @@ def main(argv: list[str] | None = None) -> int:
             raise SystemExit("the reference set ../shared/benchmarks/llmp was not found; "
                              "name the domain folders")
         folders = [str(root / name) for name in DOMAINS]
-    print("| domain | psalm actions (lower bound) | psalm precision / recall | "
+    print("| domain | psalm actions (learned by; lower bound) | psalm precision / recall | "
           "solved by psalm's domain / true | OLAM actions | OLAM syntactic precision / "
           "recall | solved by OLAM's domain / true |")
     print("|---|---:|---|---|---:|---|---|")
@@ -169,7 +172,7 @@ def main(argv: list[str] | None = None) -> int:
         if "nes" not in row:
             print(f"| {folder.name} | {row['stop']} | | | | | |", flush=True)
             continue
-        psalm = (f"{row['nes']} ({row.get('lower_bound', '-')})",
+        psalm = (f"{row['nes']} ({row['learned_by']}; {row.get('lower_bound', '-')})",
                  f"{row['precision']:.2f} / {row['recall']:.2f}", row.get("solved", "-"))
         if args.olam_python:
             learned = str(Path(row["run_dir"]) / "learned-domain.pddl")
