@@ -6,10 +6,12 @@ from __future__ import annotations
 
 import attrs
 
+from psalm_core.candidates import parse_literal
 from psalm_core.pddl_io import parse_domain, parse_task
 from psalm_core.types import Atom, GroundAction, Literal
 from psalm_plugins.explore.planned import (
     ActionKnowledge,
+    _hitting_sets,
     fails_for_nothing,
     probe_plan,
     probe_task,
@@ -190,3 +192,19 @@ def test_a_plan_with_a_step_whose_clause_has_every_option_false_fails_for_nothin
     shaken = (GroundAction("shake", ("g2", "g3")),)
     assert fails_for_nothing(skeleton, task, knowledge, shaken, "first")
     assert not fails_for_nothing(skeleton, task, knowledge, shaken, "all")
+
+
+def test_hitting_sets_come_smallest_first_and_past_their_work_the_greedy_one_ends_them():
+    def options(*texts):
+        return frozenset(parse_literal(t) for t in texts)
+
+    shared = [options("(p ?x)", "(q ?x)"), options("(p ?x)", "(r ?x)"), options("(s ?x)")]
+    assert list(_hitting_sets(shared))[:2] == [
+        (parse_literal("(p ?x)"), parse_literal("(s ?x)")),
+        (parse_literal("(p ?x)"), parse_literal("(q ?x)"), parse_literal("(s ?x)"))]
+    # Twelve clauses of thirty options each, none shared: the smallest choice takes twelve,
+    # and the enumeration by size would look at more than 10^17 smaller ones first.
+    disjoint = [options(*(f"(c{i}o{j} ?x)" for j in range(30))) for i in range(12)]
+    found = list(_hitting_sets(disjoint))
+    assert len(found) == 1 and len(found[0]) == 12
+    assert all(clause & set(found[0]) for clause in disjoint)

@@ -116,11 +116,17 @@ def _differences(first: Literal, second: Literal) -> list[Literal]:
 _COMBINATIONS = 8
 # Choices offered per question where one has to be made.
 _ALTERNATIVES = 3
+# Choices looked at per enumeration of hitting sets, at most: with many clauses of many
+# options (mprime's, one reason a failure) the small ones are few, and looking for the next
+# went through millions of combinations for minutes.
+_HITTING_WORK = 20_000
 
 
 def _hitting_sets(sets: Sequence[frozenset[Literal]]) -> Iterable[tuple[Literal, ...]]:
     """Choices of literals that take one option of every set, smallest first, options that
-    many sets share before the others (one true literal may explain several reports)."""
+    many sets share before the others (one true literal may explain several reports). Past
+    ``_HITTING_WORK`` choices looked at, the greedy one (the option most sets left hold,
+    again and again) ends them, unless it came already."""
     if not sets:
         yield ()
         return
@@ -129,10 +135,30 @@ def _hitting_sets(sets: Sequence[frozenset[Literal]]) -> Iterable[tuple[Literal,
         for option in options:
             counts[option] = counts.get(option, 0) + 1
     universe = sorted(counts, key=lambda o: (-counts[o], o))
+    given: set[frozenset[Literal]] = set()
+    looked = 0
     for size in range(1, min(len(sets), len(universe)) + 1):
         for chosen in itertools.combinations(universe, size):
+            looked += 1
+            if looked > _HITTING_WORK:
+                greedy = _greedy_hitting_set(sets, universe)
+                if frozenset(greedy) not in given:
+                    yield greedy
+                return
             if all(options & set(chosen) for options in sets):
+                given.add(frozenset(chosen))
                 yield chosen
+
+
+def _greedy_hitting_set(sets: Sequence[frozenset[Literal]], universe: Sequence[Literal]
+                        ) -> tuple[Literal, ...]:
+    left = list(sets)
+    chosen: list[Literal] = []
+    while left:
+        best = max(universe, key=lambda o: sum(o in options for options in left))
+        chosen.append(best)
+        left = [options for options in left if best not in options]
+    return tuple(sorted(chosen, key=universe.index))
 
 
 def questions(schema: ActionSchema, known: ActionKnowledge,
