@@ -277,6 +277,26 @@ def test_undecided_names_the_reason():
     assert undecided["stack"]["eff *"] == "never executed successfully"
 
 
+def test_undecided_is_proven_once_between_two_feedbacks(monkeypatch):
+    from psalm_core import reach
+
+    _skeleton, _task, view, generator, _memory = setup()
+    listed = []
+    reachable = reach.reachable
+    monkeypatch.setattr(reach, "reachable", lambda *a, **k: listed.append(1) or reachable(*a, **k))
+    generator.generate(Feedback(plan=(pick("a").action,), transitions=(pick("a"),),
+                                effects_complete=True), view)
+    first = generator.undecided()
+    assert generator.undecided() == first and len(listed) == 1
+    stack = stack_a_on_b()
+    generator.generate(Feedback(plan=(pick("a").action, stack.action),
+                                transitions=(pick("a"), stack), effects_complete=True), view)
+    after = generator.undecided()
+    assert len(listed) == 2 and "eff *" in first["stack"] and "eff *" not in after["stack"]
+    # A resumed run proves it again: the answer is not saved with the run state.
+    assert pickle.loads(pickle.dumps(generator)).undecided() == after and len(listed) == 3
+
+
 def test_a_literal_no_reachable_state_falsifies_is_proven_undecidable():
     _skeleton, _task, view, generator, _memory = setup()
     stack = stack_a_on_b()
