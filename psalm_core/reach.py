@@ -42,7 +42,7 @@ from psalm_core.grounding import (
 from psalm_core.statuses import LiteralBook
 from psalm_core.types import ActionSchema, ActionStatuses, Atom, Domain, Literal, Task
 
-MAX_STATES = 20_000
+MAX_STATES = 60_000
 # Groundings that joins may list over a whole proof; past it, no proof that needs them.
 MAX_GROUNDINGS = 2_000_000
 # Literal tests under those groundings over a whole proof (some seconds of work); past it,
@@ -56,6 +56,14 @@ def _ground(atom: Atom, bind: Mapping[str, str]) -> Atom:
 
 def _state_keys(state: Iterable[Atom]) -> frozenset[tuple[str, tuple[str, ...]]]:
     """A state's atoms as ``(predicate, args)`` pairs, for :func:`_holds`."""
+    if isinstance(state, frozenset):
+        return _frozen_state_keys(state)
+    return frozenset((atom.predicate, atom.args) for atom in state)
+
+
+@functools.lru_cache(maxsize=64)
+def _frozen_state_keys(state: frozenset[Atom]) -> frozenset[tuple[str, tuple[str, ...]]]:
+    # Proofs test every action in one state after the other: its keys are made once.
     return frozenset((atom.predicate, atom.args) for atom in state)
 
 
