@@ -42,6 +42,7 @@ from psalm_core.grounding import (
 from psalm_core.statuses import LiteralBook
 from psalm_core.types import ActionSchema, ActionStatuses, Atom, Domain, Literal, Task
 
+# Reachable states a proof lists, at most; past it, no proof that needs them.
 MAX_STATES = 60_000
 # Groundings that joins may list over a whole proof; past it, no proof that needs them.
 MAX_GROUNDINGS = 2_000_000
