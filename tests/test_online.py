@@ -290,3 +290,28 @@ def test_what_is_left_to_learn_is_read_from_where_the_world_is(resets):
     # apply; online, burn has left the world where clear-q never runs again.
     reason = generator.undecided()["go"]["pre (q ?x)"]
     assert reason == (NOT_TRIED if resets == "always" else NEVER_FALSIFIABLE)
+
+
+@pytest.mark.parametrize("limit", [1_000_000_000, 0])
+def test_a_probe_task_with_more_groundings_than_allowed_is_not_planned_for(
+        llmp, tmp_path, monkeypatch, limit):
+    from psalm_plugins.fast_downward import FastDownwardPlanner
+
+    probes = []
+    plan = FastDownwardPlanner.plan
+
+    def counting(self, domain, task, time_limit=None):
+        if any(p.name.startswith("psalm-probe-reached") for p in domain.predicates):
+            probes.append(domain.name)
+        return plan(self, domain, task, time_limit)
+
+    monkeypatch.setattr(FastDownwardPlanner, "plan", counting)
+    folder = open_domain(llmp.parent / "ipc-dev" / "blocks-3op")
+    sampler = ComponentSpec("explore", {"planned_groundings": limit})
+    config = named_config("explore").evolve(errors="none", resets="never", sampler=sampler)
+    learner = Learner.create(config, folder.domain.skeleton(), folder.task(3),
+                             true_domain=folder.domain, run_dir=tmp_path / "run")
+    summary = learner.run()
+    assert summary.stop_reason == "goal_reached" and summary.recall == 1.0
+    # Its probe tasks have 72 groundings at most: planned for by default, never with 0.
+    assert (len(probes) > 0) == (limit > 0)

@@ -119,7 +119,7 @@ _ALTERNATIVES = 3
 # Choices looked at per enumeration of hitting sets, at most: with many clauses of many
 # options (mprime's, one reason a failure) the small ones are few, and looking for the next
 # went through millions of combinations for minutes.
-_HITTING_WORK = 20_000
+_HITTING_WORK = 2_000
 
 
 def _hitting_sets(sets: Sequence[frozenset[Literal]]) -> Iterable[tuple[Literal, ...]]:

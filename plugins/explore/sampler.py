@@ -73,6 +73,7 @@ from psalm_core.grounding import (
     GroundingIndex,
     facts_by_predicate,
     matching_groundings,
+    objects_by_type,
 )
 from psalm_core.reach import alike_classes, books_of, implied_by_confirmed
 from psalm_core.statuses import view_statuses, with_literal_keys
@@ -1033,6 +1034,11 @@ class ExploreSampler:
         ``build_explore`` sets it for runs that never reset, unless it is given.
     :param planned_probes: 1 to ask the run's planner for a way to a probe when no search
         finds one (:mod:`.planned`), 0 never to.
+    :param planned_groundings: a probe task whose actions have more groundings than this (the
+        product of the objects each parameter may take, over the compiled actions) is not
+        planned for. Mprime's, with one reason a failure, had 1.4 trillion, and each call ran
+        Fast Downward into its 30 s safety net; the largest any other run here asked for had
+        4.6 million (pipesworld, answered in 6 s). A count, so the same on any machine.
     :param lean: a probe that must fail (a confirmed precondition is false) is scored on the
         positive candidates it decides only. Negative candidates are then decided by probes
         that may succeed, so those implied by the confirmed preconditions (false wherever
@@ -1062,6 +1068,7 @@ class ExploreSampler:
     usual_work: int = 1_000_000
     deep_work: int = 5_000_000
     planned_probes: int = 1
+    planned_groundings: int = 1_000_000_000
     clause_odds: bool = False
     clause_parsimony: float = 0.0
     learned_odds: bool = False
@@ -1201,6 +1208,12 @@ class ExploreSampler:
                                                    reasons=self._errors,
                                                    distinct=self._distinct)
                 if not targets:
+                    break
+                members = objects_by_type(domain, task)
+                groundings = sum(math.prod(len(members.get(p.type, ())) for p in a.parameters)
+                                 for a in domain.actions)
+                if groundings > self.planned_groundings:
+                    log.info("explore_planned_probe_too_large", groundings=groundings)
                     break
                 result = planner.plan(domain, task, view.planner_time_limit)
                 if not result.plan:
