@@ -1037,7 +1037,7 @@ class ExploreSampler:
     :param planned_groundings: a probe task whose actions have more groundings than this (the
         product of the objects each parameter may take, over the compiled actions) is not
         planned for. Mprime's, with one reason a failure, had 1.4 trillion, and each call ran
-        Fast Downward into its 30 s safety net; the largest any other run here asked for had
+        Fast Downward into its 30 s safety net; the largest of the other runs measured had
         4.6 million (pipesworld, answered in 6 s). A count, so the same on any machine.
     :param lean: a probe that must fail (a confirmed precondition is false) is scored on the
         positive candidates it decides only. Negative candidates are then decided by probes
