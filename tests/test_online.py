@@ -65,17 +65,23 @@ def test_online_without_reasons_learns_exactly(reference, tmp_path, name, steps)
     assert (saved["errors"], saved["reset_mode"], saved["resets"]) == ("none", "never", 0)
 
 
+def _blocks_3op_online(llmp, tmp_path, sampler_params):
+    """The learner and summary of an online run without reasons on blocks-3op's task 3, the
+    first with an object for each parameter, with ``explore`` given ``sampler_params``."""
+    folder = open_domain(llmp.parent / "ipc-dev" / "blocks-3op")
+    sampler = ComponentSpec("explore", sampler_params)
+    config = named_config("explore").evolve(errors="none", resets="never", sampler=sampler)
+    learner = Learner.create(config, folder.domain.skeleton(), folder.task(3),
+                             true_domain=folder.domain, run_dir=tmp_path / "run")
+    return learner, learner.run()
+
+
 @pytest.mark.parametrize("distinct", [True, False])
 def test_online_a_success_that_binds_two_parameters_to_one_object_is_not_sought(
         llmp, tmp_path, distinct):
     # blocks-3op's (move-t-to-b b2 b2) succeeds and stacks b2 on itself: no action can move it
     # again. Tried as a probe that may succeed, it left the world with one movable block.
-    folder = open_domain(llmp.parent / "ipc-dev" / "blocks-3op")
-    sampler = ComponentSpec("explore", {"distinct_objects": distinct})
-    config = named_config("explore").evolve(errors="none", resets="never", sampler=sampler)
-    learner = Learner.create(config, folder.domain.skeleton(), folder.task(3),
-                             true_domain=folder.domain, run_dir=tmp_path / "run")
-    summary = learner.run()
+    learner, summary = _blocks_3op_online(llmp, tmp_path, {"distinct_objects": distinct})
     if distinct:
         # Once nothing else is left such groundings are tried too, and one stacks b2 then.
         assert (summary.stop_reason, summary.recall, summary.executed_steps) == (
@@ -306,12 +312,7 @@ def test_a_probe_task_with_more_groundings_than_allowed_is_not_planned_for(
         return plan(self, domain, task, time_limit)
 
     monkeypatch.setattr(FastDownwardPlanner, "plan", counting)
-    folder = open_domain(llmp.parent / "ipc-dev" / "blocks-3op")
-    sampler = ComponentSpec("explore", {"planned_groundings": limit})
-    config = named_config("explore").evolve(errors="none", resets="never", sampler=sampler)
-    learner = Learner.create(config, folder.domain.skeleton(), folder.task(3),
-                             true_domain=folder.domain, run_dir=tmp_path / "run")
-    summary = learner.run()
+    _learner, summary = _blocks_3op_online(llmp, tmp_path, {"planned_groundings": limit})
     assert summary.stop_reason == "goal_reached" and summary.recall == 1.0
     # Its probe tasks have 72 groundings at most: planned for by default, never with 0.
     assert (len(probes) > 0) == (limit > 0)

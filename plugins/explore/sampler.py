@@ -73,7 +73,6 @@ from psalm_core.grounding import (
     GroundingIndex,
     facts_by_predicate,
     matching_groundings,
-    objects_by_type,
 )
 from psalm_core.reach import alike_classes, books_of, implied_by_confirmed
 from psalm_core.statuses import view_statuses, with_literal_keys
@@ -1209,9 +1208,7 @@ class ExploreSampler:
                                                    distinct=self._distinct)
                 if not targets:
                     break
-                members = objects_by_type(domain, task)
-                groundings = sum(math.prod(len(members.get(p.type, ())) for p in a.parameters)
-                                 for a in domain.actions)
+                groundings = len(GroundingIndex.build(domain, task))
                 if groundings > self.planned_groundings:
                     log.info("explore_planned_probe_too_large", groundings=groundings)
                     break
