@@ -102,6 +102,9 @@ class LearnerView:
     planner_time_limit: float = 30.0
     # What a failure says in this run (LearnConfig.errors): "all", "first" or "none".
     errors: str = "all"
+    # Whether the world resets between executions (LearnConfig.resets): "always", or "never"
+    # (each execution starts where the one before it left the world, ``task.init``).
+    resets: str = "always"
 
 
 @runtime_checkable

@@ -366,7 +366,8 @@ class Learner:
             iteration=s.iteration + 1, trajectory_length=s.config.prospection_steps or 10,
             statuses=memory.statuses() if isinstance(memory, ReportsStatuses) else None,
             goal_seen=s.goal_seen_at is not None, planner=s.components.planner,
-            planner_time_limit=s.config.planner_time_limit, errors=s.config.errors)
+            planner_time_limit=s.config.planner_time_limit, errors=s.config.errors,
+            resets=s.config.resets)
 
     def _is_known_failure(self, actions: Sequence[GroundAction]) -> bool:
         return any(tuple(actions[:n]) in self.state.failing_prefixes

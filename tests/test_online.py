@@ -65,27 +65,22 @@ def test_online_without_reasons_learns_exactly(reference, tmp_path, name, steps)
     assert (saved["errors"], saved["reset_mode"], saved["resets"]) == ("none", "never", 0)
 
 
-def _blocks_3op_online(llmp, tmp_path, sampler_params):
-    """The learner and summary of an online run without reasons on blocks-3op's task 3, the
-    first with an object for each parameter, with ``explore`` given ``sampler_params``."""
-    folder = open_domain(llmp.parent / "ipc-dev" / "blocks-3op")
-    sampler = ComponentSpec("explore", sampler_params)
-    config = named_config("explore").evolve(errors="none", resets="never", sampler=sampler)
-    learner = Learner.create(config, folder.domain.skeleton(), folder.task(3),
-                             true_domain=folder.domain, run_dir=tmp_path / "run")
-    return learner, learner.run()
-
-
 @pytest.mark.parametrize("distinct", [True, False])
 def test_online_a_success_that_binds_two_parameters_to_one_object_is_not_sought(
         llmp, tmp_path, distinct):
     # blocks-3op's (move-t-to-b b2 b2) succeeds and stacks b2 on itself: no action can move it
     # again. Tried as a probe that may succeed, it left the world with one movable block.
-    learner, summary = _blocks_3op_online(llmp, tmp_path, {"distinct_objects": distinct})
+    # Task 3 is the first with an object for each parameter.
+    folder = open_domain(llmp.parent / "ipc-dev" / "blocks-3op")
+    sampler = ComponentSpec("explore", {"distinct_objects": distinct})
+    config = named_config("explore").evolve(errors="none", resets="never", sampler=sampler)
+    learner = Learner.create(config, folder.domain.skeleton(), folder.task(3),
+                             true_domain=folder.domain, run_dir=tmp_path / "run")
+    summary = learner.run()
     if distinct:
         # Once nothing else is left such groundings are tried too, and one stacks b2 then.
         assert (summary.stop_reason, summary.recall, summary.executed_steps) == (
-            "goal_reached", 1.0, 25)
+            "goal_reached", 1.0, 22)
     else:
         assert summary.stop_reason == "undecided_left" and summary.recall < 0.9
         stacked_on_itself = [atom for atom in learner.state.components.environment.state()
@@ -120,11 +115,10 @@ def test_clause_parsimony_spares_blocksworld_steps_online_without_reasons(
     assert summary.executed_steps == steps
 
 
-@pytest.mark.parametrize("task,steps", [(1, 25)])
-def test_clause_odds_spare_blocksworld_steps_online_without_reasons(reference, tmp_path, task,
-                                                                   steps):
+@pytest.mark.parametrize("task,steps", [(1, 30), (2, 25)])
+def test_clause_odds_learn_blocksworld_online_without_reasons(reference, tmp_path, task, steps):
     # With them, a probe that falsifies most of a clause a failure left is seldom taken for one
-    # likely to succeed: 26 steps without them. (On task 2 they cost: 26 against 25.)
+    # likely to succeed. Without them task 1 takes 24 steps, task 2 25.
     folder = reference("blocksworld")
     sampler = ComponentSpec("explore", {"clause_odds": True})
     config = named_config("explore").evolve(errors="none", resets="never", sampler=sampler)
@@ -312,7 +306,12 @@ def test_a_probe_task_with_more_groundings_than_allowed_is_not_planned_for(
         return plan(self, domain, task, time_limit)
 
     monkeypatch.setattr(FastDownwardPlanner, "plan", counting)
-    _learner, summary = _blocks_3op_online(llmp, tmp_path, {"planned_groundings": limit})
+    # Hanoi online without reasons: its search asks for planned probes (none is found).
+    folder = open_domain(llmp.parent / "ipc-dev" / "hanoi")
+    sampler = ComponentSpec("explore", {"planned_groundings": limit})
+    config = named_config("explore").evolve(errors="none", resets="never", sampler=sampler)
+    summary = Learner.create(config, folder.domain.skeleton(), folder.task(1),
+                             true_domain=folder.domain, run_dir=tmp_path / "run").run()
     assert summary.stop_reason == "goal_reached" and summary.recall == 1.0
-    # Its probe tasks have 72 groundings at most: planned for by default, never with 0.
-    assert (len(probes) > 0) == (limit > 0)
+    # Its probe tasks are small: planned for by default, never with 0.
+    assert len(probes) == (8 if limit > 0 else 0)

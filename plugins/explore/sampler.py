@@ -35,7 +35,9 @@ cheapest set of executions that settles every open literal and, if no execution 
 passes through the goal. Its state graph takes the confirmed preconditions only; a step that
 makes an open candidate false may fail, so the steps after it cost more (``schedule_doubt``),
 and a step of the action whose effects are unknown ends its execution. The execution that
-settles most is proposed, and the schedule is made again after it.
+settles most is proposed, and the schedule is made again after it. Where the world never
+resets, the schedule is one walk instead: each execution starts where the one before it left
+the world (a failure leaves it where it was), and its first execution is proposed.
 
 Where the memory passes on a model's predicted semantics for an action that has not succeeded
 yet (``ActionStatuses.predicted_effects``), the predicted effects stand in for the unknown ones:
@@ -93,7 +95,7 @@ from psalm_plugins.explore.planned import (
     probe_task,
     questions,
 )
-from psalm_plugins.explore.schedule import Step, cheapest_schedule, prune_endings
+from psalm_plugins.explore.schedule import Step, cheapest_schedule, cheapest_walk, prune_endings
 
 log = structlog.get_logger(__name__)
 
@@ -1094,6 +1096,8 @@ class ExploreSampler:
     _errors: str = attrs.field(default="all", repr=False)
     # The chance that an open candidate is not a precondition (see learned_odds).
     _open_odds: float = attrs.field(default=_OPEN_ODDS, repr=False)
+    # Whether the world never resets in this run (LearnerView.resets).
+    _online: bool = attrs.field(default=False, repr=False)
     # This proposal seeks no success of a grounding that binds two parameters to one object
     # (see distinct_objects).
     _distinct: bool = attrs.field(default=False, repr=False)
@@ -1131,6 +1135,7 @@ class ExploreSampler:
         if frozenset(view.task.init) != model.start:
             model.start_from(frozenset(view.task.init))
         self._errors = view.errors
+        self._online = view.resets == "never"
         statuses = view_statuses(view)
         model.load(statuses)
         model.exclude(self._implied)
@@ -1251,7 +1256,8 @@ class ExploreSampler:
         states, successes, endings = graph
         goal_states = ({i for i, state in enumerate(states) if model.goal <= state}
                        if goal_needed else None)
-        endings = prune_endings(endings)
+        # A reset is free only where the world resets.
+        endings = prune_endings(endings, resets=not self._online)
         limits_before = sum(self._limits_hit.values())
         schedule = None
         # Short executions first (the program grows with their length); longer ones only where
@@ -1259,6 +1265,17 @@ class ExploreSampler:
         # within them, the search below goes on (settling the rest without the goal instead
         # gave tyreworld 108 steps against 112, but storage's tasks 1-8 seven more).
         for longest in sorted({min(8, self.schedule_longest), self.schedule_longest}):
+            if self._online:
+                # One walk: what an execution leaves is where the next one starts.
+                found = cheapest_walk(successes, endings, goal_states, longest,
+                                      doubt=self.schedule_doubt, node_limit=_SCHEDULE_NODES,
+                                      column_limit=self.schedule_columns or None,
+                                      time_limit=_SCHEDULE_SECONDS, on_limit=self._limit_hit)
+                if found is not None:
+                    schedule = found
+                    if found.steps < longest:
+                        break
+                continue
             found = cheapest_schedule(successes, endings, goal_states, longest,
                                       doubt=self.schedule_doubt, node_limit=_SCHEDULE_NODES,
                                       column_limit=self.schedule_columns or None,
@@ -1272,7 +1289,9 @@ class ExploreSampler:
         if schedule is None or not schedule.executions:
             return None
         # The execution that settles most goes first; what it shows may change the rest.
-        first = max(schedule.executions, key=lambda e: (len(e.settles), -len(e.labels)))
+        # Online, the executions run in the walk's order.
+        first = (schedule.executions[0] if self._online else
+                 max(schedule.executions, key=lambda e: (len(e.settles), -len(e.labels))))
         log.info("explore_schedule", steps=schedule.steps,
                  executions=len(schedule.executions), proposed=len(first.labels))
         return tuple(GroundAction(name, model.schemas[name].args(g))
@@ -1297,6 +1316,7 @@ class ExploreSampler:
         # Without every reason, a step that must fail (on a confirmed precondition or a known
         # clause) teaches nothing: it is no step of the program.
         reported = self._errors == "all"
+        online = self._online
         distinct = self._distinct
         # A first success shows the effects where the grounding keeps the candidates apart
         # as far as any grounding can (``(go r1 r1)`` shows nothing of ``(at ?from)``).
@@ -1318,8 +1338,12 @@ class ExploreSampler:
                         # (lean counts the positive candidates only for it, as the search does)
                         decided = (op & ~truth if leaning else false_open) & s.unique(g)
                         if decided:
-                            endings.append(Step(tail, (s.name, g), frozenset(
-                                (s.name, i) for i in _indices(decided))))
+                            settled = frozenset((s.name, i) for i in _indices(decided))
+                            if online:  # the world stays where it is
+                                successes.append(Step(tail, (s.name, g), settled, tail,
+                                                      fails=True))
+                            else:
+                                endings.append(Step(tail, (s.name, g), settled))
                         continue
                     if distinct and s.collapsed(g):
                         continue
@@ -1345,6 +1369,18 @@ class ExploreSampler:
                         states.append(head)
                     successes.append(Step(tail, (s.name, g), frozenset(settles), index[head],
                                           uncertain=bool(false_open)))
+                    if online and false_open:
+                        # Online it may fail as well, and then the world stays where it is:
+                        # the walk may go on either way, settling what the failure would.
+                        if reported:
+                            failed = (op & ~truth if leaning else false_open) & s.unique(g)
+                        else:  # without every reason only a lone candidate is confirmed
+                            failed = (false_open & s.unique(g)
+                                      if false_open.bit_count() == 1 else 0)
+                        if failed:
+                            successes.append(Step(tail, (s.name, g), frozenset(
+                                (s.name, i) for i in _indices(failed)), tail, fails=True))
+
         return states, successes, endings
 
     # ------------------------------------------------------------------ search

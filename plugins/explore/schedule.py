@@ -32,6 +32,8 @@ class Step:
     head: int | None = None  # None: the step ends the execution
     # It is planned to succeed but may fail: the steps after it in its execution may be lost.
     uncertain: bool = False
+    # It is planned to fail (online, where the world stays as it was: ``head`` is ``tail``).
+    fails: bool = False
 
 
 @attrs.frozen
@@ -44,7 +46,7 @@ class Execution:
 @attrs.frozen
 class Schedule:
     steps: int
-    executions: tuple[Execution, ...]  # the shortest first
+    executions: tuple[Execution, ...]  # the shortest first (a walk's: in its order)
 
 
 def _widest(steps: list[Step]) -> list[Step]:
@@ -57,13 +59,16 @@ def _widest(steps: list[Step]) -> list[Step]:
     return kept
 
 
-def prune_endings(endings: Sequence[Step]) -> list[Step]:
+def prune_endings(endings: Sequence[Step], resets: bool = True) -> list[Step]:
     """Ending steps that can be part of an optimum: in each state, those that settle most; and
-    elsewhere only those a step ending in the initial state does not match (a reset is free)."""
+    where the world resets, elsewhere only those a step ending in the initial state does not
+    match (a reset is free)."""
     by_tail: dict[int, list[Step]] = collections.defaultdict(list)
     for step in endings:
         if step.settles:
             by_tail[step.tail].append(step)
+    if not resets:
+        return [kept for steps in by_tail.values() for kept in _widest(steps)]
     at_start = _widest(by_tail.pop(0, []))
     kept = list(at_start)
     for steps in by_tail.values():
@@ -86,25 +91,13 @@ def cheapest_schedule(successes: Sequence[Step], endings: Sequence[Step],
     variables is not solved. In each case there is no schedule, and ``on_limit`` is told
     which limit it was (``"nodes"``, ``"seconds"`` or ``"columns"``)."""
     import numpy as np
-    from scipy.optimize import Bounds, LinearConstraint, milp
-    from scipy.sparse import coo_matrix
 
     # Of parallel steps (same tail, head and doubt) only those settling most can matter.
     parallel: dict[tuple, list[Step]] = collections.defaultdict(list)
     for step in successes:
         parallel[(step.tail, step.head, step.uncertain)].append(step)
     successes = [kept for steps in parallel.values() for kept in _widest(steps)]
-    distance = {0: 0}
-    heads = collections.defaultdict(list)
-    for step in successes:
-        heads[step.tail].append(step.head)
-    queue = collections.deque([0])
-    while queue:
-        v = queue.popleft()
-        for w in heads[v]:
-            if w not in distance:
-                distance[w] = distance[v] + 1
-                queue.append(w)
+    distance = _distances(successes)
     endings = [s for s in endings if s.tail in distance]
     # Columns: each step at each depth it can be taken at, a stop at each node, the number of
     # executions; with uncertain steps, each also in a copy of the layers for what follows one
@@ -179,14 +172,164 @@ def cheapest_schedule(successes: Sequence[Step], endings: Sequence[Step],
         if not to_goal:
             return None
         at_least_one(to_goal)
-    matrix = coo_matrix((values, (rows, cols)), shape=(len(lower), len(columns))).tocsr()
+    solution = _solve(cost, rows, cols, values, lower, upper, node_limit, time_limit, on_limit)
+    if solution is None:
+        return None
+    flow = {columns[c]: round(v) for c, v in enumerate(solution) if round(v) > 0}
+    executions = _executions(flow, successes, endings)
+    return Schedule(sum(len(e.labels) for e in executions), executions)
+
+
+def cheapest_walk(steps: Sequence[Step], endings: Sequence[Step], goal_states: set[int] | None,
+                  longest: int, doubt: float = 0.5, node_limit: int | None = None,
+                  time_limit: float | None = None,
+                  column_limit: int | None = None,
+                  on_limit: Callable[[str], None] | None = None) -> Schedule | None:
+    """The cheapest schedule where the world never resets: one walk from state 0 of at most
+    ``longest`` steps, each execution starting where the one before it left the world; None
+    when no walk that short settles everything (and passes the goal, if goal states are given).
+
+    ``steps`` move the world from ``tail`` to ``head``; a step that ``fails`` leaves it at
+    its tail and ends its execution (the next one starts there). ``endings`` end the walk
+    (what follows them is not known). A step after an uncertain one costs ``1 + doubt``: the
+    world may have gone another way. The executions come in the order they are to run; the
+    program, its limits and ``on_limit`` are those of :func:`cheapest_schedule`."""
+    import numpy as np
+
+    parallel: dict[tuple, list[Step]] = collections.defaultdict(list)
+    for step in steps:
+        parallel[(step.tail, step.head, step.fails, step.uncertain)].append(step)
+    steps = [kept for group in parallel.values() for kept in _widest(group)]
+    distance = _distances(steps)
+    endings = [s for s in endings if s.tail in distance]
+    doubts = (False, True) if any(step.uncertain for step in steps) else (False,)
+    columns: list[tuple[str, int, int, bool]] = []
+    for e, step in enumerate(steps):
+        if step.tail in distance:
+            columns += [("step", e, d, t) for d in range(distance[step.tail], longest)
+                        for t in doubts]
+    for e, step in enumerate(endings):
+        columns += [("end", e, d, t) for d in range(distance[step.tail], longest)
+                    for t in doubts]
+    for v, d0 in distance.items():
+        columns += [("stop", v, d, t) for d in range(d0, longest + 1) for t in doubts]
+    if column_limit is not None and len(columns) > column_limit:
+        if on_limit is not None:
+            on_limit("columns")
+        return None
+    rows: list[int] = []
+    cols: list[int] = []
+    values: list[float] = []
+    lower: list[float] = []
+    upper: list[float] = []
+    node_rows: dict[tuple[int, int, bool], int] = {}
+
+    def node(v: int, d: int, t: bool) -> int:
+        if (v, d, t) not in node_rows:
+            node_rows[(v, d, t)] = len(lower)
+            # One unit of flow leaves the start: the walk.
+            lower.append(-1 if (v, d, t) == (0, 0, False) else 0)
+            upper.append(lower[-1])
+        return node_rows[(v, d, t)]
+
+    node(0, 0, False)
+    covering: dict[Hashable, list[int]] = collections.defaultdict(list)
+    to_goal: list[int] = []
+    cost = np.zeros(len(columns))
+    for c, (kind, e, d, t) in enumerate(columns):
+        if kind == "step":
+            step = steps[e]
+            entries = [(node(step.tail, d, t), -1.0),
+                       (node(step.head, d + 1, t or step.uncertain), 1.0)]
+            if goal_states and step.head in goal_states:
+                to_goal.append(c)
+        elif kind == "end":
+            step = endings[e]
+            entries = [(node(step.tail, d, t), -1.0)]
+        else:
+            step = None
+            entries = [(node(e, d, t), -1.0)]
+        if step is not None:
+            cost[c] = 1.0 + doubt * t
+            for requirement in step.settles:
+                covering[requirement].append(c)
+        for r, value in entries:
+            rows.append(r)
+            cols.append(c)
+            values.append(value)
+    wanted = [covering[r] for r in sorted(covering, key=repr)]
+    if goal_states is not None and 0 not in goal_states:
+        if not to_goal:
+            return None
+        wanted.append(to_goal)
+    for cs in wanted:
+        for c in cs:
+            rows.append(len(lower))
+            cols.append(c)
+            values.append(1.0)
+        lower.append(1)
+        upper.append(np.inf)
+    solution = _solve(cost, rows, cols, values, lower, upper, node_limit, time_limit, on_limit)
+    if solution is None:
+        return None
+    taken = {columns[c]: steps[columns[c][1]] if columns[c][0] == "step"
+             else endings[columns[c][1]] if columns[c][0] == "end" else None
+             for c, v in enumerate(solution) if round(v) > 0}
+    by_node = {(step.tail if step else e, d, t): (kind, step)
+               for (kind, e, d, t), step in taken.items()}
+    executions: list[Execution] = []
+    labels: list[Hashable] = []
+    settles: set[Hashable] = set()
+    v, d, t = 0, 0, False
+    while (v, d, t) in by_node:
+        kind, step = by_node[(v, d, t)]
+        if kind == "stop":
+            break
+        labels.append(step.label)
+        settles |= step.settles
+        if kind == "end" or step.fails:
+            executions.append(Execution(tuple(labels), True, frozenset(settles)))
+            labels, settles = [], set()
+            if kind == "end":
+                break
+        v, d, t = step.head, d + 1, t or step.uncertain
+    if labels:
+        executions.append(Execution(tuple(labels), False, frozenset(settles)))
+    return Schedule(sum(len(e.labels) for e in executions), tuple(executions))
+
+
+def _distances(steps: Sequence[Step]) -> dict[int, int]:
+    """Steps from state 0 to each state the steps reach."""
+    distance = {0: 0}
+    heads = collections.defaultdict(list)
+    for step in steps:
+        heads[step.tail].append(step.head)
+    queue = collections.deque([0])
+    while queue:
+        v = queue.popleft()
+        for w in heads[v]:
+            if w not in distance:
+                distance[w] = distance[v] + 1
+                queue.append(w)
+    return distance
+
+
+def _solve(cost, rows: list[int], cols: list[int], values: list[float], lower: list[float],
+           upper: list[float], node_limit: int | None, time_limit: float | None,
+           on_limit: Callable[[str], None] | None):
+    """The integer program's optimal values, or None (infeasible, or a limit fired: then
+    ``on_limit`` is told which)."""
+    from scipy.optimize import Bounds, LinearConstraint, milp
+    from scipy.sparse import coo_matrix
+
+    matrix = coo_matrix((values, (rows, cols)), shape=(len(lower), len(cost))).tocsr()
     options: dict[str, float] = {}
     if node_limit is not None:
         options["node_limit"] = node_limit
     if time_limit is not None:
         options["time_limit"] = time_limit
     result = milp(cost, constraints=LinearConstraint(matrix, lower, upper),
-                  integrality=np.ones(len(columns)), bounds=Bounds(0, np.inf), options=options)
+                  integrality=[1] * len(cost), bounds=Bounds(0, float("inf")), options=options)
     if result.status in (_INFEASIBLE, _UNBOUNDED):
         return None
     if result.status != _OPTIMAL or result.x is None:
@@ -194,9 +337,7 @@ def cheapest_schedule(successes: Sequence[Step], endings: Sequence[Step],
         if on_limit is not None:
             on_limit("seconds" if "time limit" in str(result.message).lower() else "nodes")
         return None
-    flow = {columns[c]: round(v) for c, v in enumerate(result.x) if round(v) > 0}
-    executions = _executions(flow, successes, endings)
-    return Schedule(sum(len(e.labels) for e in executions), executions)
+    return result.x
 
 
 def _executions(flow: dict, successes: Sequence[Step], endings: Sequence[Step]
