@@ -9,7 +9,9 @@ reason, recall, precision, the literals left open without a proof, the steps exe
 beliefs last changed (``learned_by``), and seconds. Without
 reasons it also prints the lower bound of ``benchmarks/lower_bound.py`` (``reasonless_bound``)
 for the mode and the literals the run got wrong among those decidable there
-(``wrong_decidable``; "n/a" where the task has too many states). ``--evaluate SECONDS`` plans
+(``wrong_decidable``). Where the task has more reachable states than ``--bound-states``, both
+come from the states met first (``bound_states``), and the bound reads ">= N": fewer
+literals are known decidable there, so it is lower still. ``--evaluate SECONDS`` plans
 every task of the domain with the learned and the true domain (Fast Downward, VAL) and adds
 the tasks each solves.
 """
@@ -59,13 +61,13 @@ with open(run_dir + "/log.jsonl") as log:
 if errors == "none":
     sys.path.insert(0, bench_dir)
     from lower_bound import decidable_mismatches, reasonless_bound
-    found = reasonless_bound(folder.domain, chosen, int(states))
-    if found is None:
-        row["lower_bound"] = row["wrong_decidable"] = "n/a"
-    else:
-        row["lower_bound"] = found["online" if resets == "never" else "resets"]
-        row["wrong_decidable"] = decidable_mismatches(
-            found, learner.state.components.memory.final(), folder.domain.semantics)
+    # Past the states allowed, what the first of them show: a lower bound still.
+    found = reasonless_bound(folder.domain, chosen, int(states), partial=True)
+    bound = found["online" if resets == "never" else "resets"]
+    row["lower_bound"] = bound if found["complete"] else f">= {bound}"
+    row["bound_states"] = found["states"]
+    row["wrong_decidable"] = decidable_mismatches(
+        found, learner.state.components.memory.final(), folder.domain.semantics)
 if float(evaluate) > 0:
     from psalm_core.evaluation import evaluate as plan_all
     report = plan_all(folder, learner.learned_domain(), time_limit=float(evaluate))

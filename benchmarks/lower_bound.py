@@ -37,11 +37,13 @@ sys.path.insert(0, str(ROOT))
 DOMAINS = ("blocksworld", "grippers", "storage", "barman", "floortile", "termes", "tyreworld")
 
 
-def _breadth_first(start, visit, max_states: int, goal, stop=lambda shortest: False):
+def _breadth_first(start, visit, max_states: int, goal, stop=lambda shortest: False,
+                   partial: bool = False):
     """Visit the states reachable from ``start`` breadth first: ``visit(state, depth)`` gives
     the states it leads to; ``stop(shortest)`` ends the search early. Returns every visited
-    state's depth and the depth of the first state ``goal`` holds in, or None where there are
-    more than ``max_states`` states."""
+    state's depth, the depth of the first state ``goal`` holds in, and None; where there are
+    more than ``max_states`` states, None, or with ``partial`` the same for the states met
+    so far and, last, the depth below which every state was looked at."""
     depth = {start: 0}
     frontier = collections.deque([start])
     shortest = None
@@ -53,12 +55,12 @@ def _breadth_first(start, visit, max_states: int, goal, stop=lambda shortest: Fa
         for nxt in visit(state, d):
             if nxt not in depth:
                 if len(depth) >= max_states:
-                    return None
+                    return (depth, shortest, d) if partial else None
                 depth[nxt] = d + 1
                 frontier.append(nxt)
         if stop(shortest):
             break
-    return depth, shortest
+    return depth, shortest, None
 
 
 def bound(folder, max_states: int) -> dict | None:
@@ -93,7 +95,7 @@ def bound(folder, max_states: int) -> dict | None:
                            and wanted <= set(first_false))
     if found is None:
         return None
-    depth, shortest = found
+    depth, shortest, _ = found
     per_action = {}
     for schema in domain.actions:
         if not schema.semantics.preconditions:
@@ -110,9 +112,12 @@ def bound(folder, max_states: int) -> dict | None:
             "states": len(depth)}
 
 
-def reasonless_bound(domain, task, max_states: int) -> dict | None:
+def reasonless_bound(domain, task, max_states: int, partial: bool = False) -> dict | None:
     """What a learner told only that an action failed can find out on ``task``, and the fewest
-    steps it takes; None when the task has more than ``max_states`` reachable states.
+    steps it takes; None when the task has more than ``max_states`` reachable states, or with
+    ``partial`` what the first ``max_states`` of them show (``complete`` False): fewer literals
+    found decidable and a shortest plan no shorter than the depth looked at in full, so the
+    bounds are lower still, and still bounds.
 
     A candidate that is no precondition of ``a`` is *decidable* where some reachable state has
     it false in a grounding where ``a`` applies: the success rules it out. A failure without
@@ -201,10 +206,13 @@ def reasonless_bound(domain, task, max_states: int) -> dict | None:
     found = _breadth_first(
         frozenset(map(number, task.init)), visit, max_states,
         lambda state: not goal_false and all((a in state) == positive
-                                                  for _, a, positive in goal_tests))
+                                                  for _, a, positive in goal_tests),
+        partial=partial)
     if found is None:
         return None
-    depth, shortest = found
+    depth, shortest, cut = found
+    # Cut short, the goal lies no shallower than every state looked at.
+    least_plan = shortest if shortest is not None or cut is None else cut
     decidable = {}
     for (name, p), by_companions in isolating.items():
         depths = [d for companions, d in by_companions.items()
@@ -213,15 +221,15 @@ def reasonless_bound(domain, task, max_states: int) -> dict | None:
             decidable[(name, p)] = min(depths)
     deepest = max(decidable.values(), default=0)
     return {
-        "states": len(depth), "shortest_plan": shortest,
+        "states": len(depth), "complete": cut is None, "shortest_plan": shortest,
         "decidable_preconditions": {(a, str(p)) for a, p in decidable},
         "decidable_non_preconditions": {(name, str(c)) for name, mask in ruled_out.items()
                                         for i, c in enumerate(others_of[name])
                                         if mask >> i & 1},
         "executable_actions": set(applied),
         "applied_bindings": {name: list(binds.values()) for name, binds in applied.items()},
-        "online": len(decidable) + max(shortest or 0, len(applied)),
-        "resets": sum(1 + d for d in decidable.values()) + max(0, (shortest or 0) - deepest),
+        "online": len(decidable) + max(least_plan or 0, len(applied)),
+        "resets": sum(1 + d for d in decidable.values()) + max(0, (least_plan or 0) - deepest),
     }
 
 

@@ -154,6 +154,13 @@ def test_the_reasonless_bound_counts_one_failure_per_decidable_precondition(refe
     assert (found["states"], found["online"], found["resets"]) == (355, 16, 28)
     assert lower_bound.reasonless_bound(folder.domain, folder.task(folder.training_task),
                                         100) is None
+    # Cut short, the first 100 states show less (one precondition fewer), and bound lower.
+    first = lower_bound.reasonless_bound(folder.domain, folder.task(folder.training_task),
+                                         100, partial=True)
+    assert (first["complete"], first["states"], first["online"], first["resets"]) == (
+        False, 100, 15, 21)
+    assert first["decidable_preconditions"] < found["decidable_preconditions"]
+    assert found["complete"]
 
 
 def _learned_online_without_reasons(folder, tmp_path, lower_bound):
