@@ -140,9 +140,14 @@ def reasonless_bound(domain, task, max_states: int, partial: bool = False) -> di
     # Atoms are numbered and a grounding's other candidates are bits of one mask: the search
     # hashes and compares small integers, not atoms and literals.
     numbers: dict = {}
+    predicates: list[str] = []  # of each atom number
 
     def number(atom) -> int:
-        return numbers.setdefault(atom, len(numbers))
+        found = numbers.get(atom)
+        if found is None:
+            found = numbers[atom] = len(predicates)
+            predicates.append(atom.predicate)
+        return found
 
     def tests(literals):
         """(index, atom number, positive) of each literal but equalities, and the indices of
@@ -158,7 +163,16 @@ def reasonless_bound(domain, task, max_states: int, partial: bool = False) -> di
 
     skeleton = domain.skeleton()
     others_of: dict[str, list] = {}
+    # Atoms of predicates no effect touches keep their initial values in every state.
+    changing = {lit.atom.predicate for s in domain.actions for lit in s.semantics.effects}
+    initial = frozenset(map(number, task.init))
     actions = []
+    # A grounding that misses two true preconditions is skipped: it is looked at only where
+    # one of two of its changing preconditions holds (watched, as a SAT solver watches
+    # literals), or one where a constant one is false already; never where two constant
+    # ones are false.
+    always: list[int] = []
+    watchers: dict[int, list[int]] = collections.defaultdict(list)
     for action in enumerate_ground_actions(domain, task):
         schema = domain.action(action.name)
         bind = binding(schema, action)
@@ -175,6 +189,17 @@ def reasonless_bound(domain, task, max_states: int, partial: bool = False) -> di
         present = frozenset(a for _, a, positive in need_tests if positive)
         absent = frozenset(a for _, a, positive in need_tests if not positive)
         added, deleted = ground_effects(schema.semantics, schema, action)
+        constant = {a for _, a, _ in need_tests if predicates[a] not in changing}
+        missing = (len(need_false) + len((present & constant) - initial)
+                   + len(absent & constant & initial))
+        if missing >= 2:
+            continue
+        watched = sorted(present - constant)[:2 - missing]
+        if len(watched) < 2 - missing:
+            always.append(len(actions))
+        else:
+            for a in watched:
+                watchers[a].append(len(actions))
         actions.append((action, bind, needs, need_tests, need_false, present, absent,
                         [(1 << i, a, positive) for i, a, positive in other_tests],
                         sum(1 << i for i in other_false),
@@ -185,8 +210,12 @@ def reasonless_bound(domain, task, max_states: int, partial: bool = False) -> di
     isolating: dict[tuple[str, object], dict[int, int]] = collections.defaultdict(dict)
 
     def visit(state, d):
-        for (action, bind, needs, need_tests, need_false, present, absent, other_tests,
-             other_false, added, deleted) in actions:
+        looked_at = set(always)
+        for a in state:
+            looked_at.update(watchers.get(a, ()))
+        for k in sorted(looked_at):
+            (action, bind, needs, need_tests, need_false, present, absent, other_tests,
+             other_false, added, deleted) = actions[k]
             if len(need_false) + len(present - state) + len(absent & state) > 1:
                 continue
             false = [needs[i] for i in need_false] + [
