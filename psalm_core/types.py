@@ -49,15 +49,38 @@ def _frozenset(items: Iterable) -> frozenset:
     return frozenset(items)
 
 
-@frozen(order=True)
+@frozen
 class Atom:
-    """A predicate applied to arguments: ``(on ?x ?y)`` or ``(on b1 b2)``."""
+    """A predicate applied to arguments: ``(on ?x ?y)`` or ``(on b1 b2)``. Atoms order by
+    predicate, then arguments."""
 
     predicate: str
     args: tuple[str, ...] = field(default=(), converter=_tuple)
 
     def __str__(self) -> str:
         return "(" + " ".join((self.predicate, *self.args)) + ")"
+
+    # The order attrs would give (order=True), compared as plain tuples: literals are sorted
+    # everywhere, and attrs' generated comparisons build their tuples field by field.
+    def __lt__(self, other: object) -> bool:
+        if other.__class__ is not Atom:
+            return NotImplemented
+        return (self.predicate, self.args) < (other.predicate, other.args)
+
+    def __le__(self, other: object) -> bool:
+        if other.__class__ is not Atom:
+            return NotImplemented
+        return (self.predicate, self.args) <= (other.predicate, other.args)
+
+    def __gt__(self, other: object) -> bool:
+        if other.__class__ is not Atom:
+            return NotImplemented
+        return (self.predicate, self.args) > (other.predicate, other.args)
+
+    def __ge__(self, other: object) -> bool:
+        if other.__class__ is not Atom:
+            return NotImplemented
+        return (self.predicate, self.args) >= (other.predicate, other.args)
 
     @property
     def is_equality(self) -> bool:
@@ -68,13 +91,37 @@ class Atom:
         return Atom(self.predicate, tuple(binding.get(arg, arg) for arg in self.args))
 
 
-@frozen(order=True)
+@frozen
 class Literal:
     """An atom or its negation. In effects a negative literal is a delete; an equality atom
-    (preconditions and goals only) holds by its arguments, not by the state."""
+    (preconditions and goals only) holds by its arguments, not by the state. Literals order
+    by atom, the negative one of an atom first."""
 
     atom: Atom
     positive: bool = True
+
+    def _key(self) -> tuple:
+        return (self.atom.predicate, self.atom.args, self.positive)
+
+    def __lt__(self, other: object) -> bool:
+        if other.__class__ is not Literal:
+            return NotImplemented
+        return self._key() < other._key()
+
+    def __le__(self, other: object) -> bool:
+        if other.__class__ is not Literal:
+            return NotImplemented
+        return self._key() <= other._key()
+
+    def __gt__(self, other: object) -> bool:
+        if other.__class__ is not Literal:
+            return NotImplemented
+        return self._key() > other._key()
+
+    def __ge__(self, other: object) -> bool:
+        if other.__class__ is not Literal:
+            return NotImplemented
+        return self._key() >= other._key()
 
     @classmethod
     def of(cls, predicate: str, *args: str, positive: bool = True) -> Literal:
