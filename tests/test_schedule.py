@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import random
 
-from psalm_plugins.explore.schedule import Step, cheapest_schedule, cheapest_walk, prune_endings
+from psalm_plugins.explore.schedule import Step, cheapest_schedule, prune_endings
 
 # 0 -a-> 1 -b-> 2 and 0 -c-> 3 -d-> 2; b settles x, c settles y, an ending at 2 settles y.
 SUCCESSES = [Step(0, "a", frozenset(), 1), Step(1, "b", frozenset({"x"}), 2),
@@ -87,13 +87,17 @@ def test_a_node_limit_gives_no_schedule_and_says_so():
     assert covered == set().union(*(e.settles for e in endings))
 
 
+def _walk(steps, endings, goal_states, longest, **options):
+    return cheapest_schedule(steps, endings, goal_states, longest, walk=True, **options)
+
+
 # Online: 0 -a-> 1 -b-> 2; at 1 a step that fails (the world stays at 1) settles x, b settles y.
 WALK = [Step(0, "a", frozenset(), 1), Step(1, "f", frozenset({"x"}), 1, fails=True),
         Step(1, "b", frozenset({"y"}), 2)]
 
 
 def test_a_walk_goes_on_from_where_a_failure_left_the_world():
-    walk = cheapest_walk(WALK, [], None, longest=5)
+    walk = _walk(WALK, [], None, longest=5)
     assert walk.steps == 3
     assert [(e.labels, e.ended) for e in walk.executions] == [(("a", "f"), True),
                                                               (("b",), False)]
@@ -105,19 +109,19 @@ def test_a_walk_goes_on_from_where_a_failure_left_the_world():
 
 def test_an_ending_ends_the_walk_and_a_walk_too_short_is_none():
     ending = [Step(2, "e", frozenset({"z"}))]
-    walk = cheapest_walk(WALK, ending, None, longest=5)
+    walk = _walk(WALK, ending, None, longest=5)
     assert walk.steps == 4 and walk.executions[-1].labels == ("b", "e")
     assert walk.executions[-1].ended
-    assert cheapest_walk(WALK, ending, None, longest=3) is None
+    assert _walk(WALK, ending, None, longest=3) is None
     # The goal (state 2) is passed on the way.
-    assert cheapest_walk(WALK, [], {2}, longest=5).steps == 3
+    assert _walk(WALK, [], {2}, longest=5).steps == 3
 
 
 def test_a_walk_pays_for_steps_after_an_uncertain_one():
     # c may fail; settling x after it costs 1 + doubt, against the two certain steps of a-f.
     steps = [*WALK, Step(0, "c", frozenset(), 3, uncertain=True),
              Step(3, "g", frozenset({"x", "y"}), 3, fails=True)]
-    assert [e.labels for e in cheapest_walk(steps, [], None, 5, doubt=0.5).executions] == [
+    assert [e.labels for e in _walk(steps, [], None, 5, doubt=0.5).executions] == [
         ("c", "g")]
-    high = cheapest_walk(steps, [], None, 5, doubt=2.0)
+    high = _walk(steps, [], None, 5, doubt=2.0)
     assert [e.labels for e in high.executions] == [("a", "f"), ("b",)] and high.steps == 3

@@ -95,7 +95,7 @@ from psalm_plugins.explore.planned import (
     probe_task,
     questions,
 )
-from psalm_plugins.explore.schedule import Step, cheapest_schedule, cheapest_walk, prune_endings
+from psalm_plugins.explore.schedule import Step, cheapest_schedule, prune_endings
 
 log = structlog.get_logger(__name__)
 
@@ -1264,25 +1264,17 @@ class ExploreSampler:
         # none is found or one of them is as long as allowed. Where the goal is out of reach
         # within them, the search below goes on (settling the rest without the goal instead
         # gave tyreworld 108 steps against 112, but storage's tasks 1-8 seven more).
+        # Online the schedule is one walk: what an execution leaves is where the next starts.
         for longest in sorted({min(8, self.schedule_longest), self.schedule_longest}):
-            if self._online:
-                # One walk: what an execution leaves is where the next one starts.
-                found = cheapest_walk(successes, endings, goal_states, longest,
-                                      doubt=self.schedule_doubt, node_limit=_SCHEDULE_NODES,
-                                      column_limit=self.schedule_columns or None,
-                                      time_limit=_SCHEDULE_SECONDS, on_limit=self._limit_hit)
-                if found is not None:
-                    schedule = found
-                    if found.steps < longest:
-                        break
-                continue
             found = cheapest_schedule(successes, endings, goal_states, longest,
                                       doubt=self.schedule_doubt, node_limit=_SCHEDULE_NODES,
                                       column_limit=self.schedule_columns or None,
-                                      time_limit=_SCHEDULE_SECONDS, on_limit=self._limit_hit)
+                                      time_limit=_SCHEDULE_SECONDS, on_limit=self._limit_hit,
+                                      walk=self._online)
             if found is not None:
                 schedule = found
-                if all(len(e.labels) < longest for e in found.executions):
+                if (found.steps < longest if self._online
+                        else all(len(e.labels) < longest for e in found.executions)):
                     break
         if sum(self._limits_hit.values()) > limits_before:  # as costly as a graph too big
             self._schedule_later(confirmed)

@@ -81,10 +81,17 @@ def cheapest_schedule(successes: Sequence[Step], endings: Sequence[Step],
                       goal_states: set[int] | None, longest: int, doubt: float = 0.5,
                       node_limit: int | None = None, time_limit: float | None = None,
                       column_limit: int | None = None,
-                      on_limit: Callable[[str], None] | None = None) -> Schedule | None:
+                      on_limit: Callable[[str], None] | None = None,
+                      walk: bool = False) -> Schedule | None:
     """The cheapest schedule (see the module docstring), or None when there is none within
     ``longest`` steps per execution. A step after an uncertain one costs ``1 + doubt``: the
     chance that it is lost and has to be paid again.
+
+    With ``walk`` the world never resets: the schedule is one walk from state 0 of at most
+    ``longest`` steps, each execution starting where the one before it left the world. A
+    step that ``fails`` leaves the world at its tail and ends its execution, the next one
+    starting there; an ending ends the walk (what follows it is not known). Its executions
+    come in the order they are to run.
 
     The solver stops at ``node_limit`` branch-and-bound nodes (the same on any machine) and,
     as a safety net, at ``time_limit`` seconds; a program of more than ``column_limit``
@@ -92,10 +99,11 @@ def cheapest_schedule(successes: Sequence[Step], endings: Sequence[Step],
     which limit it was (``"nodes"``, ``"seconds"`` or ``"columns"``)."""
     import numpy as np
 
-    # Of parallel steps (same tail, head and doubt) only those settling most can matter.
+    # Of parallel steps (same tail, head, doubt and outcome) only those settling most can
+    # matter.
     parallel: dict[tuple, list[Step]] = collections.defaultdict(list)
     for step in successes:
-        parallel[(step.tail, step.head, step.uncertain)].append(step)
+        parallel[(step.tail, step.head, step.uncertain, step.fails)].append(step)
     successes = [kept for steps in parallel.values() for kept in _widest(steps)]
     distance = _distances(successes)
     endings = [s for s in endings if s.tail in distance]
@@ -172,130 +180,18 @@ def cheapest_schedule(successes: Sequence[Step], endings: Sequence[Step],
         if not to_goal:
             return None
         at_least_one(to_goal)
+    if walk:  # one execution starts, and the others follow it
+        rows.append(len(lower))
+        cols.append(len(columns) - 1)
+        values.append(1.0)
+        lower.append(1)
+        upper.append(1)
     solution = _solve(cost, rows, cols, values, lower, upper, node_limit, time_limit, on_limit)
     if solution is None:
         return None
     flow = {columns[c]: round(v) for c, v in enumerate(solution) if round(v) > 0}
-    executions = _executions(flow, successes, endings)
+    executions = _executions(flow, successes, endings, in_order=walk)
     return Schedule(sum(len(e.labels) for e in executions), executions)
-
-
-def cheapest_walk(steps: Sequence[Step], endings: Sequence[Step], goal_states: set[int] | None,
-                  longest: int, doubt: float = 0.5, node_limit: int | None = None,
-                  time_limit: float | None = None,
-                  column_limit: int | None = None,
-                  on_limit: Callable[[str], None] | None = None) -> Schedule | None:
-    """The cheapest schedule where the world never resets: one walk from state 0 of at most
-    ``longest`` steps, each execution starting where the one before it left the world; None
-    when no walk that short settles everything (and passes the goal, if goal states are given).
-
-    ``steps`` move the world from ``tail`` to ``head``; a step that ``fails`` leaves it at
-    its tail and ends its execution (the next one starts there). ``endings`` end the walk
-    (what follows them is not known). A step after an uncertain one costs ``1 + doubt``: the
-    world may have gone another way. The executions come in the order they are to run; the
-    program, its limits and ``on_limit`` are those of :func:`cheapest_schedule`."""
-    import numpy as np
-
-    parallel: dict[tuple, list[Step]] = collections.defaultdict(list)
-    for step in steps:
-        parallel[(step.tail, step.head, step.fails, step.uncertain)].append(step)
-    steps = [kept for group in parallel.values() for kept in _widest(group)]
-    distance = _distances(steps)
-    endings = [s for s in endings if s.tail in distance]
-    doubts = (False, True) if any(step.uncertain for step in steps) else (False,)
-    columns: list[tuple[str, int, int, bool]] = []
-    for e, step in enumerate(steps):
-        if step.tail in distance:
-            columns += [("step", e, d, t) for d in range(distance[step.tail], longest)
-                        for t in doubts]
-    for e, step in enumerate(endings):
-        columns += [("end", e, d, t) for d in range(distance[step.tail], longest)
-                    for t in doubts]
-    for v, d0 in distance.items():
-        columns += [("stop", v, d, t) for d in range(d0, longest + 1) for t in doubts]
-    if column_limit is not None and len(columns) > column_limit:
-        if on_limit is not None:
-            on_limit("columns")
-        return None
-    rows: list[int] = []
-    cols: list[int] = []
-    values: list[float] = []
-    lower: list[float] = []
-    upper: list[float] = []
-    node_rows: dict[tuple[int, int, bool], int] = {}
-
-    def node(v: int, d: int, t: bool) -> int:
-        if (v, d, t) not in node_rows:
-            node_rows[(v, d, t)] = len(lower)
-            # One unit of flow leaves the start: the walk.
-            lower.append(-1 if (v, d, t) == (0, 0, False) else 0)
-            upper.append(lower[-1])
-        return node_rows[(v, d, t)]
-
-    node(0, 0, False)
-    covering: dict[Hashable, list[int]] = collections.defaultdict(list)
-    to_goal: list[int] = []
-    cost = np.zeros(len(columns))
-    for c, (kind, e, d, t) in enumerate(columns):
-        if kind == "step":
-            step = steps[e]
-            entries = [(node(step.tail, d, t), -1.0),
-                       (node(step.head, d + 1, t or step.uncertain), 1.0)]
-            if goal_states and step.head in goal_states:
-                to_goal.append(c)
-        elif kind == "end":
-            step = endings[e]
-            entries = [(node(step.tail, d, t), -1.0)]
-        else:
-            step = None
-            entries = [(node(e, d, t), -1.0)]
-        if step is not None:
-            cost[c] = 1.0 + doubt * t
-            for requirement in step.settles:
-                covering[requirement].append(c)
-        for r, value in entries:
-            rows.append(r)
-            cols.append(c)
-            values.append(value)
-    wanted = [covering[r] for r in sorted(covering, key=repr)]
-    if goal_states is not None and 0 not in goal_states:
-        if not to_goal:
-            return None
-        wanted.append(to_goal)
-    for cs in wanted:
-        for c in cs:
-            rows.append(len(lower))
-            cols.append(c)
-            values.append(1.0)
-        lower.append(1)
-        upper.append(np.inf)
-    solution = _solve(cost, rows, cols, values, lower, upper, node_limit, time_limit, on_limit)
-    if solution is None:
-        return None
-    taken = {columns[c]: steps[columns[c][1]] if columns[c][0] == "step"
-             else endings[columns[c][1]] if columns[c][0] == "end" else None
-             for c, v in enumerate(solution) if round(v) > 0}
-    by_node = {(step.tail if step else e, d, t): (kind, step)
-               for (kind, e, d, t), step in taken.items()}
-    executions: list[Execution] = []
-    labels: list[Hashable] = []
-    settles: set[Hashable] = set()
-    v, d, t = 0, 0, False
-    while (v, d, t) in by_node:
-        kind, step = by_node[(v, d, t)]
-        if kind == "stop":
-            break
-        labels.append(step.label)
-        settles |= step.settles
-        if kind == "end" or step.fails:
-            executions.append(Execution(tuple(labels), True, frozenset(settles)))
-            labels, settles = [], set()
-            if kind == "end":
-                break
-        v, d, t = step.head, d + 1, t or step.uncertain
-    if labels:
-        executions.append(Execution(tuple(labels), False, frozenset(settles)))
-    return Schedule(sum(len(e.labels) for e in executions), tuple(executions))
 
 
 def _distances(steps: Sequence[Step]) -> dict[int, int]:
@@ -340,9 +236,10 @@ def _solve(cost, rows: list[int], cols: list[int], values: list[float], lower: l
     return result.x
 
 
-def _executions(flow: dict, successes: Sequence[Step], endings: Sequence[Step]
-                ) -> tuple[Execution, ...]:
-    """The flow taken apart into executions."""
+def _executions(flow: dict, successes: Sequence[Step], endings: Sequence[Step],
+                in_order: bool = False) -> tuple[Execution, ...]:
+    """The flow taken apart into executions, the shortest first or, ``in_order``, in the
+    order a walk takes them (a step that fails ends one, and the next starts there)."""
     out: dict[tuple[int, int, bool], list] = collections.defaultdict(list)
     for (kind, e, d, t), count in flow.items():
         if kind == "step":
@@ -364,6 +261,11 @@ def _executions(flow: dict, successes: Sequence[Step], endings: Sequence[Step]
             settles |= step.settles
             if not ended:
                 v, d, t = step.head, d + 1, t or step.uncertain
+                if step.fails:
+                    executions.append(Execution(tuple(labels), True, frozenset(settles)))
+                    labels, settles = [], set()
         if labels:  # the number of executions costs nothing: some stop at once
             executions.append(Execution(tuple(labels), ended, frozenset(settles)))
+    if in_order:
+        return tuple(executions)
     return tuple(sorted(executions, key=lambda execution: len(execution.labels)))
