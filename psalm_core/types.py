@@ -8,6 +8,7 @@ or a constant.
 from __future__ import annotations
 
 import enum
+import functools
 from collections.abc import Iterable, Mapping
 
 import attrs
@@ -49,6 +50,7 @@ def _frozenset(items: Iterable) -> frozenset:
     return frozenset(items)
 
 
+@functools.total_ordering
 @frozen
 class Atom:
     """A predicate applied to arguments: ``(on ?x ?y)`` or ``(on b1 b2)``. Atoms order by
@@ -61,26 +63,12 @@ class Atom:
         return "(" + " ".join((self.predicate, *self.args)) + ")"
 
     # The order attrs would give (order=True), compared as plain tuples: literals are sorted
-    # everywhere, and attrs' generated comparisons build their tuples field by field.
+    # everywhere, and attrs' generated comparisons build their tuples field by field. (sorted
+    # uses __lt__ only; total_ordering adds the rest.)
     def __lt__(self, other: object) -> bool:
         if other.__class__ is not Atom:
             return NotImplemented
         return (self.predicate, self.args) < (other.predicate, other.args)
-
-    def __le__(self, other: object) -> bool:
-        if other.__class__ is not Atom:
-            return NotImplemented
-        return (self.predicate, self.args) <= (other.predicate, other.args)
-
-    def __gt__(self, other: object) -> bool:
-        if other.__class__ is not Atom:
-            return NotImplemented
-        return (self.predicate, self.args) > (other.predicate, other.args)
-
-    def __ge__(self, other: object) -> bool:
-        if other.__class__ is not Atom:
-            return NotImplemented
-        return (self.predicate, self.args) >= (other.predicate, other.args)
 
     @property
     def is_equality(self) -> bool:
@@ -91,6 +79,7 @@ class Atom:
         return Atom(self.predicate, tuple(binding.get(arg, arg) for arg in self.args))
 
 
+@functools.total_ordering
 @frozen
 class Literal:
     """An atom or its negation. In effects a negative literal is a delete; an equality atom
@@ -100,28 +89,11 @@ class Literal:
     atom: Atom
     positive: bool = True
 
-    def _key(self) -> tuple:
-        return (self.atom.predicate, self.atom.args, self.positive)
-
-    def __lt__(self, other: object) -> bool:
+    def __lt__(self, other: object) -> bool:  # as Atom's
         if other.__class__ is not Literal:
             return NotImplemented
-        return self._key() < other._key()
-
-    def __le__(self, other: object) -> bool:
-        if other.__class__ is not Literal:
-            return NotImplemented
-        return self._key() <= other._key()
-
-    def __gt__(self, other: object) -> bool:
-        if other.__class__ is not Literal:
-            return NotImplemented
-        return self._key() > other._key()
-
-    def __ge__(self, other: object) -> bool:
-        if other.__class__ is not Literal:
-            return NotImplemented
-        return self._key() >= other._key()
+        return ((self.atom.predicate, self.atom.args, self.positive)
+                < (other.atom.predicate, other.atom.args, other.positive))
 
     @classmethod
     def of(cls, predicate: str, *args: str, positive: bool = True) -> Literal:
