@@ -1372,7 +1372,6 @@ class ExploreSampler:
                         if failed:
                             successes.append(Step(tail, (s.name, g), frozenset(
                                 (s.name, i) for i in _indices(failed)), tail, fails=True))
-
         return states, successes, endings
 
     # ------------------------------------------------------------------ search
