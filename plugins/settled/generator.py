@@ -284,11 +284,9 @@ class SettlingGenerator:
     # Online, the task from the state the last execution left the world in (else None: the
     # world is back at the task's initial state).
     _now: Task | None = attrs.field(default=None, repr=False)
-    # Feedback read so far, and the last answer of undecided() with the count it was given
-    # at: the stop rule and the summary ask for it with nothing read in between, and its
-    # proofs can take a minute.
-    _generations: int = attrs.field(default=0, repr=False)
-    _undecided_memo: tuple | None = attrs.field(default=None, repr=False)
+    # The last answer of undecided(), until the next feedback is read: the stop rule and the
+    # summary ask for it with nothing read in between, and its proofs can take a minute.
+    _undecided_memo: dict[str, dict[str, str]] | None = attrs.field(default=None, repr=False)
 
     def __getstate__(self) -> dict:
         return saved_state(self, leave_out=("_undecided_memo",))
@@ -310,7 +308,7 @@ class SettlingGenerator:
         if task is None:
             raise ConfigError("the settling generator needs the task (its initial state)")
         self.task = task
-        self._generations += 1
+        self._undecided_memo = None
         states = feedback.states(task.init)
         touched: list[str] = []
         for index, transition in enumerate(feedback.transitions):
@@ -337,11 +335,9 @@ class SettlingGenerator:
     def undecided(self) -> dict[str, dict[str, str]]:
         """Open literals per action with the reason they are open, for the run summary: the
         proofs read the states reachable from where the environment is."""
-        if self._undecided_memo is not None and self._undecided_memo[0] == self._generations:
-            return self._undecided_memo[1]
-        found = self._undecided()
-        self._undecided_memo = (self._generations, found)
-        return found
+        if self._undecided_memo is None:
+            self._undecided_memo = self._undecided()
+        return self._undecided_memo
 
     def _undecided(self) -> dict[str, dict[str, str]]:
         task = self._now or self.task
