@@ -1310,6 +1310,17 @@ class ExploreSampler:
         reported = self._errors == "all"
         online = self._online
         distinct = self._distinct
+
+        def told(s: _Schema, g: int, op: int, truth: int, false_open: int) -> int:
+            """What a failure of ``g`` settles with every reason (lean counts the positive
+            candidates only for it, as the search does)."""
+            return (op & ~truth if leaning else false_open) & s.unique(g)
+
+        def failing(tail: int, s: _Schema, g: int, mask: int) -> Step:
+            """Online, a failure of ``g`` in state ``tail`` that settles ``mask``."""
+            return Step(tail, (s.name, g), frozenset((s.name, i) for i in _indices(mask)),
+                        tail, fails=True)
+
         # A first success shows the effects where the grounding keeps the candidates apart
         # as far as any grounding can (``(go r1 r1)`` shows nothing of ``(at ?from)``).
         widest = {s.name: max((s.unique(g).bit_count() for g in range(s.count)),
@@ -1327,15 +1338,13 @@ class ExploreSampler:
                     if s.cp & ~truth or s.cn & truth or s.fails_either(truth):  # must fail
                         if not reported:
                             continue  # a failure that says no more than a known one would
-                        # (lean counts the positive candidates only for it, as the search does)
-                        decided = (op & ~truth if leaning else false_open) & s.unique(g)
+                        decided = told(s, g, op, truth, false_open)
                         if decided:
-                            settled = frozenset((s.name, i) for i in _indices(decided))
                             if online:  # the world stays where it is
-                                successes.append(Step(tail, (s.name, g), settled, tail,
-                                                      fails=True))
+                                successes.append(failing(tail, s, g, decided))
                             else:
-                                endings.append(Step(tail, (s.name, g), settled))
+                                endings.append(Step(tail, (s.name, g), frozenset(
+                                    (s.name, i) for i in _indices(decided))))
                         continue
                     if distinct and s.collapsed(g):
                         continue
@@ -1364,14 +1373,11 @@ class ExploreSampler:
                     if online and false_open:
                         # Online it may fail as well, and then the world stays where it is:
                         # the walk may go on either way, settling what the failure would.
-                        if reported:
-                            failed = (op & ~truth if leaning else false_open) & s.unique(g)
-                        else:  # without every reason only a lone candidate is confirmed
-                            failed = (false_open & s.unique(g)
-                                      if false_open.bit_count() == 1 else 0)
+                        # Without every reason only a lone candidate is confirmed.
+                        failed = told(s, g, op, truth, false_open) if reported else (
+                            false_open & s.unique(g) if false_open.bit_count() == 1 else 0)
                         if failed:
-                            successes.append(Step(tail, (s.name, g), frozenset(
-                                (s.name, i) for i in _indices(failed)), tail, fails=True))
+                            successes.append(failing(tail, s, g, failed))
         return states, successes, endings
 
     # ------------------------------------------------------------------ search
