@@ -30,7 +30,7 @@ import json, logging, sys, tempfile, time
 import structlog
 structlog.configure(wrapper_class=structlog.make_filtering_bound_logger(logging.ERROR))
 from psalm_core.config import named_config
-from psalm_core.loop import Learner
+from psalm_core.loop import LOG_FILE, Learner
 from psalm_core.metrics import PROVEN_UNDECIDABLE, IMPLIED
 from psalm_core.problems import open_domain
 path, config, errors, resets, task, iterations, evaluate, bench_dir, states = sys.argv[1:10]
@@ -53,7 +53,7 @@ row = {"domain": folder.name, "task": chosen.name, "errors": errors, "resets": r
 # The steps executed when the beliefs last changed: what the learned domain was learned by
 # (the rest reached the goal, or showed that nothing more could be learned).
 previous = None
-with open(run_dir + "/log.jsonl") as log:
+with open(run_dir + "/" + LOG_FILE) as log:
     for line in log:
         record = json.loads(line)
         if record["beliefs"] != previous:
