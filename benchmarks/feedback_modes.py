@@ -1,7 +1,7 @@
 """Learn domains under each errors and resets mode and print one row per run.
 
     python benchmarks/feedback_modes.py [--modes all:always,none:never] [--task N]
-        [--config explore] [--jobs 2] DOMAIN_FOLDER...
+        [--config explore] [--stop-when learned] [--jobs 2] DOMAIN_FOLDER...
 
 A mode is ``ERRORS:RESETS`` (see docs/feedback.md). Each run learns seed 0 on the domain's
 training task (or ``--task``) in a process of its own, and prints NES, NR, iterations, the stop
@@ -13,7 +13,8 @@ for the mode and the literals the run got wrong among those decidable there
 come from the states met first (``bound_states``), and the bound reads ">= N": fewer
 literals are known decidable there, so it is lower still. ``--evaluate SECONDS`` plans
 every task of the domain with the learned and the true domain (Fast Downward, VAL) and adds
-the tasks each solves.
+the tasks each solves. ``--stop-when`` sets the configuration's stop rule (``learned``: the
+run ends once nothing is left to try, the goal not sought).
 """
 
 from __future__ import annotations
@@ -33,11 +34,13 @@ from psalm_core.config import named_config
 from psalm_core.loop import LOG_FILE, Learner
 from psalm_core.metrics import PROVEN_UNDECIDABLE, IMPLIED
 from psalm_core.problems import open_domain
-path, config, errors, resets, task, iterations, evaluate, bench_dir, states = sys.argv[1:10]
+path, config, errors, resets, task, iterations, evaluate, bench_dir, states, stop = sys.argv[1:11]
 folder = open_domain(path)
 chosen = folder.task(int(task) if task else folder.training_task)
 config = named_config(config).evolve(seed=0, errors=errors, resets=resets,
                                      max_iterations=int(iterations))
+if stop:
+    config = config.evolve(stop_when=stop)
 started = time.perf_counter()
 run_dir = tempfile.mkdtemp(prefix="psalm-modes-")
 learner = Learner.create(config, folder.domain.skeleton(), chosen, true_domain=folder.domain,
@@ -77,10 +80,10 @@ print(json.dumps(row))
 
 
 def run(folder: str, config: str, errors: str, resets: str, task: str, iterations: int,
-        timeout: float, evaluate: float, states: int) -> str:
+        timeout: float, evaluate: float, states: int, stop_when: str = "") -> str:
     command = [sys.executable, "-c", _RUN, folder, config, errors, resets, task,
                str(iterations), str(evaluate), str(Path(__file__).resolve().parent),
-               str(states)]
+               str(states), stop_when]
     try:
         done = subprocess.run(command, capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
@@ -108,13 +111,15 @@ def main(argv: list[str] | None = None) -> int:
                         help="reachable states up to which the lower bound is computed")
     parser.add_argument("--timeout", type=float, default=1800.0,
                         help="seconds one run may take (a safety net; the row says so)")
+    parser.add_argument("--stop-when", default="", choices=("", "goal", "settled", "learned"),
+                        help="the stop rule (default: the configuration's)")
     args = parser.parse_args(argv)
     modes = [tuple(mode.split(":")) for mode in args.modes.split(",")]
     cells = [(folder, errors, resets) for folder in args.folders for errors, resets in modes]
     with ThreadPoolExecutor(max(1, args.jobs)) as pool:
         rows = pool.map(lambda cell: run(cell[0], args.config, cell[1], cell[2], args.task,
                                          args.iterations, args.timeout, args.evaluate,
-                                         args.bound_states), cells)
+                                         args.bound_states, args.stop_when), cells)
         for row in rows:
             print(row, flush=True)
     return 0

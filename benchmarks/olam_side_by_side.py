@@ -1,16 +1,18 @@
 """psalm beside OLAM in OLAM's setting: online, failures without reasons, no language model.
 
     python benchmarks/olam_side_by_side.py [--task 1] [--evaluate 20] [--olam-python PATH]
-        [--olam-steps 10000] [--olam-seconds 600] [DOMAIN_FOLDER...]
+        [--olam-steps 10000] [--olam-seconds 600] [--action-orders N]
+        [--stop-when learned|settled] [DOMAIN_FOLDER...]
 
 For each domain (default: the seven reference domains) psalm learns task ``--task`` with
 ``explore``, ``errors="none"`` and ``resets="never"`` (benchmarks/feedback_modes.py runs it), and
 the row gives the actions it executed, the step its beliefs last changed at and the lower bound
-beside them (OLAM stops once nothing more can be learned and never seeks the goal; psalm's run
-also reaches the task's goal, and its beliefs are final from that step on), psalm's precision
-and recall
-over literals, and the tasks its learned domain solves beside those the true domain solves
-(Fast Downward and VAL, ``--evaluate`` seconds per task).
+beside them, psalm's precision and recall over literals, and the tasks its learned domain
+solves beside those the true domain solves (Fast Downward and VAL, ``--evaluate`` seconds per
+task). OLAM stops once nothing more can be learned and never seeks the goal; so does psalm's
+run by default here (``--stop-when learned``). With ``--stop-when settled`` (``explore``'s own
+rule) psalm's run also reaches the task's goal, and its beliefs are final from the step given
+beside its actions on.
 
 OLAM (Lamanna et al., IJCAI 2021) comes with AMLGym, whose dependencies (torch, and
 up-fast-downward 0.5.2 where psalm pins 1.0.0) cannot share psalm's environment: give the
@@ -18,14 +20,27 @@ Python of an environment where ``amlgym`` is installed with ``--olam-python``. O
 the same task there through unified-planning's SequentialSimulator, and both learned domains
 are scored by AMLGym's syntactic precision and recall as well. Without it, the OLAM columns
 are those measured with AMLGym 1.0.13 on task p01 (600 s cap), printed from the table below.
+
+Where no grounding has succeeded yet, both learners break ties in an order of their own: psalm
+takes actions in the order the domain declares them, OLAM in the reverse order of their names.
+One domain file then favours one of them. ``--action-orders N`` learns copies of each domain
+with its actions declared in N orders (every order where N is at least their number) and
+renamed with a prefix of their place (``a-pickup``), so that OLAM's order is the reverse of
+psalm's; the orders come in pairs, each with its reverse, so both learners meet the same ones.
+A row per order and one with the means follow.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
+import random
+import re
 import subprocess
 import sys
+import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -122,6 +137,87 @@ def olam_row(python: str, folder, task_file: Path, psalm_domain: str, steps: int
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
+def action_forms(text: str) -> tuple[str, list[str], str]:
+    """A domain's text split at its ``(:action ...)`` forms: what comes before the first, the
+    forms, and what follows the last (text between two forms is dropped)."""
+    forms: list[tuple[int, int]] = []
+    depth, start, index = 0, -1, 0
+    while index < len(text):
+        char = text[index]
+        if char == ";":
+            newline = text.find("\n", index)
+            index = len(text) if newline < 0 else newline
+            continue
+        if char == "(":
+            if depth == 1 and re.match(r"\(\s*:action\b", text[index:index + 40], re.I):
+                start = index
+            depth += 1
+        elif char == ")":
+            depth -= 1
+            if depth == 1 and start >= 0:
+                forms.append((start, index + 1))
+                start = -1
+        index += 1
+    if not forms:
+        raise ValueError("no (:action ...) form at the top level of the domain")
+    return (text[:forms[0][0]], [text[a:b] for a, b in forms], text[forms[-1][1]:])
+
+
+def _prefix(position: int, count: int) -> str:
+    """Letters that sort as the positions do: a, b, ... or aa, ab, ... past 26 actions."""
+    width = 1
+    while 26 ** width < count:
+        width += 1
+    letters = []
+    for _ in range(width):
+        position, digit = divmod(position, 26)
+        letters.append(chr(ord("a") + digit))
+    return "".join(reversed(letters))
+
+
+def reordered(text: str, order: Sequence[int]) -> str:
+    """The domain with its actions declared in ``order`` (indices into the declared order),
+    each renamed with a prefix of its new place, so that names sort as the new order does."""
+    head, forms, tail = action_forms(text)
+    placed = [re.sub(r"^\(\s*:action\s+", f"(:action {_prefix(place, len(order))}-",
+                     forms[index], count=1, flags=re.I)
+              for place, index in enumerate(order)]
+    return head + "\n\n".join(placed) + tail
+
+
+def tie_orders(count: int, wanted: int, seed: int = 0) -> list[tuple[int, ...]]:
+    """Every order of ``count`` actions where there are at most ``wanted``; else ``wanted``
+    (rounded down to an even number) drawn in pairs, each with its reverse, the declared
+    order and its reverse first."""
+    every = list(itertools.permutations(range(count)))
+    if wanted >= len(every):
+        return every
+    rng = random.Random(seed)
+    picked: list[tuple[int, ...]] = []
+    candidates = [every[0], *rng.sample(every[1:], len(every) - 1)]
+    for order in candidates:
+        if len(picked) + 2 > max(2, wanted - wanted % 2):
+            break
+        if order not in picked:
+            picked += [order, tuple(reversed(order))]
+    return picked
+
+
+def ordered_copies(folder, wanted: int, scratch: Path) -> list[tuple[str, Path]]:
+    """Copies of a domain folder's domain and tasks, one per order of its actions."""
+    text = (folder.path / "domain.pddl").read_text()
+    names = [action.name for action in folder.domain.actions]
+    copies = []
+    for number, order in enumerate(tie_orders(len(names), wanted)):
+        target = scratch / f"{folder.name}-order{number:02d}"
+        target.mkdir(parents=True)
+        (target / "domain.pddl").write_text(reordered(text, order))
+        for task in folder.task_files:
+            (target / task.name).write_text(task.read_text())
+        copies.append((" ".join(names[index] for index in order), target))
+    return copies
+
+
 def solved_by(folder, domain_file: str, seconds: float) -> str:
     from psalm_core.errors import PsalmError
     from psalm_core.evaluation import evaluate
@@ -135,6 +231,42 @@ def solved_by(folder, domain_file: str, seconds: float) -> str:
     return f"{report.tasks_solved_learned}/{report.tasks_solved_true}"
 
 
+def print_row(args, folder, label: str) -> dict[str, object]:
+    """Learn ``folder``'s task with psalm (and OLAM where it is installed), print the row, and
+    return the actions each executed."""
+    from feedback_modes import run
+
+    path = str(folder.path)
+    row = json.loads(run(path, "explore", "none", "never", str(args.task), 300,
+                         args.timeout, args.evaluate, 30_000, args.stop_when))
+    if "nes" not in row:
+        print(f"| {label} | {row['stop']} | | | | | |", flush=True)
+        return {}
+    psalm = (f"{row['nes']} ({row['learned_by']}; {row.get('lower_bound', '-')})",
+             f"{row['precision']:.2f} / {row['recall']:.2f}", row.get("solved", "-"))
+    executed: dict[str, object] = {"psalm": row["nes"]}
+    if args.olam_python:
+        learned = str(Path(row["run_dir"]) / "learned-domain.pddl")
+        found = olam_row(args.olam_python, folder, folder.task_path(args.task), learned,
+                         args.olam_steps, args.olam_seconds)
+        executed["OLAM"] = found["olam_actions"]
+        if "psalm_syntactic" in found:
+            p, r = found["psalm_syntactic"]
+            psalm = (psalm[0], f"{psalm[1]} (syntactic {p:.2f} / {r:.2f})", psalm[2])
+        if "olam_domain" in found:
+            p, r = found["olam_syntactic"]
+            olam = (str(found["olam_actions"]), f"{p:.2f} / {r:.2f}",
+                    solved_by(folder, found["olam_domain"], args.evaluate))
+        else:
+            olam = (str(found["olam_actions"]), "-", "-")
+    else:
+        measured = MEASURED_OLAM.get(folder.name)
+        olam = ((f"{measured[0]} (measured)", f"{measured[1]} / {measured[2]}",
+                 measured[3]) if measured else ("-", "-", "-"))
+    print(f"| {label} | {' | '.join(psalm)} | {' | '.join(olam)} |", flush=True)
+    return executed
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("folders", nargs="*", metavar="DOMAIN_FOLDER")
@@ -145,11 +277,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--olam-seconds", type=float, default=600.0)
     parser.add_argument("--timeout", type=float, default=1800.0,
                         help="seconds one psalm run may take (a safety net; the row says so)")
+    parser.add_argument("--stop-when", default="learned", choices=("learned", "settled"),
+                        help="psalm's stop rule: learning only, as OLAM (learned), or "
+                             "explore's own, which also reaches the goal (settled)")
+    parser.add_argument("--action-orders", type=int, default=0, metavar="N",
+                        help="learn copies with the actions declared in N orders (see above)")
     args = parser.parse_args(argv)
     import logging
 
     import structlog
-    from feedback_modes import run
 
     structlog.configure(wrapper_class=structlog.make_filtering_bound_logger(logging.ERROR))
     from psalm_core.problems import find_reference_set, open_domain
@@ -167,31 +303,22 @@ def main(argv: list[str] | None = None) -> int:
     print("|---|---:|---|---|---:|---|---|")
     for path in folders:
         folder = open_domain(path)
-        row = json.loads(run(path, "explore", "none", "never", str(args.task), 300,
-                             args.timeout, args.evaluate, 30_000))
-        if "nes" not in row:
-            print(f"| {folder.name} | {row['stop']} | | | | | |", flush=True)
+        if not args.action_orders:
+            print_row(args, folder, folder.name)
             continue
-        psalm = (f"{row['nes']} ({row['learned_by']}; {row.get('lower_bound', '-')})",
-                 f"{row['precision']:.2f} / {row['recall']:.2f}", row.get("solved", "-"))
-        if args.olam_python:
-            learned = str(Path(row["run_dir"]) / "learned-domain.pddl")
-            found = olam_row(args.olam_python, folder, folder.task_path(args.task), learned,
-                             args.olam_steps, args.olam_seconds)
-            if "psalm_syntactic" in found:
-                p, r = found["psalm_syntactic"]
-                psalm = (psalm[0], f"{psalm[1]} (syntactic {p:.2f} / {r:.2f})", psalm[2])
-            if "olam_domain" in found:
-                p, r = found["olam_syntactic"]
-                olam = (str(found["olam_actions"]), f"{p:.2f} / {r:.2f}",
-                        solved_by(folder, found["olam_domain"], args.evaluate))
-            else:
-                olam = (str(found["olam_actions"]), "-", "-")
-        else:
-            measured = MEASURED_OLAM.get(folder.name)
-            olam = ((f"{measured[0]} (measured)", f"{measured[1]} / {measured[2]}",
-                     measured[3]) if measured else ("-", "-", "-"))
-        print(f"| {folder.name} | {' | '.join(psalm)} | {' | '.join(olam)} |", flush=True)
+        scratch = Path(tempfile.mkdtemp(prefix="psalm-orders-"))
+        counts: dict[str, list[int]] = {"psalm": [], "OLAM": []}
+        copies = ordered_copies(folder, args.action_orders, scratch)
+        for order, copy in copies:
+            found = print_row(args, open_domain(copy), f"{folder.name}, {order}")
+            for learner, actions in found.items():
+                if isinstance(actions, int):
+                    counts[learner].append(actions)
+        means = {learner: (f"{sum(found) / len(found):.1f} (of {len(found)}; "
+                           f"{min(found)} to {max(found)})" if found else "-")
+                 for learner, found in counts.items()}
+        print(f"| {folder.name}, mean over {len(copies)} orders | {means['psalm']} | | "
+              f"| {means['OLAM']} | | |", flush=True)
     return 0
 
 

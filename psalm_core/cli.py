@@ -23,6 +23,7 @@ from psalm_core.config import DEFAULT_CONFIG, DEFAULT_OBSERVERS, ERROR_MODES, RE
 from psalm_core.errors import ConfigError, Interrupted, PsalmError
 from psalm_core.metrics import EXIT_BACKEND_FAILED
 from psalm_core.registry import default_registry
+from psalm_core.stopping import STOP_RULES
 
 log = structlog.get_logger(__name__)
 
@@ -93,6 +94,11 @@ def run_outcome(summary: Any) -> str:
     """How a run ended, in the words of ``psalm learn``'s summary."""
     if summary.stop_reason == "goal_reached":
         return "reached the goal"
+    if summary.stop_when == "learned" and summary.stop_reason in ("model_learned",
+                                                                  "undecided_left"):
+        what = ("learned all it can decide" if summary.stop_reason == "model_learned"
+                else "stopped with literals open")
+        return f"{what} ({summary.stop_reason}; the goal not sought)"
     if summary.success:
         return f"reached the goal, then stopped short ({summary.stop_reason})"
     return f"stopped without the goal ({summary.stop_reason})"
@@ -146,7 +152,8 @@ def cmd_learn(args: argparse.Namespace) -> int:
 
     pm, _ = default_registry()
     if args.resume:
-        fixed = [flag for flag, value in (("--errors", args.errors), ("--resets", args.resets))
+        fixed = [flag for flag, value in (("--errors", args.errors), ("--resets", args.resets),
+                                          ("--stop-when", args.stop_when))
                  if value is not None]
         if fixed:
             raise ConfigError(f"{' and '.join(fixed)} cannot change a run being resumed: it "
@@ -183,6 +190,8 @@ def cmd_learn(args: argparse.Namespace) -> int:
             changes["errors"] = args.errors
         if args.resets is not None:
             changes["resets"] = args.resets
+        if args.stop_when is not None:
+            changes["stop_when"] = args.stop_when
         if args.val_time_limit is not None:
             changes["environment"] = _with_val_time_limit(
                 changes.get("environment", config.environment), args.val_time_limit)
@@ -418,6 +427,11 @@ def build_parser() -> argparse.ArgumentParser:
                        help="whether the environment returns to the initial state after a "
                             "failure and at the end of a trajectory (always, the default) or "
                             "goes on from where it is (never: online learning)")
+    learn.add_argument("--stop-when", choices=tuple(STOP_RULES),
+                       help="end the run at the first execution that reaches the goal (goal), "
+                            "once nothing is left to try and the goal is reached (settled), "
+                            "or once nothing is left to try, the goal not sought (learned); "
+                            "default: the configuration's")
     learn.add_argument("--val-time-limit", type=positive_seconds, metavar="SECONDS",
                        help="seconds one VAL run may take before it is killed and counts as "
                             "a backend error (default 60; with --env val)")

@@ -136,7 +136,7 @@ def total_usage(components) -> dict[str, float]:
 EXIT_STOPPED_SHORT = 2  # what is open cannot be settled: undecided_left, nothing_to_settle...
 EXIT_BACKEND_FAILED = 3  # the planner, VAL or the model kept failing
 EXIT_OUT_OF_BUDGET = 4  # max_iterations or the budget ran out
-EXIT_CODES = {"goal_reached": 0, "backend_error": EXIT_BACKEND_FAILED,
+EXIT_CODES = {"goal_reached": 0, "model_learned": 0, "backend_error": EXIT_BACKEND_FAILED,
               "max_iterations": EXIT_OUT_OF_BUDGET, "budget": EXIT_OUT_OF_BUDGET}
 
 

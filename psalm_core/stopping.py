@@ -1,4 +1,5 @@
-"""When a run ends: at the goal (the paper's rule) or once nothing is left to settle.
+"""When a run ends: at the goal (the paper's rule), once nothing is left to settle and the goal
+is reached, or once nothing is left to settle, the goal not sought (learning only).
 
 ``LearnConfig.stop_when`` names the rule. The loop asks it at three points of an iteration:
 whether an execution that reaches the goal ends the run, whether to call the planner at all,
@@ -104,4 +105,30 @@ class SettledRule:
             run.stop_reason = "stuck" if _unproven(undecided) else "nothing_to_settle"
 
 
-STOP_RULES: dict[str, StopRule] = {"goal": GoalRule(), "settled": SettledRule()}
+class LearnedRule:
+    """Learning only, as the online action-model learners measure it: the run ends as soon as
+    the sampler has nothing left to try, and the planner is never asked for the goal.
+
+    It ends ``model_learned`` where every literal left open is proven undecidable in this
+    task, else ``undecided_left``; ``success`` still says whether an execution passed
+    through the goal."""
+
+    ends_at_goal = False
+
+    def skip_planning(self, run: RunProgress, proposals: Sequence[Any],
+                      undecided: Undecided) -> dict | None:
+        if proposals:
+            return {"status": "skipped", "reason": "exploring"}
+        run.success = run.goal_seen_at is not None
+        run.stop_reason = "undecided_left" if _unproven(undecided) else "model_learned"
+        return {"status": "skipped", "reason": "nothing left to try; the goal is not sought"}
+
+    def plan_reached_goal(self, run: RunProgress) -> None:
+        run.candidates = ()  # never asked: the planner is not called under this rule
+
+    def no_plan(self, run: RunProgress, proposals: Sequence[Any], undecided: Undecided) -> None:
+        pass
+
+
+STOP_RULES: dict[str, StopRule] = {"goal": GoalRule(), "settled": SettledRule(),
+                                   "learned": LearnedRule()}

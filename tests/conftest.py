@@ -70,16 +70,26 @@ def reference_root() -> Path | None:
     return find_reference_set(__file__)
 
 
-@pytest.fixture(scope="session")
-def lower_bound():
-    """benchmarks/lower_bound.py as a module: the bounds and the decidable literals."""
+def _benchmark_module(name: str):
     import importlib.util
 
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "lower_bound.py"
-    spec = importlib.util.spec_from_file_location("lower_bound", path)
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+@pytest.fixture(scope="session")
+def lower_bound():
+    """benchmarks/lower_bound.py as a module: the bounds and the decidable literals."""
+    return _benchmark_module("lower_bound")
+
+
+@pytest.fixture(scope="session")
+def olam_side_by_side():
+    """benchmarks/olam_side_by_side.py as a module: the copies in other action orders."""
+    return _benchmark_module("olam_side_by_side")
 
 
 @pytest.fixture(scope="session")

@@ -4,6 +4,7 @@ left the world, and the learner plans from there."""
 from __future__ import annotations
 
 import json
+from types import SimpleNamespace
 
 import pytest
 
@@ -17,7 +18,9 @@ from psalm_core.metrics import NEVER_FALSIFIABLE, NOT_TRIED
 from psalm_core.pddl_io import parse_domain, parse_task
 from psalm_core.problems import open_domain
 from psalm_core.registry import default_registry
+from psalm_core.stopping import STOP_RULES
 from psalm_core.types import ActionFailure, Atom, Feedback, GroundAction, Literal, Transition
+from psalm_plugins.report.writer import render_report
 from psalm_plugins.settled import SettlingGenerator
 
 
@@ -130,6 +133,36 @@ def test_clause_odds_learn_blocksworld_online_without_reasons(reference, tmp_pat
     assert summary.executed_steps == steps
 
 
+def test_copies_in_other_action_orders_learn_the_same_domain(reference, tmp_path,
+                                                              olam_side_by_side):
+    # OLAM breaks first-state ties by the reverse of the actions' names, psalm by their declared
+    # order: the copies rename each action after its place, so that both orders follow it.
+    folder = reference("blocksworld")
+    text = (folder.path / "domain.pddl").read_text()
+    commented = text.replace("(:action stack", "; (:action fake)\n(:action stack")
+    copy = parse_domain(olam_side_by_side.reordered(commented, (3, 2, 1, 0)))
+    assert [a.name for a in copy.actions] == ["a-unstack", "b-stack", "c-putdown", "d-pickup"]
+    for action in copy.actions:
+        assert action.semantics == folder.domain.action(action.name[2:]).semantics
+    assert olam_side_by_side.tie_orders(4, 6) == [
+        (0, 1, 2, 3), (3, 2, 1, 0), (2, 0, 3, 1), (1, 3, 0, 2), (2, 1, 0, 3), (3, 0, 1, 2)]
+    assert len(set(olam_side_by_side.tie_orders(4, 100))) == 24
+    names = [olam_side_by_side._prefix(place, 30) for place in range(30)]
+    assert names[:2] == ["aa", "ab"] and names == sorted(names) and len(set(names)) == 30
+    # Task p01 online without reasons: 24 steps in the declared order (pickup first), 20 with
+    # unstack first, the one action that can run in its first state; the same domain learned.
+    copies = dict(olam_side_by_side.ordered_copies(folder, 24, tmp_path))
+    path = copies["unstack stack putdown pickup"]
+    ordered = open_domain(path)
+    assert [t.name for t in ordered.task_files] == [t.name for t in folder.task_files]
+    config = named_config("explore").evolve(errors="none", resets="never")
+    learner = Learner.create(config, ordered.domain.skeleton(), ordered.task(1),
+                             true_domain=ordered.domain, run_dir=tmp_path / "run")
+    summary = learner.run()
+    assert (summary.executed_steps, summary.recall, summary.precision, summary.stop_reason) == (
+        20, 1.0, 1.0, "goal_reached")
+
+
 def test_the_reasonless_bound_counts_one_failure_per_decidable_precondition(reference,
                                                                             lower_bound):
     # Blocksworld p01: 22 reachable states, and each of the nine true preconditions is false
@@ -203,6 +236,43 @@ def test_online_with_reasons_takes_fewer_steps_than_with_resets(reference, tmp_p
         assert summary["recall"] == summary["precision"] == 1.0
         steps[resets] = summary["executed_steps"]
     assert steps == {"always": 20, "never": 17}
+
+
+def test_learning_only_ends_once_nothing_is_left_to_try(reference, tmp_path):
+    # Blocksworld p06 online without reasons: its beliefs are final at step 33; explore's own
+    # rule then plans its way to the goal, learning only stops there, the planner never asked.
+    folder = reference("blocksworld")
+    ended = {}
+    for rule in ("settled", "learned"):
+        out = tmp_path / rule
+        assert main(["learn", str(folder.path), "--task", "6", "--errors", "none", "--resets",
+                     "never", "--stop-when", rule, "--quiet", "--out", str(out)]) == 0
+        summary = json.loads((out / "summary.json").read_text())
+        assert (summary["recall"], summary["precision"], summary["stop_when"]) == (1.0, 1.0,
+                                                                                   rule)
+        ended[rule] = (summary["executed_steps"], summary["stop_reason"], summary["success"],
+                       summary["planner_calls"])
+    assert ended == {"settled": (45, "goal_reached", True, 1),
+                     "learned": (33, "model_learned", False, 0)}
+    assert "model learned, goal not sought" in render_report(tmp_path / "learned")
+    # The rule is the run's: a resumed run keeps it.
+    assert main(["learn", "--resume", str(tmp_path / "learned"), "--stop-when", "settled",
+                 "--quiet"]) == 1
+
+
+@pytest.mark.parametrize("reason,goal,expected", [
+    (NOT_TRIED, None, ("undecided_left", False)),
+    (NEVER_FALSIFIABLE, (3, 1), ("model_learned", True)),
+])
+def test_learning_only_says_whether_all_left_open_is_proven(reason, goal, expected):
+    rule = STOP_RULES["learned"]
+    run = SimpleNamespace(success=False, stop_reason="", goal_seen_at=goal)
+    left = {"stack": {"pre (clear ?ob)": reason}}
+    assert rule.skip_planning(run, ["a proposal"], lambda: left)["reason"] == "exploring"
+    assert run.stop_reason == ""
+    assert rule.skip_planning(run, [], lambda: left)["status"] == "skipped"
+    assert (run.stop_reason, run.success) == expected
+    assert not rule.ends_at_goal
 
 
 class _Forgetful:

@@ -58,6 +58,8 @@ def _badge(text: str, css: str) -> str:
 def _summary_section(run: RunData) -> str:
     s, e = run.summary, run.evaluation
     outcome = (_badge("goal reached", "good") if s["success"]
+               else _badge("model learned, goal not sought", "good")
+               if s["stop_reason"] == "model_learned"
                else _badge(f"stopped: {s['stop_reason']}", "bad"))
     measures = [
         ("iterations", s["iterations"]),
