@@ -123,8 +123,9 @@ class LearnedRule:
         run.stop_reason = "undecided_left" if _unproven(undecided) else "model_learned"
         return {"status": "skipped", "reason": "nothing left to try; the goal is not sought"}
 
+    # The planner is never called under this rule, so neither is ever asked.
     def plan_reached_goal(self, run: RunProgress) -> None:
-        run.candidates = ()  # never asked: the planner is not called under this rule
+        pass
 
     def no_plan(self, run: RunProgress, proposals: Sequence[Any], undecided: Undecided) -> None:
         pass
