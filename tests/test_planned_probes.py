@@ -208,3 +208,72 @@ def test_hitting_sets_come_smallest_first_and_past_their_work_the_greedy_one_end
     found = list(_hitting_sets(disjoint))
     assert len(found) == 1 and len(found[0]) == 12
     assert all(clause & set(found[0]) for clause in disjoint)
+
+
+SWITCHES = """
+(define (domain switches) (:requirements :strips :typing)
+ (:types lamp)
+ (:predicates (lit ?x - lamp) (dark ?x - lamp) (warm ?x - lamp) (cold ?x - lamp)
+              (ready ?x - lamp))
+ (:action light :parameters (?x - lamp)
+   :precondition (dark ?x) :effect (and (lit ?x) (not (dark ?x))))
+ (:action darken :parameters (?x - lamp)
+   :precondition (lit ?x) :effect (and (dark ?x) (not (lit ?x))))
+ (:action heat :parameters (?x - lamp)
+   :precondition (cold ?x) :effect (and (warm ?x) (not (cold ?x))))
+ (:action cool :parameters (?x - lamp)
+   :precondition (warm ?x) :effect (and (cold ?x) (not (warm ?x))))
+ (:action serve :parameters (?x - lamp)
+   :precondition (and (lit ?x) (warm ?x)) :effect (ready ?x)))
+"""
+
+
+def test_without_reasons_the_planner_chooses_an_option_of_each_clause_where_the_probe_runs():
+    domain = parse_domain(SWITCHES)
+    task = parse_task("(define (problem s1) (:domain switches) (:objects l1 - lamp)"
+                      " (:init (dark l1) (cold l1)) (:goal (ready l1)))", domain)
+    skeleton = domain.skeleton()
+
+    def lits(*texts):
+        return frozenset(parse_literal(t) for t in texts)
+
+    knowledge = {name: ActionKnowledge(
+        confirmed=schema.semantics.preconditions, open_preconditions=frozenset(),
+        effects=schema.semantics.effects, succeeded=True)
+        for name, schema in ((a.name, a) for a in domain.actions) if name != "serve"}
+    # Three failures of serve without reasons, in the three other corners of the switches;
+    # (ready ?x) holds nowhere and no action that has succeeded makes it.
+    clauses = (lits("(lit ?x)", "(cold ?x)", "(ready ?x)"), lits("(dark ?x)", "(warm ?x)"),
+               lits("(lit ?x)", "(warm ?x)"))
+    knowledge["serve"] = ActionKnowledge(
+        confirmed=frozenset(), open_preconditions=frozenset().union(*clauses), effects=None,
+        either=clauses)
+    compiled, goal_task, targets = probe_task(skeleton, task, knowledge, cautious=False,
+                                              reasons="none", chained=True)
+    # Only the target where serve may succeed: its candidates' own questions come before.
+    (name, target), = targets.items()
+    assert target.question == "serve: effects 0"
+    # One step begins the check; two per option that can hold check its clause, binding ?x
+    # or finding it bound (none for (ready ?x)); one binds ?x if no option did.
+    assert len(target.checks) == 1 + 2 * (2 + 2 + 2) + 1
+    checked = {str(lit) for step in target.checks
+               for lit in compiled.action(step).semantics.preconditions}
+    assert "(ready ?x)" not in checked and {"(lit ?x)", "(cold ?x)", "(warm ?x)"} <= checked
+    asked = [a for a in compiled.actions if a.name not in targets or a.name == name]
+    result = FastDownwardPlanner().satisficing().plan(attrs.evolve(compiled, actions=asked),
+                                                      goal_task, 30)
+    trajectory = probe_plan(skeleton, task, targets, result.plan)
+    # Only lit and warm together hold an option of each: the checks are left out of the
+    # trajectory, and serve runs where its true preconditions hold.
+    assert sorted(map(str, trajectory[:-1])) == ["(heat l1)", "(light l1)"]
+    assert str(trajectory[-1]) == "(serve l1)"
+    # Before that, and with one reason a failure, a target takes options itself: the
+    # smallest choices, (ready ?x) in none.
+    for reasons, chained in (("none", False), ("first", True)):
+        compiled, _, plain = probe_task(skeleton, task, knowledge, cautious=False,
+                                        reasons=reasons, chained=chained)
+        assert not any(t.checks for t in plain.values())
+        chosen = [sorted(map(str, compiled.action(n).semantics.preconditions))
+                  for n, t in plain.items() if t.question.startswith("serve: effects")]
+        assert ["(lit ?x)", "(warm ?x)"] in chosen
+        assert any("(ready ?x)" in pre for pre in chosen) == (reasons == "first")

@@ -18,6 +18,16 @@ questions become goals of a planning task:
   target's only effect is the goal atom. Where failures give fewer than every reason, a
   candidate's target also holds the confirmed preconditions and an option of each clause,
   and its first choice every other open candidate: a failure there confirms it.
+- where failures give no reasons, a target where the action may succeed needs an option of
+  each of its clauses, and the planner chooses which: once the world is where the target
+  would run, a step stops it and binds the target's arguments, and then one step per
+  clause, over any option of it that holds, marks it held (in order, so that the search
+  meets one state per clause, not one per set of them). Choosing the options beforehand,
+  as the other targets do, offers a few of the smallest choices, and those can all be
+  out of reach where the true one is not (barman's ``empty-shaker``, with 23 clauses: the
+  smallest choices held a clean shaker with a cocktail in it). Options that no initial fact
+  and no effect of an action that has succeeded can make true, over objects of their
+  parameters' types, are never chosen.
 
 The plan's last step is a target; the trajectory proposed is the plan with the real action in
 its place, and each step under the name of the action it stands for. A target keeps only the
@@ -29,6 +39,7 @@ equalities left out say.
 
 from __future__ import annotations
 
+import functools
 import itertools
 from collections.abc import Callable, Iterable, Mapping, Sequence
 
@@ -81,6 +92,8 @@ class Target:
     equalities: tuple[Literal, ...] = ()
     # Steps of the compiled domain under a name of their own, and the action each stands for.
     aliases: tuple[tuple[str, str], ...] = ()
+    # Steps that only check, where the target would run, that its clauses hold: not actions.
+    checks: tuple[str, ...] = ()
 
 
 def _fresh(name: str, taken: set[str]) -> str:
@@ -163,22 +176,37 @@ def _greedy_hitting_set(sets: Sequence[frozenset[Literal]], universe: Sequence[L
 
 def questions(schema: ActionSchema, known: ActionKnowledge,
               possible: Callable[[list[Literal]], bool] | None = None,
-              reasons: str = "all") -> list[tuple[str, list[Literal]]]:
-    """The open questions of one action, each with the preconditions of its target.
-    ``possible`` tells which choices of options of ambiguous reports to offer first;
-    ``reasons`` is what a failure reports (``all``, ``first`` or ``none``)."""
-    found: list[tuple[str, list[Literal]]] = []
-    # Where it may succeed: its confirmed preconditions, and one option of each ambiguous
-    # report (which one is not known, so a few choices are offered, those that ``possible``
-    # accepts first).
-    succeeding = [sorted({*known.confirmed, *chosen})
-                  for chosen in itertools.islice(_hitting_sets(known.either), _COMBINATIONS * 8)]
-    if possible is not None:
-        succeeding.sort(key=lambda pre: not possible(pre))
-    succeeding = succeeding[:_COMBINATIONS]
+              reasons: str = "all", achievable: Callable[[Literal], bool] | None = None,
+              chained: bool = False
+              ) -> list[tuple[str, list[Literal], tuple[frozenset[Literal], ...]]]:
+    """The open questions of one action, each with the preconditions of its target and the
+    clauses of which it needs one option each (left to the planner to choose).
+
+    ``reasons`` is what a failure reports (``all``, ``first`` or ``none``). A target takes
+    one option of each ambiguous report (each clause, without reasons) itself, a few
+    choices of them, those that ``possible`` accepts first, and needs no clause. With
+    ``chained``, only the targets where the action may succeed are given, each needing the
+    clauses instead. Options that ``achievable`` rejects are left out, and where a clause
+    has none left, no target where the action may succeed is given."""
+    found: list[tuple[str, list[Literal], tuple[frozenset[Literal], ...]]] = []
+    either = known.either
+    if achievable is not None:
+        either = tuple(frozenset(o for o in options if achievable(o)) for options in either)
+    held = all(either)
+    # Where it may succeed: its confirmed preconditions, and one option of each clause.
+    if chained:
+        succeeding = [(sorted(known.confirmed), either)] if held and either else []
+    elif not held:
+        succeeding = []
+    else:
+        chosen_sets = [sorted({*known.confirmed, *chosen}) for chosen in
+                       itertools.islice(_hitting_sets(either), _COMBINATIONS * 8)]
+        if possible is not None:
+            chosen_sets.sort(key=lambda pre: not possible(pre))
+        succeeding = [(pre, ()) for pre in chosen_sets[:_COMBINATIONS]]
     if not known.succeeded:
-        for number, pre in enumerate(succeeding):
-            found.append((f"effects {number}", pre))
+        for number, (pre, clauses) in enumerate(succeeding):
+            found.append((f"effects {number}", pre, clauses))
     elif known.effects is None:
         opens = sorted(known.open_effects)
         for i, first in enumerate(opens):
@@ -186,8 +214,10 @@ def questions(schema: ActionSchema, known: ActionKnowledge,
                 if first.positive == second.positive and \
                         first.atom.predicate == second.atom.predicate:
                     apart = _differences(first, second)
-                    for number, pre in enumerate(succeeding[:_ALTERNATIVES] if apart else ()):
-                        found.append((f"apart {first} {second} {number}", pre + apart))
+                    for number, (pre, clauses) in enumerate(
+                            succeeding[:_ALTERNATIVES] if apart else ()):
+                        found.append((f"apart {first} {second} {number}", pre + apart,
+                                      clauses))
     # Executing the action where a candidate is false decides it: an error reports it or
     # not, a success rules it out. Where it is an option of an ambiguous report, another
     # option of it holds there, so that an error cannot report the same fact through it.
@@ -195,25 +225,29 @@ def questions(schema: ActionSchema, known: ActionKnowledge,
     # a clause with every option false says nothing: those hold as well, and the first
     # choice has every other open candidate hold, so that a failure confirms this one.
     reasonless = reasons != "all"
-    for literal in sorted(known.open_preconditions):
-        others = [options - {literal} for options in known.either if literal in options]
+    for literal in sorted(known.open_preconditions) if not chained else ():
+        others = [options - {literal} for options in either if literal in options]
         if reasonless:
-            others += [options for options in known.either if literal not in options]
+            others += [options for options in either if literal not in options]
         every = tuple(sorted(set().union(*others))) if others else ()
-        choices = [every, *itertools.islice(_hitting_sets(others), _ALTERNATIVES)]
+        choices = [every]
+        if all(others):
+            choices += itertools.islice(_hitting_sets(others), _ALTERNATIVES)
         if reasonless:
             rest = tuple(sorted(known.open_preconditions - {literal}))
-            choices = [tuple(sorted({*known.confirmed, *chosen}))
-                       for chosen in (rest, *choices)]
+            choices = [tuple(sorted({*known.confirmed, *chosen})) for chosen in (rest, *choices)]
         for number, chosen in enumerate(dict.fromkeys(choices)):
-            found.append((f"pre {literal} {number}", sorted({literal.negate(), *chosen})))
+            found.append((f"pre {literal} {number}", sorted({literal.negate(), *chosen}), ()))
     return found
 
 
 def answerable_at_start(skeleton: Domain, task: Task, schema: ActionSchema,
-                        pre: Sequence[Literal]) -> bool:
-    """Some grounding of the action meets a target's preconditions in the initial state."""
-    variables = sorted(_variables(pre), key=schema.variables.index)
+                        pre: Sequence[Literal],
+                        clauses: Sequence[frozenset[Literal]] = ()) -> bool:
+    """Some grounding of the action meets a target's preconditions in the initial state, and
+    an option of each of its clauses."""
+    variables = sorted(_variables(pre) | _variables(o for c in clauses for o in c),
+                       key=schema.variables.index)
     target = ActionSchema("target", tuple(p for p in schema.parameters if p.name in variables))
     groundings = GroundingIndex.build(attrs.evolve(skeleton, actions=(target,)), task)
     space = groundings.by_action["target"]
@@ -222,7 +256,8 @@ def answerable_at_start(skeleton: Domain, task: Task, schema: ActionSchema,
     for number in matching_groundings(target, space, [lit.atom for lit in pre if lit.positive],
                                       facts, limit=1000):
         bind = dict(zip(target.variables, space.args(number)))
-        if all(lit.substitute(bind).holds_in(state) for lit in pre):
+        if all(lit.substitute(bind).holds_in(state) for lit in pre) and all(
+                any(o.substitute(bind).holds_in(state) for o in options) for options in clauses):
             return True
     return False
 
@@ -253,14 +288,57 @@ def _static_so_far(skeleton: Domain, knowledge: Mapping[str, ActionKnowledge]) -
     return {p.name for p in skeleton.predicates} - changed
 
 
+def _achievable(skeleton: Domain, task: Task, knowledge: Mapping[str, ActionKnowledge]
+                ) -> Callable[[ActionSchema, Literal], bool]:
+    """Whether a literal of an action may hold for some grounding in the compiled task: a
+    positive one only where an initial fact or an effect of an action that has succeeded
+    has that predicate over objects its parameters' types share (``(used ?s ?b)`` of
+    ``empty-shaker``, a shaker and a cocktail, where only ingredients were ever poured).
+    Types only, so it keeps some literals that can never hold; it drops none that can."""
+    members = objects_by_type(skeleton, task)
+    facts: dict[str, list[tuple[str, ...]]] = {}
+    for atom in task.init:
+        facts.setdefault(atom.predicate, []).append(atom.args)
+
+    def pools(schema: ActionSchema, atom: Atom) -> tuple[frozenset[str], ...]:
+        types = {p.name: p.type for p in schema.parameters}
+        return tuple(frozenset(members.get(types[t], ())) if t in types else frozenset({t})
+                     for t in atom.args)
+
+    made: dict[str, list[tuple[frozenset[str], ...]]] = {}
+    for schema in skeleton.actions:
+        known = knowledge.get(schema.name)
+        if known is None or not known.succeeded:
+            continue
+        effects = known.effects if known.effects is not None else (
+            known.confirmed_effects | known.open_effects)
+        for literal in effects:
+            if literal.positive:
+                made.setdefault(literal.atom.predicate, []).append(pools(schema, literal.atom))
+
+    def achievable(schema: ActionSchema, literal: Literal) -> bool:
+        if not literal.positive or literal.atom.is_equality:
+            return True
+        wanted = pools(schema, literal.atom)
+        predicate = literal.atom.predicate
+        return (any(all(a in w for a, w in zip(args, wanted))
+                    for args in facts.get(predicate, ()))
+                or any(all(m & w for m, w in zip(pool, wanted))
+                       for pool in made.get(predicate, ())))
+
+    return achievable
+
+
 def probe_task(skeleton: Domain, task: Task, knowledge: Mapping[str, ActionKnowledge],
                cautious: bool = True, skip: Iterable[str] = (), deep_only: bool = False,
-               reasons: str = "all", distinct: bool = False
+               reasons: str = "all", distinct: bool = False, chained: bool = False
                ) -> tuple[Domain, Task, dict[str, Target]]:
     """The compiled domain and task (see the module docstring), and its target actions, but
     for the questions named in ``skip`` (``"ACTION: QUESTION"``) and, with ``deep_only``, those
     the initial state already answers (the search's part). With ``distinct``, a target binds
-    no two parameters to one object."""
+    no two parameters to one object. With ``chained`` (failures without reasons), the targets
+    are those where an action may succeed, and the planner chooses an option of each of
+    their clauses."""
     skip = set(skip)
     goal = _goal_name(skeleton)
     names = {a.name for a in skeleton.actions}
@@ -286,6 +364,10 @@ def probe_task(skeleton: Domain, task: Task, knowledge: Mapping[str, ActionKnowl
             actions.append(attrs.evolve(schema, name=name,
                                         semantics=ActionSemantics(pre | set(chosen), effects)))
     stand_for = tuple(sorted(aliases.items()))
+    achievable = _achievable(skeleton, task, knowledge)
+    names |= {p.name for p in skeleton.predicates} | {goal}
+    checking = Predicate(_fresh("psalm-checking", names))
+    predicates: list[Predicate] = []
     targets: dict[str, Target] = {}
     for schema in skeleton.actions:
         known = knowledge.get(schema.name)
@@ -301,26 +383,104 @@ def probe_task(skeleton: Domain, task: Task, knowledge: Mapping[str, ActionKnowl
         apart = [Literal(Atom("=", (x, y)), positive=False)
                  for i, x in enumerate(schema.variables)
                  for y in schema.variables[i + 1:]] if distinct else []
-        for number, (question, pre) in enumerate(questions(schema, known, possible,
-                                                                  reasons)):
+        for number, (question, pre, clauses) in enumerate(questions(
+                schema, known, possible, reasons,
+                functools.partial(achievable, schema) if reasons == "none" else None,
+                chained and reasons == "none")):
             question = f"{schema.name}: {question}"
-            if question in skip or (deep_only and answerable_at_start(skeleton, task, schema,
-                                                                       pre)):
+            if question in skip or (deep_only and answerable_at_start(
+                    skeleton, task, schema, pre, clauses)):
                 continue
             if apart:
                 pre = sorted({*pre, *apart})
-            used = _variables(lit for lit in pre if not _equality(lit))
+            used = _variables(lit for lit in pre if not _equality(lit)) | _variables(
+                option for options in clauses for option in options)
             kept = tuple(v for v in schema.variables if v in used)
             inside = [lit for lit in pre if _variables([lit]) <= used]
             left_out = tuple(lit for lit in pre if not _variables([lit]) <= used)
             name = _fresh(f"probe-{number}-{schema.name}", names)
+            parameters = tuple(TypedName(v, types[v]) for v in kept)
+            checks: tuple[str, ...] = ()
+            if clauses:
+                steps, made, inside = _clause_checks(name, parameters, clauses, inside, names,
+                                                     checking)
+                actions.extend(steps)
+                predicates.extend(made)
+                checks = tuple(step.name for step in steps)
             actions.append(ActionSchema(
-                name, tuple(TypedName(v, types[v]) for v in kept),
+                name, parameters,
                 semantics=ActionSemantics(inside, {Literal(Atom(goal, ()), True)})))
-            targets[name] = Target(schema.name, kept, question, left_out, stand_for)
-    domain = attrs.evolve(skeleton, predicates=(*skeleton.predicates, Predicate(goal, ())),
-                          actions=tuple(actions))
+            targets[name] = Target(schema.name, kept, question, left_out, stand_for, checks)
+    if any(target.checks for target in targets.values()):
+        # Once a check has begun, the world stands still until its target.
+        checks_done = {step for target in targets.values() for step in target.checks}
+        idle = Literal(Atom(checking.name, ()), positive=False)
+        actions = [a if a.name in checks_done or a.name in targets else attrs.evolve(
+            a, semantics=ActionSemantics({*a.semantics.preconditions, idle},
+                                         a.semantics.effects)) for a in actions]
+        predicates.append(checking)
+    domain = attrs.evolve(skeleton, predicates=(*skeleton.predicates, Predicate(goal, ()),
+                                                *predicates), actions=tuple(actions))
     return domain, attrs.evolve(task, goal=(Literal(Atom(goal, ()), True),)), targets
+
+
+def _clause_checks(target: str, parameters: tuple[TypedName, ...],
+                   clauses: Sequence[frozenset[Literal]], pre: list[Literal], names: set[str],
+                   checking: Predicate
+                   ) -> tuple[list[ActionSchema], list[Predicate], list[Literal]]:
+    """The steps by which a plan shows, in the state where it would execute a target, that
+    one option of each clause holds there, leaving the planner to choose which.
+
+    A step begins the check and stops the world. Then, clause by clause in order, a step
+    per option marks the clause held, binding those of the target's arguments that the
+    option names and no option before it bound; steps for the arguments left follow the
+    last clause. The target's preconditions gain the bindings and the last mark. The steps
+    grow with the options (two to the power of an option's parameters each), where choosing
+    an option of each clause beforehand grows with their product; and a state's successors
+    gain one beginning per target, where binding every argument at once would give one per
+    grounding (486 in a barman state) that the search must try."""
+    own_check = Predicate(_fresh(f"psalm-{target}-checking", names))
+    mine = Literal(Atom(own_check.name, ()), True)
+    busy = Literal(Atom(checking.name, ()), True)
+    types = {p.name: p for p in parameters}
+    arguments = {p.name: Predicate(_fresh(f"psalm-{target}-argument-{i}", names), (p,))
+                 for i, p in enumerate(parameters)}
+    settled = {v: Predicate(_fresh(f"{a.name}-set", names)) for v, a in arguments.items()}
+
+    def bound(v: str) -> Literal:
+        return Literal(Atom(arguments[v].name, (v,)), True)
+
+    def is_set(v: str) -> Literal:
+        return Literal(Atom(settled[v].name, ()), True)
+
+    steps = [ActionSchema(_fresh(f"{target}-check", names), (), semantics=ActionSemantics(
+        {busy.negate()}, {busy, mine}))]
+    made = [own_check, *arguments.values(), *settled.values()]
+    last: list[Literal] = []
+    for k, options in enumerate(clauses):
+        mark = Predicate(_fresh(f"psalm-{target}-clause-{k}", names))
+        made.append(mark)
+        held = Literal(Atom(mark.name, ()), True)
+        for j, option in enumerate(sorted(options)):
+            own = [v for v in types if v in _variables([option])]
+            for fresh in itertools.product((False, True), repeat=len(own)):
+                new = [v for v, f in zip(own, fresh) if f]
+                binding = {bound(v) for v in own if v not in new}
+                steps.append(ActionSchema(
+                    _fresh(f"{target}-clause-{k}-{j}", names), tuple(types[v] for v in own),
+                    semantics=ActionSemantics(
+                        {mine, *last, option, *binding, *(is_set(v).negate() for v in new)},
+                        {held, *(is_set(v) for v in new),
+                         *(bound(v) for v in new)})))
+        # In order: checked in any order, the clauses would give the search a state for
+        # each set of them held.
+        last = [held]
+    for v in types:
+        steps.append(ActionSchema(
+            _fresh(f"{target}-bind-{v.lstrip('?')}", names), (types[v],),
+            semantics=ActionSemantics({mine, *last, is_set(v).negate()},
+                                      {is_set(v), bound(v)})))
+    return steps, made, [*pre, mine, *last, *(bound(v) for v in types)]
 
 
 def _fits(literals: Iterable[Literal], bind: Mapping[str, str]) -> bool:
@@ -331,10 +491,11 @@ def _fits(literals: Iterable[Literal], bind: Mapping[str, str]) -> bool:
 
 def probe_plan(skeleton: Domain, task: Task, targets: Mapping[str, Target],
                plan: Sequence[GroundAction]) -> tuple[GroundAction, ...] | None:
-    """The trajectory for a plan of the compiled task: its steps, the last (a target) replaced
-    by the real action, its other parameters filled with objects of their type: the object of
-    a parameter the target's equalities make them equal to, else one distinct from the
-    arguments already chosen where the pool allows it. None where the equalities cannot hold."""
+    """The trajectory for a plan of the compiled task: its steps but the target's checks, the
+    last (a target) replaced by the real action, its other parameters filled with objects of
+    their type: the object of a parameter the target's equalities make them equal to, else
+    one distinct from the arguments already chosen where the pool allows it. None where the
+    equalities cannot hold."""
     if not plan or plan[-1].name not in targets:
         return None
     target = targets[plan[-1].name]
@@ -379,7 +540,9 @@ def probe_plan(skeleton: Domain, task: Task, targets: Mapping[str, Target],
         return None
     args = tuple(chosen[v] for v in schema.variables)
     aliases = dict(target.aliases)
-    return (*(GroundAction(aliases.get(step.name, step.name), step.args) for step in plan[:-1]),
+    checks = set(target.checks)
+    return (*(GroundAction(aliases.get(step.name, step.name), step.args) for step in plan[:-1]
+              if step.name not in checks),
             GroundAction(schema.name, args))
 
 

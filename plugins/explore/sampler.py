@@ -1203,14 +1203,20 @@ class ExploreSampler:
                                    if isinstance(view.planner, OffersSatisficing)
                                    else view.planner)
         planner = self._probe_planner
-        # Questions the initial state answers are the search's; they come last.
-        for cautious, deep_only in ((True, True), (False, True), (True, False), (False, False)):
+        # Questions the initial state answers are the search's; they come last. Without
+        # reasons, where no plan reaches a choice of options of the clauses, the planner
+        # chooses them (its choice is no simplest explanation: last).
+        passes = [(True, True, False), (False, True, False), (True, False, False),
+                  (False, False, False)]
+        if self._errors == "none":
+            passes.append((False, False, True))
+        for cautious, deep_only, chained in passes:
             skipped: set[str] = set()
             for _ in range(_PLANNED_ROUNDS):
                 domain, task, targets = probe_task(view.skeleton, view.task, knowledge,
                                                    cautious, skip=skipped, deep_only=deep_only,
                                                    reasons=self._errors,
-                                                   distinct=self._distinct)
+                                                   distinct=self._distinct, chained=chained)
                 if not targets:
                     break
                 groundings = len(GroundingIndex.build(domain, task))
