@@ -18,16 +18,16 @@ questions become goals of a planning task:
   target's only effect is the goal atom. Where failures give fewer than every reason, a
   candidate's target also holds the confirmed preconditions and an option of each clause,
   and its first choice every other open candidate: a failure there confirms it.
-- where failures give no reasons, a target where the action may succeed needs an option of
-  each of its clauses, and the planner chooses which: once the world is where the target
-  would run, a step stops it and binds the target's arguments, and then one step per
-  clause, over any option of it that holds, marks it held (in order, so that the search
-  meets one state per clause, not one per set of them). Choosing the options beforehand,
-  as the other targets do, offers a few of the smallest choices, and those can all be
-  out of reach where the true one is not (barman's ``empty-shaker``, with 23 clauses: the
-  smallest choices held a clean shaker with a cocktail in it). Options that no initial fact
-  and no effect of an action that has succeeded can make true, over objects of their
-  parameters' types, are never chosen.
+- where failures give no reasons and nothing else is found, a target where an action that
+  never succeeded may succeed needs an option of each of its clauses, and the planner
+  chooses which (:func:`_clause_checks`): once the world is where the target would run, a
+  step stops it, the clauses are checked one after the other, each by a step per option
+  that binds the target's arguments the option names, and the target needs the bindings
+  and the last clause checked. Choosing the options beforehand offers a few of the smallest
+  choices, and those can all be out of reach where the true one is not (barman's
+  ``empty-shaker``, with 23 clauses: the smallest choices held a clean shaker with a
+  cocktail in it). Options that no initial fact and no effect of an action that has
+  succeeded can make true, over objects of their parameters' types, are never chosen.
 
 The plan's last step is a target; the trajectory proposed is the plan with the real action in
 its place, and each step under the name of the action it stands for. A target keeps only the
@@ -185,8 +185,8 @@ def questions(schema: ActionSchema, known: ActionKnowledge,
     ``reasons`` is what a failure reports (``all``, ``first`` or ``none``). A target takes
     one option of each ambiguous report (each clause, without reasons) itself, a few
     choices of them, those that ``possible`` accepts first, and needs no clause. With
-    ``chained``, only the targets where the action may succeed are given, each needing the
-    clauses instead. Options that ``achievable`` rejects are left out, and where a clause
+    ``chained``, only the target where an action that has never succeeded may succeed is
+    given, needing the clauses instead. Options that ``achievable`` rejects are left out, and where a clause
     has none left, no target where the action may succeed is given."""
     found: list[tuple[str, list[Literal], tuple[frozenset[Literal], ...]]] = []
     either = known.either
@@ -207,7 +207,7 @@ def questions(schema: ActionSchema, known: ActionKnowledge,
     if not known.succeeded:
         for number, (pre, clauses) in enumerate(succeeding):
             found.append((f"effects {number}", pre, clauses))
-    elif known.effects is None:
+    elif known.effects is None and not chained:
         opens = sorted(known.open_effects)
         for i, first in enumerate(opens):
             for second in opens[i + 1:]:
@@ -337,8 +337,8 @@ def probe_task(skeleton: Domain, task: Task, knowledge: Mapping[str, ActionKnowl
     for the questions named in ``skip`` (``"ACTION: QUESTION"``) and, with ``deep_only``, those
     the initial state already answers (the search's part). With ``distinct``, a target binds
     no two parameters to one object. With ``chained`` (failures without reasons), the targets
-    are those where an action may succeed, and the planner chooses an option of each of
-    their clauses."""
+    are the first successes of actions, and the planner chooses an option of each of their
+    clauses."""
     skip = set(skip)
     goal = _goal_name(skeleton)
     names = {a.name for a in skeleton.actions}
