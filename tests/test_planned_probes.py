@@ -267,6 +267,9 @@ def test_without_reasons_the_planner_chooses_an_option_of_each_clause_where_the_
     # trajectory, and serve runs where its true preconditions hold.
     assert sorted(map(str, trajectory[:-1])) == ["(heat l1)", "(light l1)"]
     assert str(trajectory[-1]) == "(serve l1)"
+    # With more clauses than allowed, no such target (a count, the same on any machine).
+    assert not probe_task(skeleton, task, knowledge, cautious=False, reasons="none",
+                          chained=True, most_clauses=2)[2]
     # Before that, and with one reason a failure, a target takes options itself: the
     # smallest choices, (ready ?x) in none.
     for reasons, chained in (("none", False), ("first", True)):

@@ -177,7 +177,7 @@ def _greedy_hitting_set(sets: Sequence[frozenset[Literal]], universe: Sequence[L
 def questions(schema: ActionSchema, known: ActionKnowledge,
               possible: Callable[[list[Literal]], bool] | None = None,
               reasons: str = "all", achievable: Callable[[Literal], bool] | None = None,
-              chained: bool = False
+              chained: bool = False, most_clauses: int = 0
               ) -> list[tuple[str, list[Literal], tuple[frozenset[Literal], ...]]]:
     """The open questions of one action, each with the preconditions of its target and the
     clauses of which it needs one option each (left to the planner to choose).
@@ -186,7 +186,8 @@ def questions(schema: ActionSchema, known: ActionKnowledge,
     one option of each ambiguous report (each clause, without reasons) itself, a few
     choices of them, those that ``possible`` accepts first, and needs no clause. With
     ``chained``, only the target where an action that has never succeeded may succeed is
-    given, needing the clauses instead. Options that ``achievable`` rejects are left out, and where a clause
+    given, needing the clauses instead, and only where they are ``most_clauses`` at most
+    (0: any number). Options that ``achievable`` rejects are left out, and where a clause
     has none left, no target where the action may succeed is given."""
     found: list[tuple[str, list[Literal], tuple[frozenset[Literal], ...]]] = []
     either = known.either
@@ -195,7 +196,8 @@ def questions(schema: ActionSchema, known: ActionKnowledge,
     held = all(either)
     # Where it may succeed: its confirmed preconditions, and one option of each clause.
     if chained:
-        succeeding = [(sorted(known.confirmed), either)] if held and either else []
+        few = not most_clauses or len(either) <= most_clauses
+        succeeding = [(sorted(known.confirmed), either)] if held and either and few else []
     elif not held:
         succeeding = []
     else:
@@ -331,14 +333,14 @@ def _achievable(skeleton: Domain, task: Task, knowledge: Mapping[str, ActionKnow
 
 def probe_task(skeleton: Domain, task: Task, knowledge: Mapping[str, ActionKnowledge],
                cautious: bool = True, skip: Iterable[str] = (), deep_only: bool = False,
-               reasons: str = "all", distinct: bool = False, chained: bool = False
-               ) -> tuple[Domain, Task, dict[str, Target]]:
+               reasons: str = "all", distinct: bool = False, chained: bool = False,
+               most_clauses: int = 0) -> tuple[Domain, Task, dict[str, Target]]:
     """The compiled domain and task (see the module docstring), and its target actions, but
     for the questions named in ``skip`` (``"ACTION: QUESTION"``) and, with ``deep_only``, those
     the initial state already answers (the search's part). With ``distinct``, a target binds
     no two parameters to one object. With ``chained`` (failures without reasons), the targets
-    are the first successes of actions, and the planner chooses an option of each of their
-    clauses."""
+    are the first successes of actions with ``most_clauses`` clauses at most (0: any), and
+    the planner chooses an option of each."""
     skip = set(skip)
     goal = _goal_name(skeleton)
     names = {a.name for a in skeleton.actions}
@@ -386,7 +388,7 @@ def probe_task(skeleton: Domain, task: Task, knowledge: Mapping[str, ActionKnowl
         for number, (question, pre, clauses) in enumerate(questions(
                 schema, known, possible, reasons,
                 functools.partial(achievable, schema) if reasons == "none" else None,
-                chained and reasons == "none")):
+                chained and reasons == "none", most_clauses)):
             question = f"{schema.name}: {question}"
             if question in skip or (deep_only and answerable_at_start(
                     skeleton, task, schema, pre, clauses)):

@@ -1040,6 +1040,12 @@ class ExploreSampler:
         planned for. Mprime's, with one reason a failure, had 1.4 trillion, and each call ran
         Fast Downward into its 30 s safety net; the largest of the other runs measured had
         4.6 million (pipesworld, answered in 6 s). A count, so the same on any machine.
+    :param planned_clauses: without reasons, where no probe task with a choice of options
+        made beforehand has a plan, the planner is asked to choose the options of the
+        clauses of an action's first success (:mod:`.planned`), for actions with this many
+        clauses at most (0: any number). Barman's ``empty-shaker`` with 23 was planned for in
+        1 s; its ``pour-shaker-to-shot`` with 88 ran Fast Downward's search for more than
+        300 s, into the safety net of every call. A count, so the same on any machine.
     :param lean: a probe that must fail (a confirmed precondition is false) is scored on the
         positive candidates it decides only. Negative candidates are then decided by probes
         that may succeed, so those implied by the confirmed preconditions (false wherever
@@ -1070,6 +1076,7 @@ class ExploreSampler:
     deep_work: int = 5_000_000
     planned_probes: int = 1
     planned_groundings: int = 1_000_000_000
+    planned_clauses: int = 40
     clause_odds: bool = False
     clause_parsimony: float = 0.0
     learned_odds: bool = False
@@ -1216,7 +1223,8 @@ class ExploreSampler:
                 domain, task, targets = probe_task(view.skeleton, view.task, knowledge,
                                                    cautious, skip=skipped, deep_only=deep_only,
                                                    reasons=self._errors,
-                                                   distinct=self._distinct, chained=chained)
+                                                   distinct=self._distinct, chained=chained,
+                                                   most_clauses=self.planned_clauses)
                 if not targets:
                     break
                 groundings = len(GroundingIndex.build(domain, task))
