@@ -313,3 +313,28 @@ def test_with_one_reason_and_resets_storage_reaches_the_goal_with_what_is_left_p
     reasons = {reason for items in summary.undecided.values() for reason in items.values()}
     assert IMPLIED_ONE_REASON in reasons and reasons <= PROVEN_UNDECIDABLE
     assert not any(summary.time_limits_hit.values())
+
+
+def test_with_resets_and_no_reasons_the_odds_of_a_probe_read_its_clauses(reference, tmp_path):
+    # A failure costs its whole execution with resets: there a probe whose success the clauses
+    # make unlikely waits (termes is learned so, where its 300 iterations ran out before).
+    from psalm_core.components import BuildContext
+    from psalm_plugins.explore.sampler import build_explore
+
+    folder = reference("grippers")
+    task = folder.task(PAPER_TRAINING_TASK["grippers"])
+
+    def built(errors: str, resets: str, **params):
+        return build_explore(BuildContext(skeleton=folder.domain.skeleton(), task=task,
+                                          resets=resets, errors=errors), **params)
+
+    assert built("none", "always").clause_odds
+    assert not built("none", "never").clause_odds and not built("first", "always").clause_odds
+    assert not built("none", "always", clause_odds=False).clause_odds
+    config = named_config("explore").evolve(errors="none", resets="always")
+    learner = Learner.create(config, folder.domain.skeleton(), task, true_domain=folder.domain,
+                             run_dir=tmp_path / "run")
+    summary = learner.run()
+    assert (summary.stop_reason, summary.recall, summary.precision) == ("goal_reached", 1.0,
+                                                                          1.0)
+    assert summary.executed_steps == 20 and summary.undecided == {}

@@ -1009,8 +1009,11 @@ class ExploreSampler:
         probe, at most (it then gives up, and the wider search follows).
     :param deep_work: the same for the wider search (then a planned probe may be asked for).
     :param clause_odds: where failures give fewer reasons, lower the odds that a probe
-        succeeds by the clauses known (:meth:`_Schema.clause_odds`). Off by default: it
-        spares steps on blocksworld, storage and tyreworld online but costs termes many.
+        succeeds by the clauses known (:meth:`_Schema.clause_odds`). ``build_explore`` sets
+        it for runs that reset and whose failures give no reasons, unless it is given: there
+        termes is learned (508 steps, where 300 iterations ran out at 650) and tyreworld and
+        floortile take fewer steps, blocksworld and storage a few more. Online it spares
+        steps on blocksworld, storage and tyreworld but costs termes many.
     :param clause_parsimony: where failures give fewer reasons, the factor on the odds
         that a probe succeeds for each precondition more that explaining every clause of its
         action takes with only the options that hold for the probe
@@ -1770,4 +1773,5 @@ def build_explore(context, **params: object) -> ExploreSampler:
     params.setdefault("learned_odds", context.resets == "never" and context.errors != "all")
     params.setdefault("distinct_objects", context.resets == "never")
     params.setdefault("clause_parsimony", 0.25 if context.resets == "never" else 0.0)
+    params.setdefault("clause_odds", context.resets != "never" and context.errors == "none")
     return ExploreSampler(**params)
