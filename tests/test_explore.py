@@ -489,3 +489,21 @@ def test_learned_odds_are_on_by_default_online_without_every_reason(reference, r
                            resets=resets, errors=errors)
     assert build_explore(context).learned_odds is learned
     assert build_explore(context, learned_odds=False).learned_odds is False
+
+
+def test_where_nothing_else_finds_a_probe_the_wider_search_looks_once_more(reference):
+    # Barman with bounds so small that the wider search cannot reach a shaken shaker: the
+    # run is stuck with actions that never succeeded, unless it looks once more, wider.
+    folder = reference("barman")
+    bounds = {"max_depth": 2, "max_states": 20, "deep_states": 40, "planned_probes": 0}
+
+    def run(last_resort: int):
+        config = named_config("explore").evolve(
+            max_iterations=300,
+            sampler=ComponentSpec("explore", {**bounds, "last_resort": last_resort}))
+        return learn(folder, "barman", config)
+
+    alone, wider = run(1), run(50)
+    assert (alone.stop_reason, alone.executed_steps, round(alone.recall, 4)) == (
+        "stuck", 80, 0.7938)
+    assert wider.executed_steps == 86 and wider.recall > alone.recall

@@ -197,6 +197,7 @@ class _Schema:
         # Effects settled by an execution; else ``effects`` may hold a model's prediction,
         # with the preconditions it predicts (``hp``, ``hn``) telling where it should apply.
         self.known = False
+        self.succeeded = False  # some execution of it has succeeded
         # Atoms of the effect candidates still open after a success (ambiguous lifting): only
         # a grounding that tells them apart teaches more about the effects.
         self.ambiguous = 0
@@ -846,6 +847,7 @@ class _Model:
             schema.cover = None
             effects = None
             schema.known = status.effects_known
+            schema.succeeded = status.effects is not None
             schema.ambiguous = 0
             schema.alike = []
             alike = None
@@ -1049,6 +1051,11 @@ class ExploreSampler:
         clauses at most (0: any number). Barman's ``empty-shaker`` with 23 was planned for in
         1 s; its ``pour-shaker-to-shot`` with 88 ran Fast Downward's search for more than
         300 s, into the safety net of every call. A count, so the same on any machine.
+    :param last_resort: where nothing else finds a probe and some action has never
+        succeeded, the wider search is made once more with this many times its states and
+        its work (1: never). Barman with resets and no reasons had nothing else left that
+        could find the first success of ``pour-shaker-to-shot``; the wider search with 20
+        times found one in 8 s.
     :param lean: a probe that must fail (a confirmed precondition is false) is scored on the
         positive candidates it decides only. Negative candidates are then decided by probes
         that may succeed, so those implied by the confirmed preconditions (false wherever
@@ -1080,6 +1087,7 @@ class ExploreSampler:
     planned_probes: int = 1
     planned_groundings: int = 1_000_000_000
     planned_clauses: int = 40
+    last_resort: int = 20
     clause_odds: bool = False
     clause_parsimony: float = 0.0
     learned_odds: bool = False
@@ -1186,6 +1194,12 @@ class ExploreSampler:
             actions = self._planned(view, statuses)
         if not actions and self._deep_failed:
             actions = self._untried(tuple(self._trajectory(model, rng)))
+        if not actions and self.last_resort > 1 and not all(s.succeeded
+                                                            for s in model.order):
+            # Else the run stops with an action that never succeeded: search once more,
+            # wider (barman's pour-shaker-to-shot, after a shake eleven steps away).
+            actions = self._untried(tuple(self._trajectory(model, rng,
+                                                           widen=self.last_resort)))
         return actions
 
     def _untried(self, actions: tuple[GroundAction, ...]) -> tuple[GroundAction, ...]:
@@ -1399,8 +1413,8 @@ class ExploreSampler:
 
     # ------------------------------------------------------------------ search
 
-    def _trajectory(self, model: _Model, rng: random.Random, deep: bool = True
-                    ) -> list[GroundAction]:
+    def _trajectory(self, model: _Model, rng: random.Random, deep: bool = True,
+                    widen: int = 1) -> list[GroundAction]:
         masks = {s.name: (s.op & ~s.xp, s.on & ~s.xn) for s in model.order}
         state, unknown = model.init, frozenset()
         plan: list[GroundAction] = []
@@ -1414,7 +1428,8 @@ class ExploreSampler:
                 # anything to settle (deep in barman: a shaker must be filled first).
                 found = self._search(model, masks, state, unknown, tried, rng,
                                      self.max_length, depth=self.max_length - 1,
-                                     states=self.deep_states, first=True)
+                                     states=self.deep_states * widen, first=True,
+                                     work=self.deep_work * widen)
                 if found is None:
                     # Blind search is then no better than the planner: ask that first.
                     self._deep_failed = True
@@ -1452,7 +1467,7 @@ class ExploreSampler:
 
     def _search(self, model: _Model, masks, start: frozenset[int], unknown: frozenset[int],
                 tried: set[str], rng: random.Random, room: int, depth: int | None = None,
-                states: int | None = None, first: bool = False):
+                states: int | None = None, first: bool = False, work: int | None = None):
         max_depth = self.max_depth if depth is None else depth
         max_states = self.max_states if states is None else states
         skip = self.max_depth if first else -1  # depths the usual search has looked at
@@ -1472,7 +1487,7 @@ class ExploreSampler:
             if best is not None and ceiling / (depth + 1) <= best_value:
                 break
             if self._scored > (self.search_work if best is not None
-                               else self.deep_work if first else self.usual_work):
+                               else (work or self.deep_work) if first else self.usual_work):
                 log.debug("explore_search_work_spent", scored=self._scored, depth=depth,
                           found=best is not None)
                 break
