@@ -1053,9 +1053,9 @@ class ExploreSampler:
         300 s, into the safety net of every call. A count, so the same on any machine.
     :param last_resort: where nothing else finds a probe and some action has never
         succeeded, the wider search is made once more with this many times its states and
-        its work (1: never). Barman with resets and no reasons had nothing else left that
-        could find the first success of ``pour-shaker-to-shot``; the wider search with 20
-        times found one in 8 s.
+        its work (1: never), once under the same statuses. Barman with resets and no
+        reasons had nothing else left that could find the first success of
+        ``pour-shaker-to-shot``; the wider search with 20 times found one in 8 s.
     :param lean: a probe that must fail (a confirmed precondition is false) is scored on the
         positive candidates it decides only. Negative candidates are then decided by probes
         that may succeed, so those implied by the confirmed preconditions (false wherever
@@ -1100,6 +1100,8 @@ class ExploreSampler:
     # again would loop.
     _tried: set = attrs.field(factory=set, repr=False)
     _tried_under: object = attrs.field(default=None, repr=False)
+    # The statuses under which the last, widest search found nothing: not made again then.
+    _wide_failed_under: object = attrs.field(default=None, repr=False)
     # Times the schedule's state graph outgrew its bounds (or its program took too long), and
     # the confirmed preconditions then: it is tried again only once more are confirmed (each
     # confirmed one takes steps out of the graph), and not after _SCHEDULE_ATTEMPTS times.
@@ -1194,12 +1196,15 @@ class ExploreSampler:
             actions = self._planned(view, statuses)
         if not actions and self._deep_failed:
             actions = self._untried(tuple(self._trajectory(model, rng)))
-        if not actions and self.last_resort > 1 and not all(s.succeeded
-                                                            for s in model.order):
+        if (not actions and self.last_resort > 1 and statuses != self._wide_failed_under
+                and not all(s.succeeded for s in model.order)):
             # Else the run stops with an action that never succeeded: search once more,
-            # wider (barman's pour-shaker-to-shot, after a shake eleven steps away).
+            # wider (barman's pour-shaker-to-shot, after a shake eleven steps away), once
+            # under the same statuses.
             actions = self._untried(tuple(self._trajectory(model, rng,
                                                            widen=self.last_resort)))
+            if not actions:
+                self._wide_failed_under = statuses
         return actions
 
     def _untried(self, actions: tuple[GroundAction, ...]) -> tuple[GroundAction, ...]:
