@@ -1199,7 +1199,7 @@ class ExploreSampler:
         if (not actions and self.last_resort > 1 and statuses != self._wide_failed_under
                 and not all(s.succeeded for s in model.order)):
             # Else the run stops with an action that never succeeded: search once more,
-            # wider (barman's pour-shaker-to-shot, after a shake eleven steps away), once
+            # wider (barman's pour-shaker-to-shot, after a shake nine steps in), once
             # under the same statuses.
             actions = self._untried(tuple(self._trajectory(model, rng,
                                                            widen=self.last_resort)))
