@@ -366,7 +366,8 @@ def probe_task(skeleton: Domain, task: Task, knowledge: Mapping[str, ActionKnowl
             actions.append(attrs.evolve(schema, name=name,
                                         semantics=ActionSemantics(pre | set(chosen), effects)))
     stand_for = tuple(sorted(aliases.items()))
-    achievable = _achievable(skeleton, task, knowledge)
+    # Without reasons only: the options of clauses a target may choose.
+    achievable = _achievable(skeleton, task, knowledge) if reasons == "none" else None
     names |= {p.name for p in skeleton.predicates} | {goal}
     checking = Predicate(_fresh("psalm-checking", names))
     predicates: list[Predicate] = []
@@ -387,7 +388,7 @@ def probe_task(skeleton: Domain, task: Task, knowledge: Mapping[str, ActionKnowl
                  for y in schema.variables[i + 1:]] if distinct else []
         for number, (question, pre, clauses) in enumerate(questions(
                 schema, known, possible, reasons,
-                functools.partial(achievable, schema) if reasons == "none" else None,
+                functools.partial(achievable, schema) if achievable else None,
                 chained and reasons == "none", most_clauses)):
             question = f"{schema.name}: {question}"
             if question in skip or (deep_only and answerable_at_start(
@@ -415,9 +416,9 @@ def probe_task(skeleton: Domain, task: Task, knowledge: Mapping[str, ActionKnowl
             targets[name] = Target(schema.name, kept, question, left_out, stand_for, checks)
     if any(target.checks for target in targets.values()):
         # Once a check has begun, the world stands still until its target.
-        checks_done = {step for target in targets.values() for step in target.checks}
+        check_steps = {step for target in targets.values() for step in target.checks}
         idle = Literal(Atom(checking.name, ()), positive=False)
-        actions = [a if a.name in checks_done or a.name in targets else attrs.evolve(
+        actions = [a if a.name in check_steps or a.name in targets else attrs.evolve(
             a, semantics=ActionSemantics({*a.semantics.preconditions, idle},
                                          a.semantics.effects)) for a in actions]
         predicates.append(checking)
