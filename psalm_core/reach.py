@@ -49,6 +49,10 @@ MAX_GROUNDINGS = 2_000_000
 # Literal tests under those groundings over a whole proof (some seconds of work); past it,
 # no proof that needs them.
 MAX_TESTS = 40_000_000
+# States one projection of the task lists, at most, and tests made over all projections of
+# one proof; past them, no proof from projections.
+MAX_PROJECTED_STATES = 5_000
+MAX_PROJECTION_TESTS = 20_000_000
 
 
 def _ground(atom: Atom, bind: Mapping[str, str]) -> Atom:
@@ -326,13 +330,13 @@ def clauses_never_told_apart(domain: Domain, task: Task, books: Mapping[str, Lit
     Where failures give no reasons, only such a grounding can tell the options apart: a
     success there rules out those that are false, and a failure anywhere else says nothing
     that is not known already (a confirmed precondition or a whole set was false). So the
-    options of a set proven here stay ambiguous in this task whatever is executed. Needs the
-    states listed (every effect known exactly, within the budget); otherwise nothing is
-    proven. ``reach`` is :func:`reachable` of the same books.
+    options of a set proven here stay ambiguous in this task whatever is executed. Where
+    the states are too many to list, :func:`agreeing_by_invariants` gives it. ``reach`` is
+    :func:`reachable` of the same books.
     """
     reach = reach or reachable(domain, task, books)
     if reach.states is None:
-        return {}
+        return agreeing_by_invariants(domain, task, books, reach.index, max_groundings)
     budget = _Budget(max_groundings)
     proven: dict[str, set[frozenset[Literal]]] = {}
     for name, book in books.items():
@@ -383,7 +387,107 @@ def implied_by_invariants(domain: Domain, task: Task, books: Mapping[str, Litera
     exactly; otherwise nothing is proven. A reported fact counts as one of its options.
     ``effects`` are the books' :func:`exact_effects` where already computed (``Reachable``).
     """
+    found = _invariants(domain, task, books, index, max_groundings, effects)
+    if found is None:
+        return {}
+    proven: dict[str, set[Literal]] = {}
+    for name, book in books.items():
+        confirmed_atoms = [lit.atom for lit in book.pre_confirmed
+                           if lit.positive and not lit.atom.is_equality]
+        binds = found.binds[name]
+        implied = set()
+        for literal in sorted(book.pre_open()):
+            if literal.atom.is_equality or not binds:
+                continue
+            if not found.budget.spend(len(binds)):
+                return proven
+            if all(_holds_where_confirmed(literal, bind, confirmed_atoms, found.init,
+                                          found.touched, found.groups)
+                   or found.never_with(literal.negate().substitute(bind), bind, required, book)
+                   for bind, required in binds):
+                implied.add(literal)
+        if implied:
+            proven[name] = implied
+    return proven
+
+
+def agreeing_by_invariants(domain: Domain, task: Task, books: Mapping[str, LiteralBook],
+                           index: GroundingIndex | None = None,
+                           max_groundings: int = MAX_GROUNDINGS
+                           ) -> dict[str, set[frozenset[Literal]]]:
+    """:func:`clauses_never_told_apart` without listing the states: the sets whose options,
+    under every grounding that can apply, all hold or all fail wherever the confirmed
+    preconditions hold, by the literals that never hold together with them (see
+    :func:`implied_by_invariants`). Where every option fails, the grounding never applies."""
+    found = _invariants(domain, task, books, index, max_groundings)
+    if found is None:
+        return {}
+    proven: dict[str, set[frozenset[Literal]]] = {}
+    for name, book in books.items():
+        sets = [options for options in dict.fromkeys(_open_sets(book)) if len(options) > 1]
+        agreeing = set()
+        for options in sets:
+            if not found.budget.spend(len(found.binds[name]) * len(options)):
+                return proven
+            values = [{found.forced(option.substitute(bind), bind, required, book)
+                       for option in options} for bind, required in found.binds[name]]
+            if all(None not in seen and len(seen) == 1 for seen in values):
+                agreeing.add(options)
+        if agreeing:
+            proven[name] = agreeing
+    return proven
+
+
+@attrs.define
+class _Invariants:
+    """What the proofs without the states read: the atoms that can change, the groundings
+    that may apply (with the numbers of their confirmed preconditions among the pairs), the
+    groups of one atom, and the pairs and projections over the steps that may apply."""
+
+    init: frozenset[Atom]
+    touched: set[Atom]
+    binds: dict[str, list[tuple[dict[str, str], list[int]]]]
+    groups: set[tuple[str, tuple[int, ...]]]
+    pairs: _Pairs | None
+    projections: _Projections
+    budget: _Budget
+
+    def never_with(self, ground: Literal, bind: Mapping[str, str], required: list[int],
+                   book) -> bool:
+        """Whether the ground literal never holds where the confirmed preconditions do."""
+        if _excluded_by_pairs(ground, required, self.pairs):
+            return True
+        query = [g for g in (lit.substitute(bind) for lit in book.pre_confirmed
+                             if not lit.atom.is_equality) if g.atom in self.touched]
+        if ground.atom in self.touched:
+            query.append(ground)
+        elif not ground.holds_in(self.init):
+            return True  # it never holds
+        # (Where it never changes and holds, only if the confirmed ones never hold.)
+        return self.projections.excluded(query)
+
+    def forced(self, ground: Literal, bind: Mapping[str, str], required: list[int],
+               book) -> bool | None:
+        """The ground literal's value wherever the confirmed preconditions hold, or None
+        where it is not proven to have one."""
+        if ground.atom.is_equality or ground.atom not in self.touched:
+            return ground.holds_in(self.init)
+        if self.never_with(ground.negate(), bind, required, book):
+            return True
+        if self.never_with(ground, bind, required, book):
+            return False
+        return None
+
+
+def _invariants(domain: Domain, task: Task, books: Mapping[str, LiteralBook],
+                index: GroundingIndex | None, max_groundings: int,
+                effects: Mapping[str, tuple[list[Atom], list[Atom]] | None] | None = None
+                ) -> _Invariants | None:
+    """The invariants of :func:`implied_by_invariants`; None where an action that may apply
+    has unknown effects, or past the budget."""
     index = index or GroundingIndex.build(domain, task)
+    if len(index) > max_groundings:
+        return None  # the fixpoint below visits every grounding once at least
     init = frozenset(task.init)
     if not effects:
         effects = {name: exact_effects(domain, task, book) for name, book in books.items()}
@@ -402,13 +506,13 @@ def implied_by_invariants(domain: Domain, task: Task, books: Mapping[str, Litera
                 if number in checked[name]:
                     continue
                 if not budget.spend(1):
-                    return {}
+                    return None
                 args = groundings.args(number)
                 bind = dict(zip(book.schema.variables, args))
                 if not _may_hold(confirmed, pending, bind, init, touched):
                     continue
                 if effects[name] is None:
-                    return {}  # it may apply, and what it changes is not known
+                    return None  # it may apply, and what it changes is not known
                 checked[name].add(number)
                 possible[name].append(args)
                 adds, deletes = effects[name]
@@ -418,23 +522,235 @@ def implied_by_invariants(domain: Domain, task: Task, books: Mapping[str, Litera
                         touched.add(grounded)
                         changed = True
     groups = _at_most_one_groups(domain, init, books, effects, possible)
-    proven: dict[str, set[Literal]] = {}
+    steps = _ground_steps(books, effects, possible, init, touched)
+    projection_budget = _Budget(0, MAX_PROJECTION_TESTS)
+    # A step whose preconditions hold together in no projection never applies: left out,
+    # the pairs and the projections read the rest.
+    projections = _Projections(steps, init, touched, projection_budget)
+    steps = [step for step in steps if not projections.excluded(step[0])]
+    pairs = _pairs_reached(steps, init, touched, budget)
+    projections = _Projections(steps, init, touched, projection_budget)
+    binds: dict[str, list[tuple[dict[str, str], list[int]]]] = {}
     for name, book in books.items():
-        confirmed_atoms = [lit.atom for lit in book.pre_confirmed
-                           if lit.positive and not lit.atom.is_equality]
-        implied = set()
-        binds = [dict(zip(book.schema.variables, args)) for args in possible[name]]
-        for literal in sorted(book.pre_open()):
-            if literal.atom.is_equality or not binds:
+        fluent = [lit for lit in book.pre_confirmed if not lit.atom.is_equality]
+        binds[name] = []
+        for args in possible[name]:
+            bind = dict(zip(book.schema.variables, args))
+            required = ([] if pairs is None else
+                        [n for n in (pairs.literal(lit.substitute(bind)) for lit in fluent)
+                         if n is not None])
+            # Where two confirmed preconditions never hold together, it never applies.
+            if all(pairs.together(a, b)
+                   for a, b in itertools.combinations_with_replacement(required, 2)):
+                binds[name].append((bind, required))
+    return _Invariants(init, touched, binds, groups, pairs, projections, budget)
+
+
+class _Pairs:
+    """Which pairs of ground literals over the atoms that change may hold together in a
+    reachable state, over-approximated as Haslum and Geffner's h^2 does, negative literals
+    included. A pair is reached where it holds initially, or where a grounding applies in a
+    state where each pair of its confirmed preconditions, and of them with a third literal,
+    is reached: it reaches its effects together, and each with that literal where it keeps
+    it. A pair never reached holds in no reachable state."""
+
+    def __init__(self, atoms: Iterable[Atom], init: frozenset[Atom]) -> None:
+        self.ids = {atom: number for number, atom in enumerate(sorted(atoms))}
+        self.init = init
+        # (required literals, their mask, effect literals, their mask, literals changed)
+        self.groundings: list[tuple[list[int], int, list[int], int, int]] = []
+        self.together_with: list[int] = []
+
+    def literal(self, literal: Literal) -> int | None:
+        """A ground literal's number: its atom's twice, plus one if negative (None where
+        the atom never changes)."""
+        number = self.ids.get(literal.atom)
+        return None if number is None else 2 * number + (not literal.positive)
+
+    def add_grounding(self, pre: Iterable[Literal], adds: Iterable[Atom],
+                      deletes: Iterable[Atom]) -> None:
+        required = sorted({n for n in map(self.literal, pre) if n is not None})
+        added = {self.ids[a] for a in adds}
+        deleted = {self.ids[d] for d in deletes} - added  # an atom added and deleted is added
+        effects = [2 * n for n in sorted(added)] + [2 * n + 1 for n in sorted(deleted)]
+        changed = 0
+        for n in added | deleted:
+            changed |= 0b11 << (2 * n)
+        self.groundings.append((required, _mask(required), effects, _mask(effects), changed))
+
+    def solve(self, budget: _Budget) -> bool:
+        """Reach every pair that can be; False past the budget (then nothing is known)."""
+        size = 2 * len(self.ids)
+        start = [2 * n + (atom not in self.init) for atom, n in self.ids.items()]
+        pairs = [0] * size
+        for literal in start:
+            pairs[literal] = _mask(start)
+        changed = True
+        while changed:
+            changed = False
+            if not budget.test(sum(1 + len(g[0]) + len(g[2]) for g in self.groundings)):
+                return False
+            for required, required_mask, effects, effect_mask, touched in self.groundings:
+                if any(pairs[r] & required_mask != required_mask for r in required):
+                    continue  # not applicable (yet)
+                if required:
+                    compatible = -1
+                    for literal in required:
+                        compatible &= pairs[literal]
+                else:
+                    compatible = _mask(n for n in range(size) if pairs[n] >> n & 1)
+                compatible &= ~touched
+                gained = effect_mask | compatible
+                for effect in effects:
+                    new = gained & ~pairs[effect]
+                    if not new:
+                        continue
+                    changed = True
+                    pairs[effect] |= new
+                    bit = 1 << effect
+                    while new:
+                        low = new & -new
+                        pairs[low.bit_length() - 1] |= bit
+                        new ^= low
+        self.together_with = pairs
+        return True
+
+    def together(self, first: int, second: int) -> bool:
+        """Whether the two literals (numbers) may hold together in a reachable state."""
+        return bool(self.together_with[first] >> second & 1)
+
+
+def _mask(numbers: Iterable[int]) -> int:
+    mask = 0
+    for number in numbers:
+        mask |= 1 << number
+    return mask
+
+
+def _ground_steps(books, effects, possible, init: frozenset[Atom], touched: set[Atom]
+                  ) -> list[tuple[list[Literal], list[Atom], list[Atom]]]:
+    """The groundings that may apply, as (preconditions on atoms that change, adds, deletes).
+    Their preconditions are the confirmed ones, and the one option of a clause whose other
+    options never hold under the grounding: one of them is a precondition, so the grounding
+    applies only where that one holds."""
+    steps = []
+    for name, book in books.items():
+        if not possible[name]:
+            continue
+        adds, deletes = effects[name]
+        pre = [lit for lit in book.pre_confirmed if not lit.atom.is_equality]
+        clauses = _open_sets(book)
+        for args in possible[name]:
+            bind = dict(zip(book.schema.variables, args))
+            required = [g for g in (lit.substitute(bind) for lit in pre) if g.atom in touched]
+            for options in clauses:
+                grounded = [option.substitute(bind) for option in options]
+                changing = [g for g in grounded if g.atom in touched]
+                if len(changing) == 1 and not any(g.holds_in(init) for g in grounded
+                                                  if g.atom not in touched):
+                    required.append(changing[0])
+            steps.append((required, [_ground(a, bind) for a in adds],
+                          [_ground(d, bind) for d in deletes]))
+    return steps
+
+
+def _pairs_reached(steps, init: frozenset[Atom], touched: set[Atom],
+                   budget: _Budget) -> _Pairs | None:
+    """The pairs of literals reachable (:class:`_Pairs`) under the ground steps; None past
+    the budget."""
+    pairs = _Pairs(touched, init)
+    for pre, adds, deletes in steps:
+        pairs.add_grounding(pre, adds, deletes)
+    return pairs if pairs.solve(budget) else None
+
+
+class _Projections:
+    """Reachability in the task projected onto the atoms that change and name one of a few
+    objects: every step keeps only its preconditions and effects on those atoms, so each
+    reachable state, cut down to them, is reachable in the projection. A conjunction that
+    holds in no state of some projection holds in no reachable state. Unlike :class:`_Pairs`,
+    a projection counts: a shaker holding two ingredients at its top level takes no third.
+    Each projection lists at most ``max_states`` states; the budget bounds the work."""
+
+    def __init__(self, steps, init: frozenset[Atom], touched: set[Atom], budget: _Budget,
+                 max_states: int | None = None) -> None:
+        self.steps = steps
+        self.init = init
+        self.max_states = MAX_PROJECTED_STATES if max_states is None else max_states
+        self.budget = budget
+        self.by_object: dict[str, set[Atom]] = {}
+        for atom in touched:
+            for value in atom.args:
+                self.by_object.setdefault(value, set()).add(atom)
+        self.memo: dict[str, tuple[dict[Atom, int], list[int]] | None] = {}
+
+    def excluded(self, query: list[Literal]) -> bool:
+        """Whether the ground literals never hold together, shown by the projection onto the
+        atoms of one of their objects."""
+        objects = sorted({value for lit in query for value in lit.atom.args
+                          if value in self.by_object})
+        for value in objects:
+            if value not in self.memo:
+                self.memo[value] = self._search(sorted(self.by_object[value]))
+            found = self.memo[value]
+            if found is None:
                 continue
-            if not budget.spend(len(binds)):
-                return proven
-            if all(_holds_where_confirmed(literal, bind, confirmed_atoms, init, touched, groups)
-                   for bind in binds):
-                implied.add(literal)
-        if implied:
-            proven[name] = implied
-    return proven
+            ids, states = found
+            positive = negative = 0
+            for lit in query:
+                number = ids.get(lit.atom)
+                if number is not None:
+                    if lit.positive:
+                        positive |= 1 << number
+                    else:
+                        negative |= 1 << number
+            if not self.budget.test(len(states)):
+                return False
+            if not any(state & positive == positive and not state & negative
+                       for state in states):
+                return True
+        return False
+
+    def _search(self, pattern: list[Atom]) -> tuple[dict[Atom, int], list[int]] | None:
+        """The projection's reachable states, each as a mask over ``pattern``; None past
+        the bounds."""
+        ids = {atom: number for number, atom in enumerate(pattern)}
+
+        def mask(atoms: Iterable[Atom]) -> int:
+            return _mask(ids[a] for a in atoms if a in ids)
+
+        steps = []
+        for pre, adds, deletes in self.steps:
+            added, deleted = mask(adds), mask(deletes)
+            deleted &= ~added
+            if added or deleted:
+                steps.append((mask(lit.atom for lit in pre if lit.positive),
+                              mask(lit.atom for lit in pre if not lit.positive),
+                              ~deleted, added))
+        start = mask(self.init)
+        seen = {start}
+        queue = deque([start])
+        while queue:
+            state = queue.popleft()
+            if not self.budget.test(len(steps)):
+                return None
+            for positive, negative, keep, added in steps:
+                if state & positive == positive and not state & negative:
+                    successor = (state & keep) | added
+                    if successor not in seen:
+                        if len(seen) >= self.max_states:
+                            return None
+                        seen.add(successor)
+                        queue.append(successor)
+        return ids, list(seen)
+
+def _excluded_by_pairs(ground: Literal, required: list[int], pairs: _Pairs | None) -> bool:
+    """Whether the ground literal never holds together with one of the required ones."""
+    if pairs is None:
+        return False
+    number = pairs.literal(ground)
+    return number is not None and any(not pairs.together(r, number)
+                                      for r in (number, *required))
 
 
 def _may_hold(confirmed: list[Literal], pending: list[frozenset[Literal]],
@@ -575,10 +891,17 @@ def never_told_apart(domain: Domain, task: Task, schema: ActionSchema, first: Li
     return True
 
 
-def books_of(domain: Domain, statuses: Mapping[str, ActionStatuses]) -> dict[str, LiteralBook]:
-    """Proof input from ``ActionStatuses`` (``LearnerView.statuses``)."""
-    return {schema.name: LiteralBook.of_statuses(schema, statuses[schema.name])
-            for schema in domain.actions if schema.name in statuses}
+def books_of(domain: Domain, statuses: Mapping[str, ActionStatuses], sets: bool = False
+             ) -> dict[str, LiteralBook]:
+    """Proof input from ``ActionStatuses`` (``LearnerView.statuses``); with ``sets``, their
+    ambiguous sets too (one option of each is a precondition)."""
+    books = {schema.name: LiteralBook.of_statuses(schema, statuses[schema.name])
+             for schema in domain.actions if schema.name in statuses}
+    if sets:
+        for name, book in books.items():
+            book.pre_pending = [frozenset(options)
+                                for options in statuses[name].ambiguous_preconditions]
+    return books
 
 
 def exact_effects(domain: Domain, task: Task, book) -> tuple[list[Atom], list[Atom]] | None:

@@ -369,9 +369,10 @@ def test_what_is_left_to_learn_is_read_from_where_the_world_is(resets):
     assert reason == (NOT_TRIED if resets == "always" else NEVER_FALSIFIABLE)
 
 
-@pytest.mark.parametrize("limit", [1_000_000_000, 0])
+@pytest.mark.parametrize("limit, proof, planned", [(1_000_000_000, False, 8), (0, False, 0),
+                                                   (1_000_000_000, True, 0)])
 def test_a_probe_task_with_more_groundings_than_allowed_is_not_planned_for(
-        llmp, tmp_path, monkeypatch, limit):
+        llmp, tmp_path, monkeypatch, limit, proof, planned):
     from psalm_plugins.fast_downward import FastDownwardPlanner
 
     probes = []
@@ -383,12 +384,18 @@ def test_a_probe_task_with_more_groundings_than_allowed_is_not_planned_for(
         return plan(self, domain, task, time_limit)
 
     monkeypatch.setattr(FastDownwardPlanner, "plan", counting)
-    # Hanoi online without reasons: its search asks for planned probes (none is found).
+    # Hanoi online without reasons: its search asks for planned probes (none is found) unless
+    # it proves that what they would ask holds wherever the confirmed preconditions do.
+    from psalm_plugins.explore.sampler import ExploreSampler
+    if not proof:
+        monkeypatch.setattr(ExploreSampler, "_prove_undecidable", lambda *args: False)
     folder = open_domain(llmp.parent / "ipc-dev" / "hanoi")
     sampler = ComponentSpec("explore", {"planned_groundings": limit})
     config = named_config("explore").evolve(errors="none", resets="never", sampler=sampler)
     summary = Learner.create(config, folder.domain.skeleton(), folder.task(1),
                              true_domain=folder.domain, run_dir=tmp_path / "run").run()
     assert summary.stop_reason == "goal_reached" and summary.recall == 1.0
-    # Its probe tasks are small: planned for by default, never with 0.
-    assert len(probes) == (8 if limit > 0 else 0)
+    assert summary.executed_steps == 6
+    # Its probe tasks are small: planned for by default, never with 0, and not at all where
+    # the proof shows they would ask for what no execution can decide.
+    assert len(probes) == planned

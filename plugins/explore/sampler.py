@@ -76,7 +76,13 @@ from psalm_core.grounding import (
     facts_by_predicate,
     matching_groundings,
 )
-from psalm_core.reach import alike_classes, books_of, implied_by_confirmed
+from psalm_core.reach import (
+    agreeing_by_invariants,
+    alike_classes,
+    books_of,
+    implied_by_confirmed,
+    implied_by_invariants,
+)
 from psalm_core.statuses import view_statuses, with_literal_keys
 from psalm_core.types import (
     ActionStatuses,
@@ -1095,6 +1101,10 @@ class ExploreSampler:
     _model: _Model | None = attrs.field(default=None, repr=False)
     # Lean's last phase: the open literals proven implied (per action), None before it.
     _implied: dict[str, list[Literal]] | None = attrs.field(default=None, repr=False)
+    # Without reasons: the open preconditions proven to hold wherever the confirmed ones do,
+    # which no execution can decide, and the statuses they were last sought under.
+    _undecidable: dict[str, list[Literal]] = attrs.field(factory=dict, repr=False)
+    _undecidable_under: object = attrs.field(default=None, repr=False)
     # The proposals made since the statuses last changed, and those statuses: the same
     # proposal under the same statuses means its execution taught nothing, and proposing it
     # again would loop.
@@ -1144,6 +1154,45 @@ class ExploreSampler:
         self._limits_hit[limit] = self._limits_hit.get(limit, 0) + 1
         log.info("explore_schedule_limit", limit=limit)
 
+    def _left_out(self) -> dict[str, list[Literal]] | None:
+        """The open literals the search leaves out: lean's proven implied, and those no
+        execution can decide."""
+        if not self._undecidable:
+            return self._implied
+        merged = {name: set(found) for name, found in (self._implied or {}).items()}
+        for name, found in self._undecidable.items():
+            merged.setdefault(name, set()).update(found)
+        return {name: sorted(found, key=str) for name, found in merged.items()}
+
+    def _prove_undecidable(self, view: LearnerView, statuses) -> bool:
+        """Without reasons, where the search finds nothing: prove which open preconditions
+        hold wherever the confirmed ones do, and which clauses' options agree wherever the
+        action can apply, without listing the states
+        (:func:`~psalm_core.reach.implied_by_invariants`,
+        :func:`~psalm_core.reach.agreeing_by_invariants`). No execution can decide them, so
+        none is worth a probe. Whether it proved any not left out before."""
+        if self._errors != "none" or statuses == self._undecidable_under:
+            return False
+        self._undecidable_under = statuses
+        books = books_of(view.skeleton, statuses, sets=True)
+        found = {name: set(lits) for name, lits in
+                 implied_by_invariants(view.skeleton, view.task, books).items()}
+        # The options of clauses that agree wherever the action can apply: a success there
+        # holds them all, and a failure says nothing.
+        for name, agreeing in agreeing_by_invariants(view.skeleton, view.task, books).items():
+            book = books[name]
+            sets = [options - book.pre_ruled_out for options in book.pre_pending]
+            found.setdefault(name, set()).update(
+                option for options in agreeing for option in options
+                if all(other in agreeing for other in sets if option in other))
+        new = {name: sorted(lits | set(self._undecidable.get(name, ())), key=str)
+               for name, lits in found.items()}
+        if all(set(lits) <= set(self._undecidable.get(name, ())) for name, lits in new.items()):
+            return False
+        self._undecidable.update(new)
+        log.info("explore_undecidable", literals=sum(map(len, self._undecidable.values())))
+        return True
+
     @property
     def _leaning(self) -> bool:
         return self.lean and self._implied is None
@@ -1158,7 +1207,7 @@ class ExploreSampler:
         self._online = view.resets == "never"
         statuses = view_statuses(view)
         model.load(statuses)
-        model.exclude(self._implied)
+        model.exclude(self._left_out())
         self._open_odds = _settled_odds(statuses) if self.learned_odds else _OPEN_ODDS
         if statuses != self._tried_under:
             self._tried, self._tried_under = set(), statuses
@@ -1189,9 +1238,13 @@ class ExploreSampler:
                                  books_of(view.skeleton, statuses)).items()}
             log.info("explore_lean_cleanup",
                      implied=sum(len(v) for v in self._implied.values()))
-            model.exclude(self._implied)
+            model.exclude(self._left_out())
             actions = tuple(self._trajectory(model, rng))
         actions = self._untried(actions)
+        if not actions and self._prove_undecidable(view, statuses):
+            model.exclude(self._left_out())
+            actions = self._untried(tuple(self._trajectory(model, rng,
+                                                           deep=not self._deep_failed)))
         if not actions:
             actions = self._planned(view, statuses)
         if not actions and self._deep_failed:
@@ -1222,7 +1275,7 @@ class ExploreSampler:
         alone if that has none."""
         if view.planner is None or self.planned_probes <= 0:
             return ()
-        knowledge = _knowledge(statuses, self._implied, self._model)
+        knowledge = _knowledge(statuses, self._left_out(), self._model)
         if not any(questions(view.skeleton.action(name), known)
                    for name, known in knowledge.items()):
             return ()
