@@ -486,41 +486,14 @@ def _invariants(domain: Domain, task: Task, books: Mapping[str, LiteralBook],
     """The invariants of :func:`implied_by_invariants`; None where an action that may apply
     has unknown effects, or past the budget."""
     index = index or GroundingIndex.build(domain, task)
-    if len(index) > max_groundings:
-        return None  # the fixpoint below visits every grounding once at least
     init = frozenset(task.init)
     if not effects:
         effects = {name: exact_effects(domain, task, book) for name, book in books.items()}
     budget = _Budget(max_groundings)
-    touched: set[Atom] = set()
-    possible: dict[str, list[tuple[str, ...]]] = {name: [] for name in books}
-    checked: dict[str, set[int]] = {name: set() for name in books}
-    changed = True
-    while changed:
-        changed = False
-        for name, book in books.items():
-            groundings = index.by_action[name]
-            confirmed = list(book.pre_confirmed)
-            pending = _open_sets(book)
-            for number in range(groundings.count):
-                if number in checked[name]:
-                    continue
-                if not budget.spend(1):
-                    return None
-                args = groundings.args(number)
-                bind = dict(zip(book.schema.variables, args))
-                if not _may_hold(confirmed, pending, bind, init, touched):
-                    continue
-                if effects[name] is None:
-                    return None  # it may apply, and what it changes is not known
-                checked[name].add(number)
-                possible[name].append(args)
-                adds, deletes = effects[name]
-                for atom in (*adds, *deletes):
-                    grounded = _ground(atom, bind)
-                    if grounded not in touched:
-                        touched.add(grounded)
-                        changed = True
+    found = _possible_groundings(index, books, effects, init, budget)
+    if found is None:
+        return None
+    possible, touched = found
     groups = _at_most_one_groups(domain, init, books, effects, possible)
     steps = _ground_steps(books, effects, possible, init, touched)
     projection_budget = _Budget(0, MAX_PROJECTION_TESTS)
@@ -544,6 +517,54 @@ def _invariants(domain: Domain, task: Task, books: Mapping[str, LiteralBook],
                    for a, b in itertools.combinations_with_replacement(required, 2)):
                 binds[name].append((bind, required))
     return _Invariants(init, touched, binds, groups, pairs, projections, budget)
+
+
+def _possible_groundings(index: GroundingIndex, books, effects, init: frozenset[Atom],
+                         budget: _Budget
+                         ) -> tuple[dict[str, list[tuple[str, ...]]], set[Atom]] | None:
+    """The groundings that can ever apply, over-approximated, and the atoms they change: a
+    fixpoint from the initial state, joining each action's confirmed positive preconditions
+    with the atoms that can hold (initial or added), the others judged by the atoms that keep
+    their initial value. None where one with unknown effects may apply, or past the budget
+    (the joins list their groundings each round)."""
+    union = set(init)
+    touched: set[Atom] = set()
+    possible: dict[str, list[tuple[str, ...]]] = {name: [] for name in books}
+    accepted: dict[str, set[int]] = {name: set() for name in books}
+    changed = True
+    while changed:
+        changed = False
+        facts = facts_by_predicate(union)
+        for name, book in books.items():
+            groundings = index.by_action[name]
+            confirmed = list(book.pre_confirmed)
+            pending = _open_sets(book)
+            required = [lit.atom for lit in confirmed
+                        if lit.positive and not lit.atom.is_equality]
+            numbers = matching_groundings(book.schema, groundings, required, facts,
+                                          limit=max(budget.left, 0) + 1)
+            if not budget.spend(len(numbers)):
+                return None
+            for number in numbers:
+                if number in accepted[name]:
+                    continue
+                args = groundings.args(number)
+                bind = dict(zip(book.schema.variables, args))
+                if not _may_hold(confirmed, pending, bind, init, touched):
+                    continue
+                if effects[name] is None:
+                    return None  # it may apply, and what it changes is not known
+                accepted[name].add(number)
+                possible[name].append(args)
+                adds, deletes = effects[name]
+                for atom in (*adds, *deletes):
+                    grounded = _ground(atom, bind)
+                    if grounded not in touched:
+                        touched.add(grounded)
+                        changed = True
+                for atom in adds:
+                    union.add(_ground(atom, bind))
+    return possible, touched
 
 
 class _Pairs:
