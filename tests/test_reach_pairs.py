@@ -186,3 +186,15 @@ def test_clause_options_that_always_agree_are_found_without_the_states():
                                             reach.reachable(skeleton, task, books))
     # A clean glass is empty and unmixed: both options hold wherever polish applies.
     assert found == listed == {"polish": {agree}}
+
+
+def test_the_groundings_that_may_apply_are_joined_not_listed():
+    # Forty spare levels: 11 130 groundings, of which the joins over what can hold visit few.
+    skeleton, _, books = setup()
+    spare = " ".join(f"s{k}" for k in range(40))
+    task = parse_task(TASK.replace("l0 l1 l2 - level", f"l0 l1 l2 {spare} - level"),
+                      parse_domain(DOMAIN))
+    assert len(reach.GroundingIndex.build(skeleton, task)) == 11130
+    found = reach.implied_by_invariants(skeleton, task, books, max_groundings=1_000)
+    assert OPEN["serve"] in texts(found, "serve") and OPEN["polish"] in texts(found, "polish")
+    assert reach.implied_by_invariants(skeleton, task, books, max_groundings=100) == {}
