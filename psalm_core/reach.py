@@ -374,7 +374,9 @@ def implied_by_invariants(domain: Domain, task: Task, books: Mapping[str, Litera
                           | None = None) -> dict[str, set[Literal]]:
     """Per action, the open precondition candidates that hold wherever its confirmed
     preconditions hold, proven without listing the reachable states (where there are too
-    many): by atoms that never change and by groups of atoms of which at most one holds.
+    many): by atoms that never change, by groups of atoms of which at most one holds, and by
+    literals that never hold together with a confirmed precondition, in the pairs that the
+    steps reach (:class:`_Pairs`) or in a projection onto one object (:class:`_Projections`).
 
     An atom no grounding that can ever apply adds or deletes keeps its initial value; a
     grounding can apply only where its confirmed preconditions on such atoms hold initially
