@@ -66,11 +66,14 @@ if errors == "none":
     from lower_bound import decidable_mismatches, reasonless_bound
     # Past the states allowed, what the first of them show: a lower bound still.
     found = reasonless_bound(folder.domain, chosen, int(states), partial=True)
-    bound = found["online" if resets == "never" else "resets"]
-    row["lower_bound"] = bound if found["complete"] else f">= {bound}"
-    row["bound_states"] = found["states"]
-    row["wrong_decidable"] = decidable_mismatches(
-        found, learner.state.components.memory.final(), folder.domain.semantics)
+    if found is None:  # too many ground actions to look at in each state
+        row["lower_bound"] = None
+    else:
+        bound = found["online" if resets == "never" else "resets"]
+        row["lower_bound"] = bound if found["complete"] else f">= {bound}"
+        row["bound_states"] = found["states"]
+        row["wrong_decidable"] = decidable_mismatches(
+            found, learner.state.components.memory.final(), folder.domain.semantics)
 if float(evaluate) > 0:
     from psalm_core.evaluation import evaluate as plan_all
     report = plan_all(folder, learner.learned_domain(), time_limit=float(evaluate))

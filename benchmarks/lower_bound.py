@@ -112,12 +112,15 @@ def bound(folder, max_states: int) -> dict | None:
             "states": len(depth)}
 
 
-def reasonless_bound(domain, task, max_states: int, partial: bool = False) -> dict | None:
+def reasonless_bound(domain, task, max_states: int, partial: bool = False,
+                     max_groundings: int = 500_000) -> dict | None:
     """What a learner told only that an action failed can find out on ``task``, and the fewest
     steps it takes; None when the task has more than ``max_states`` reachable states, or with
     ``partial`` what the first ``max_states`` of them show (``complete`` False): fewer literals
     found decidable and a shortest plan no shorter than the depth looked at in full, so the
-    bounds are lower still, and still bounds.
+    bounds are lower still, and still bounds. None, too, where more than ``max_groundings``
+    ground actions miss at most one of their unchanging preconditions initially (each is
+    looked at in every state).
 
     A candidate that is no precondition of ``a`` is *decidable* where some reachable state has
     it false in a grounding where ``a`` applies: the success rules it out. A failure without
@@ -135,7 +138,7 @@ def reasonless_bound(domain, task, max_states: int, partial: bool = False) -> di
       ``NES >= sum over decidable p of (1 + depth(a, p)) + max(0, shortest - deepest)``.
     """
     from psalm_core.candidates import precondition_candidates
-    from psalm_core.grounding import binding, enumerate_ground_actions, ground_effects
+    from psalm_core.grounding import binding, ground_effects
 
     # Atoms are numbered and a grounding's other candidates are bits of one mask: the search
     # hashes and compares small integers, not atoms and literals.
@@ -173,7 +176,10 @@ def reasonless_bound(domain, task, max_states: int, partial: bool = False) -> di
     # ones are false.
     always: list[int] = []
     watchers: dict[int, list[int]] = collections.defaultdict(list)
-    for action in enumerate_ground_actions(domain, task):
+    listed = _missing_at_most_one(domain, task, changing, max_groundings)
+    if listed is None:
+        return None
+    for action in listed:
         schema = domain.action(action.name)
         bind = binding(schema, action)
         needs = sorted(schema.semantics.preconditions, key=str)
@@ -260,6 +266,33 @@ def reasonless_bound(domain, task, max_states: int, partial: bool = False) -> di
         "online": len(decidable) + max(least_plan or 0, len(applied)),
         "resets": sum(1 + d for d in decidable.values()) + max(0, (least_plan or 0) - deepest),
     }
+
+
+def _missing_at_most_one(domain, task, changing: set[str], most: int):
+    """The ground actions, in enumeration order, whose true positive preconditions over
+    predicates no effect changes miss at most one fact of the initial state: joins over
+    those facts, one with each such precondition left out, as a grounder does them (a task
+    may have billions of ground actions; mprime's 1.8). None past ``most`` of them."""
+    from psalm_core.grounding import GroundingIndex, facts_by_predicate, matching_groundings
+    from psalm_core.types import GroundAction
+
+    index = GroundingIndex.build(domain, task)
+    facts = facts_by_predicate(frozenset(a for a in task.init if a.predicate not in changing))
+    found: list = []
+    for schema in domain.actions:
+        constant = [lit.atom for lit in schema.semantics.preconditions
+                    if lit.positive and not lit.atom.is_equality
+                    and lit.atom.predicate not in changing]
+        groundings = index.by_action[schema.name]
+        numbers: set[int] = set()
+        for left_out in range(-1, len(constant)):
+            required = [atom for i, atom in enumerate(constant) if i != left_out]
+            numbers.update(matching_groundings(schema, groundings, required, facts,
+                                               limit=most - len(found) + 1))
+            if len(found) + len(numbers) > most:
+                return None
+        found.extend(GroundAction(schema.name, groundings.args(n)) for n in sorted(numbers))
+    return found
 
 
 def decidable_mismatches(found: dict, learned, true) -> list[str]:

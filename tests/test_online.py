@@ -196,6 +196,31 @@ def test_the_reasonless_bound_counts_one_failure_per_decidable_precondition(refe
     assert found["complete"]
 
 
+def test_the_reasonless_bound_joins_the_groundings_it_looks_at(llmp, lower_bound):
+    # The ground actions missing at most one unchanging true precondition initially, found
+    # by joins, are those a full enumeration keeps.
+    from psalm_core.grounding import binding, enumerate_ground_actions
+
+    folder = open_domain(llmp.parent / "ipc-dev" / "driverlog")
+    domain, task = folder.domain, folder.task(1)
+    changing = {lit.atom.predicate for s in domain.actions for lit in s.semantics.effects}
+    init = frozenset(task.init)
+
+    def missing(action) -> int:
+        schema = domain.action(action.name)
+        bind = binding(schema, action)
+        return sum(1 for lit in schema.semantics.preconditions
+                   if lit.positive and lit.atom.predicate not in changing
+                   and not lit.atom.is_equality and lit.substitute(bind).atom not in init)
+
+    everything = list(enumerate_ground_actions(domain, task))
+    kept = [action for action in everything if missing(action) <= 1]
+    joined = lower_bound._missing_at_most_one(domain, task, changing, 10_000)
+    assert lower_bound._missing_at_most_one(domain, task, changing, 1_000) is None
+    assert joined == kept
+    assert (len(everything), len(joined)) == (21_296, 1_334)
+
+
 def _learned_online_without_reasons(folder, tmp_path, lower_bound):
     """The summary, the learned domain and the lower bound of an online run without reasons
     on the training task, checked exact over the literals that can be decided there."""
