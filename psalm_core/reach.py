@@ -688,8 +688,8 @@ def _pairs_reached(steps, init: frozenset[Atom], touched: set[Atom],
 
 
 class _Projections:
-    """Reachability in the task projected onto the atoms that change and name one of a few
-    objects: every step keeps only its preconditions and effects on those atoms, so each
+    """Reachability in the task projected onto the atoms that change and name one object:
+    every step keeps only its preconditions and effects on those atoms, so each
     reachable state, cut down to them, is reachable in the projection. A conjunction that
     holds in no state of some projection holds in no reachable state. Unlike :class:`_Pairs`,
     a projection counts: a shaker holding two ingredients at its top level takes no third.

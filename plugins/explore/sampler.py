@@ -1101,8 +1101,9 @@ class ExploreSampler:
     _model: _Model | None = attrs.field(default=None, repr=False)
     # Lean's last phase: the open literals proven implied (per action), None before it.
     _implied: dict[str, list[Literal]] | None = attrs.field(default=None, repr=False)
-    # Without reasons: the open preconditions proven to hold wherever the confirmed ones do,
-    # which no execution can decide, and the statuses they were last sought under.
+    # Without reasons: the open preconditions no execution can decide (proven to hold
+    # wherever the confirmed ones do, or options of a clause that always agree), and the
+    # statuses they were last proven under.
     _undecidable: dict[str, list[Literal]] = attrs.field(factory=dict, repr=False)
     _undecidable_under: object = attrs.field(default=None, repr=False)
     # The proposals made since the statuses last changed, and those statuses: the same
