@@ -63,7 +63,8 @@ def setup():
     for schema in domain.actions:
         semantics = schema.semantics
         confirmed = set(semantics.preconditions)
-        confirmed.discard(parse_literal(OPEN.get(schema.name, "(shiny ?g)")))
+        if schema.name in OPEN:
+            confirmed.discard(parse_literal(OPEN[schema.name]))
         books[schema.name] = LiteralBook(
             skeleton.action(schema.name),
             pre_universe=set(precondition_candidates(skeleton, skeleton.action(schema.name))),
